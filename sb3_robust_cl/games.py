@@ -1,0 +1,111 @@
+"""The three MPE games of the paper, their ids, aliases and per-game success conditions.
+
+Success is decided from the world's true state (never from noisy observations), with
+distances taken from the entity sizes: an agent "occupies" a landmark, or "reaches" a goal,
+when the two discs overlap, i.e. their centres are closer than the sum of their radii.
+``docs/success.md`` states and justifies each definition.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["GAMES", "GameSpec", "get_game", "resolve_game"]
+
+
+def _overlap(agent: Any, landmark: Any) -> bool:
+    distance = np.linalg.norm(agent.state.p_pos - landmark.state.p_pos)
+    return bool(distance < agent.size + landmark.size)
+
+
+def spread_goal_met(world: Any) -> bool:
+    """Cooperative navigation: every landmark is occupied by some agent (0.15 + 0.05 = 0.2)."""
+    return all(any(_overlap(agent, lm) for agent in world.agents) for lm in world.landmarks)
+
+
+def push_goal_met(world: Any) -> bool:
+    """Keep-away: the good agent overlaps its goal landmark (0.05 + 0.05 = 0.1)."""
+    good = [a for a in world.agents if not a.adversary]
+    return any(_overlap(agent, agent.goal_a) for agent in good)
+
+
+def adversary_goal_met(world: Any) -> bool:
+    """Physical deception: some good agent overlaps the target landmark (0.15 + 0.08 = 0.23)."""
+    good = [a for a in world.agents if not a.adversary]
+    return any(_overlap(agent, agent.goal_a) for agent in good)
+
+
+@dataclass(frozen=True)
+class GameSpec:
+    """What the plugin needs to know about one MPE game."""
+
+    id: str
+    module: str
+    paper_name: str
+    aliases: tuple[str, ...]
+    goal_met: Callable[[Any], bool]
+    default_noise_agents: str  # "all" or "good": the paper's setting
+
+    def raw_env_fn(self) -> Callable[..., Any]:
+        """mpe2's ``raw_env`` constructor for this game (imported lazily)."""
+        return importlib.import_module(self.module).raw_env
+
+    def is_adversary(self, agent_name: str) -> bool:
+        return agent_name.startswith("adversary")
+
+
+GAMES: dict[str, GameSpec] = {
+    spec.id: spec
+    for spec in (
+        GameSpec(
+            id="simple_spread_v3",
+            module="mpe2.simple_spread_v3",
+            paper_name="Cooperative Navigation",
+            aliases=("cooperative_navigation", "cn", "simple_spread"),
+            goal_met=spread_goal_met,
+            default_noise_agents="all",
+        ),
+        GameSpec(
+            id="simple_push_v3",
+            module="mpe2.simple_push_v3",
+            paper_name="Keep Away",
+            aliases=("keep_away", "ka", "simple_push"),
+            goal_met=push_goal_met,
+            default_noise_agents="good",
+        ),
+        GameSpec(
+            id="simple_adversary_v3",
+            module="mpe2.simple_adversary_v3",
+            paper_name="Physical Deception",
+            aliases=("physical_deception", "pd", "simple_adversary"),
+            goal_met=adversary_goal_met,
+            default_noise_agents="good",
+        ),
+    )
+}
+
+_ALIASES = {alias: spec.id for spec in GAMES.values() for alias in (spec.id, *spec.aliases)}
+
+
+def resolve_game(name: str) -> str:
+    """Map a game id or paper alias (case and ``-``/space-insensitive) to its mpe2 id.
+
+    :raises ValueError: for an unknown name, suggesting the closest id.
+    """
+    key = str(name).strip().lower().replace("-", "_").replace(" ", "_")
+    if key in _ALIASES:
+        return _ALIASES[key]
+    close = difflib.get_close_matches(key, list(_ALIASES), n=1, cutoff=0.5)
+    hint = f"did you mean {_ALIASES[close[0]]!r}? " if close else ""
+    raise ValueError(f"unknown game {name!r}: {hint}known games: {', '.join(GAMES)}")
+
+
+def get_game(name: str) -> GameSpec:
+    """The :class:`GameSpec` of a game id or alias."""
+    return GAMES[resolve_game(name)]

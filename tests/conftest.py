@@ -1,0 +1,19 @@
+import numpy as np
+import pytest
+
+import sb3_robust_cl
+
+
+@pytest.fixture
+def spread():
+    """A small cooperative-navigation VecEnv factory."""
+
+    def build(n_envs=2, **kwargs):
+        return sb3_robust_cl.make_vec_env("simple_spread_v3", n_envs, **kwargs)
+
+    return build
+
+
+def positions(venv):
+    """True positions of every agent of every copy, (copies, agents, 2)."""
+    return np.array([[a.state.p_pos.copy() for a in w.agents] for w in venv.worlds])

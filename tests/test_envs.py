@@ -1,0 +1,162 @@
+import numpy as np
+import pytest
+from conftest import positions
+from stable_baselines3.common.vec_env import VecEnv
+
+import sb3_robust_cl
+from sb3_robust_cl.scripted import random_actions, spread_assignment_actions, still_actions
+
+GAME_SHAPES = {  # game -> (agents per copy, obs dim after padding + role indicator)
+    "simple_spread_v3": (3, 18),
+    "simple_push_v3": (2, 21),
+    "simple_adversary_v3": (3, 12),
+}
+
+
+@pytest.mark.parametrize("game", list(GAME_SHAPES))
+def test_every_agent_is_a_sub_env_and_episodes_report_success(game):
+    n_agents, obs_dim = GAME_SHAPES[game]
+    venv = sb3_robust_cl.make_vec_env(
+        game, 2, seed=0, max_cycles=12, noise={"obs": 0.3, "action": 0.3, "reward": 1.0}
+    )
+    assert isinstance(venv, VecEnv)
+    assert venv.num_envs == 2 * n_agents
+    obs = venv.reset()
+    assert obs.shape == (2 * n_agents, obs_dim)
+    rng = np.random.default_rng(0)
+    for step in range(1, 25):
+        obs, rewards, dones, infos = venv.step(random_actions(venv, rng))
+        assert dones.all() == (step % 12 == 0)
+        assert not (dones.any() and not dones.all())
+        for info in infos:
+            assert "true_reward" in info
+            if step % 12 == 0:
+                assert isinstance(info["is_success"], bool)
+                assert {"success_any", "success_held", "success_final"} <= set(info)
+                assert info["TimeLimit.truncated"] is True
+                assert info["terminal_observation"].shape == (obs_dim,)
+            else:
+                assert "is_success" not in info
+
+
+def test_role_indicator_and_padding_in_keep_away():
+    venv = sb3_robust_cl.make_vec_env("simple_push_v3", 1, seed=0)
+    obs = venv.reset()
+    assert venv.agent_names == ["adversary_0", "agent_0"]
+    assert obs[0, 8:19].tolist() == [0.0] * 11  # adversary: 8 features then padding
+    assert obs[0, 19:].tolist() == [1.0, 0.0] and obs[1, 19:].tolist() == [0.0, 1.0]
+    assert venv.obs_feature_mask[0].sum() == 8 and venv.obs_feature_mask[1].sum() == 19
+
+
+@pytest.mark.parametrize("alias", ["cooperative_navigation", "Keep-Away", "pd", "simple_spread"])
+def test_paper_aliases(alias):
+    assert sb3_robust_cl.resolve_game(alias) in sb3_robust_cl.GAMES
+
+
+def test_unknown_game_suggests_closest():
+    with pytest.raises(ValueError, match="did you mean 'simple_spread_v3'"):
+        sb3_robust_cl.make_vec_env("simple_spred_v3")
+
+
+def test_time_limit_is_a_truncation_with_terminal_observation(spread):
+    venv = spread(1, seed=0, max_cycles=5)
+    venv.reset()
+    for _ in range(5):
+        obs, _, dones, infos = venv.step(still_actions(venv))
+    assert dones.all()
+    assert all(info["TimeLimit.truncated"] for info in infos)
+    # the observation returned is the new episode's first one, the terminal one differs
+    assert not np.allclose(infos[0]["terminal_observation"], obs[0])
+
+
+def test_termination_on_success_is_not_a_truncation(spread):
+    venv = spread(1, seed=0, terminate_on_success=True)
+    venv.reset()
+    for _ in range(100):
+        _, _, dones, infos = venv.step(spread_assignment_actions(venv))
+        if dones.any():
+            break
+    assert dones.all() and infos[0]["is_success"] is False  # ended before 10 held steps
+    assert infos[0]["success_any"] is True
+    assert infos[0]["TimeLimit.truncated"] is False
+
+
+def run_episodes(venv, policy, episodes):
+    venv.reset()
+    verdicts = {"any": [], "held": [], "final": []}
+    for _ in range(episodes):
+        for _ in range(100):
+            _, _, dones, infos = venv.step(policy(venv))
+        assert dones.all()
+        for i in range(0, venv.num_envs, venv.n_agents):  # one agent per game copy
+            for rule in verdicts:
+                verdicts[rule].append(infos[i][f"success_{rule}"])
+    return {rule: float(np.mean(v)) for rule, v in verdicts.items()}
+
+
+def test_scripted_policy_succeeds_and_standing_still_fails(spread):
+    solved = run_episodes(spread(10, seed=3), spread_assignment_actions, 2)
+    still = run_episodes(spread(10, seed=3), still_actions, 2)
+    assert min(solved.values()) >= 0.9, solved
+    assert max(still.values()) == 0.0, still
+
+
+@pytest.mark.parametrize("rule", ["any", "held", "final"])
+def test_success_rule_selects_is_success(spread, rule):
+    venv = spread(4, seed=5, success_rule=rule, max_cycles=30)
+    venv.reset()
+    for _ in range(30):
+        _, _, _, infos = venv.step(spread_assignment_actions(venv))
+    assert all(info["is_success"] == info[f"success_{rule}"] for info in infos)
+
+
+def test_same_seed_same_episode_and_copies_differ(spread):
+    first = spread(3, seed=11, noise={"obs": 0.2, "action": 0.2, "reward": 2.0})
+    second = spread(3, seed=11, noise={"obs": 0.2, "action": 0.2, "reward": 2.0})
+    other = spread(3, seed=12)
+    o1, o2, o3 = first.reset(), second.reset(), other.reset()
+    assert np.array_equal(o1, o2) and not np.allclose(o1[:3], o3[:3])
+    starts = positions(first)
+    assert not np.allclose(starts[0], starts[1])  # copies are not clones
+    for _ in range(30):
+        a = np.arange(first.num_envs) % 5
+        s1, s2 = first.step(a), second.step(a)
+        assert np.array_equal(s1[0], s2[0]) and np.array_equal(s1[1], s2[1])
+    assert np.array_equal(positions(first), positions(second))
+
+
+def test_unseeded_copies_are_distinct(spread):
+    venv = spread(3)
+    venv.reset()
+    starts = positions(venv)
+    assert not np.allclose(starts[0], starts[1])
+
+
+def test_discrete_action_equals_its_one_hot_row(spread):
+    a, b = spread(2, seed=4), spread(2, seed=4)
+    a.reset(), b.reset()
+    actions = np.array([0, 1, 2, 3, 4, 2])
+    for _ in range(10):
+        a.step(actions)
+        b.step(np.eye(5, dtype=np.float32)[actions])
+    assert np.array_equal(positions(a), positions(b))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"n_envs": 0}, "n_envs"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"success_rule": "sometimes"}, "success_rule"),
+        ({"hold_steps": 0}, "hold_steps"),
+        ({"noise": {"state": 0.1}}, "unknown noise kind 'state'"),
+        ({"noise": {"obs": -0.5}}, "-0.5"),
+        ({"noise_agents": ["agent_9"]}, "agent_9"),
+        ({"continuous_actions": True, "truncate": 0}, "truncate"),
+    ],
+)
+def test_bad_parameters(kwargs, match):
+    kwargs = dict(kwargs)
+    n_envs = kwargs.pop("n_envs", 1)
+    with pytest.raises(ValueError, match=match):
+        sb3_robust_cl.make_vec_env("simple_spread_v3", n_envs, **kwargs)

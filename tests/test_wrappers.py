@@ -1,0 +1,195 @@
+import numpy as np
+import pytest
+from conftest import positions
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import sb3_robust_cl
+from sb3_robust_cl import VecActionNoise, VecObservationNoise, VecRewardNoise, find_noise_wrappers
+from sb3_robust_cl.scripted import random_actions
+
+KINDS = {"obs": VecObservationNoise, "action": VecActionNoise, "reward": VecRewardNoise}
+
+
+def rollout(venv, steps=20, seed=0):
+    rng = np.random.default_rng(seed)
+    out = [venv.reset().copy()]
+    rewards, worlds = [], []
+    for _ in range(steps):
+        obs, rew, _, infos = venv.step(rng.integers(0, 5, venv.num_envs))
+        out.append(obs.copy())
+        rewards.append(rew.copy())
+        worlds.append(positions(venv))
+    return np.array(out), np.array(rewards), np.array(worlds)
+
+
+def test_make_vec_env_stacks_one_wrapper_per_kind_with_noise_kind(spread):
+    venv = spread(2, noise={"obs": 0.1})
+    kinds = [w.noise_kind for w in find_noise_wrappers(venv)]
+    assert kinds == ["reward", "obs", "action"]
+    assert find_noise_wrappers(venv, "obs")[0].std == 0.1
+
+
+def test_zero_std_is_exact_pass_through(spread):
+    clean = rollout(spread(2, seed=3, noise=None, monitor=False))
+    zero = rollout(
+        spread(2, seed=3, noise={"obs": 0.0, "action": 0.0, "reward": 0.0}, monitor=False)
+    )
+    for a, b in zip(clean, zero):
+        assert np.array_equal(a, b)
+
+
+def test_observation_noise_never_touches_the_true_state(spread):
+    _, clean_rew, clean_pos = rollout(spread(2, seed=3))
+    noisy_obs, noisy_rew, noisy_pos = rollout(spread(2, seed=3, noise={"obs": 1.0}))
+    clean_obs, _, _ = rollout(spread(2, seed=3))
+    assert np.array_equal(clean_pos, noisy_pos)
+    assert np.array_equal(clean_rew, noisy_rew)
+    diff = noisy_obs - clean_obs
+    assert np.abs(diff).max() <= 2.0 + 1e-5 and np.abs(diff).max() > 0.5
+
+
+def test_action_noise_changes_what_the_game_executes_not_the_reward_rule(spread):
+    clean_obs, _, clean_pos = rollout(spread(2, seed=3))
+    _, _, noisy_pos = rollout(spread(2, seed=3, noise={"action": 1.0}))
+    assert not np.allclose(clean_pos, noisy_pos)
+
+
+def test_reward_noise_changes_only_the_learners_reward(spread):
+    clean = spread(2, seed=3)
+    noisy = spread(2, seed=3, noise={"reward": 5.0})
+    clean.reset(), noisy.reset()
+    for _ in range(100):
+        a = np.arange(6) % 5
+        co, cr, _, ci = clean.step(a)
+        no, nr, _, ni = noisy.step(a)
+        assert np.array_equal(co, no)
+        assert np.abs(nr - cr).max() <= 10.0 + 1e-4
+        assert [i["true_reward"] for i in ni] == pytest.approx(cr.tolist(), abs=1e-5)
+    assert not np.allclose(nr, cr)
+    # VecMonitor sits below the noise: episode returns are the true ones
+    assert ni[0]["episode"]["r"] == pytest.approx(ci[0]["episode"]["r"])
+
+
+def test_level_change_takes_effect_on_the_next_step(spread):
+    venv = spread(2, seed=0, noise={"obs": 0.0})
+    obs_noise = find_noise_wrappers(venv, "obs")[0]
+    venv.reset()
+    a = np.zeros(6, dtype=int)
+    base = spread(2, seed=0)
+    base.reset()
+    clean, _, _, _ = base.step(a)
+    noisy, _, _, _ = venv.step(a)
+    assert np.array_equal(clean, noisy)
+    obs_noise.std = 0.5
+    clean, _, _, _ = base.step(a)
+    noisy, _, _, _ = venv.step(a)
+    assert 0 < np.abs(noisy - clean).max() <= 1.0 + 1e-5
+    obs_noise.std = 0.0
+    clean, _, _, _ = base.step(a)
+    noisy, _, _, _ = venv.step(a)
+    assert np.array_equal(clean, noisy)
+
+
+def test_terminal_observation_is_perturbed_too(spread):
+    clean, noisy = (
+        spread(1, seed=0, max_cycles=3),
+        spread(1, seed=0, max_cycles=3, noise={"obs": 0.5}),
+    )
+    clean.reset(), noisy.reset()
+    for _ in range(3):
+        _, _, _, ci = clean.step(np.zeros(3, dtype=int))
+        _, _, _, ni = noisy.step(np.zeros(3, dtype=int))
+    assert not np.allclose(ci[0]["terminal_observation"], ni[0]["terminal_observation"])
+
+
+def test_mask_leaves_unperturbed_agents_bitwise_untouched():
+    def build(noise):
+        return sb3_robust_cl.make_vec_env("simple_push_v3", 2, seed=1, noise=noise)
+
+    clean_obs, clean_rew, _ = rollout(build(None))
+    noisy_obs, noisy_rew, _ = rollout(build({"obs": 1.0, "reward": 3.0}))
+    adversary = np.array([n.startswith("adversary") for n in build(None).agent_names])
+    assert np.array_equal(clean_obs[:, adversary], noisy_obs[:, adversary])
+    assert np.array_equal(clean_rew[:, adversary], noisy_rew[:, adversary])
+    assert not np.allclose(clean_obs[:, ~adversary], noisy_obs[:, ~adversary])
+    # padding and role indicator of the good agent are never perturbed
+    assert np.array_equal(clean_obs[:, ~adversary, 19:], noisy_obs[:, ~adversary, 19:])
+
+
+def test_action_mask_by_agent_name(spread):
+    inner = spread(2, seed=0)
+    wrapper = find_noise_wrappers(inner, "action")[0]
+    seen = []
+    wrapper.venv.step_async = lambda actions: seen.append(np.array(actions))
+    masked = VecActionNoise(wrapper, 2.0, mask=["agent_1"], seed=0)
+    masked.step_async(np.array([0, 1, 2, 3, 4, 0]))
+    executed = seen[-1]
+    one_hot = np.eye(5, dtype=np.float32)[[0, 1, 2, 3, 4, 0]]
+    rows = np.array(inner.agent_names) == "agent_1"
+    assert np.array_equal(executed[~rows], one_hot[~rows])
+    assert np.abs(executed[rows] - one_hot[rows]).max() > 0
+
+
+def test_default_noise_agents_follow_the_paper():
+    for game, perturbed in [
+        ("simple_spread_v3", {"agent_0", "agent_1", "agent_2"}),
+        ("simple_push_v3", {"agent_0"}),
+        ("simple_adversary_v3", {"agent_0", "agent_1"}),
+    ]:
+        venv = sb3_robust_cl.make_vec_env(game, 1)
+        wrapper = find_noise_wrappers(venv, "obs")[0]
+        assert {n for n, m in zip(venv.agent_names, wrapper.agent_mask) if m} == perturbed
+
+
+def test_seeding_through_sb3_reseeds_the_noise(spread):
+    a = spread(2, noise={"obs": 0.5, "reward": 1.0})
+    b = spread(2, noise={"obs": 0.5, "reward": 1.0})
+    a.seed(9), b.seed(9)
+    for x, y in zip(rollout(a), rollout(b)):
+        assert np.array_equal(x, y)
+
+
+def test_large_action_noise_prints_no_clipping_warnings(spread, recwarn, capsys):
+    venv = spread(2, seed=0, noise={"action": 3.0})
+    venv.reset()
+    for _ in range(20):
+        venv.step(random_actions(venv, np.random.default_rng(0)))
+    assert not [w for w in recwarn if "clip" in str(w.message).lower()]
+    assert "clip" not in capsys.readouterr().err.lower()
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"std": -0.1}, r"`std` must be a finite number >= 0, got -0.1"),
+        ({"std": float("nan")}, r"`std`.*nan"),
+        ({"truncate": 0}, r"`truncate`.*got 0"),
+        ({"mask": ["agent_7"]}, r"unknown agent name\(s\) \['agent_7'\]"),
+        ({"mask": np.ones(2, dtype=bool)}, r"shape \(6,\)"),
+    ],
+)
+def test_bad_wrapper_parameters(spread, kind, kwargs, match):
+    venv = spread(2, noise=None, monitor=False)
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    with pytest.raises(ValueError, match=match):
+        KINDS[kind](venv, **kwargs)
+
+
+def test_setting_a_bad_level_at_run_time_is_rejected(spread):
+    wrapper = find_noise_wrappers(spread(1), "obs")[0]
+    with pytest.raises(ValueError, match="-1"):
+        wrapper.std = -1
+
+
+def test_names_need_agent_names_and_discrete_needs_one_hot():
+    import gymnasium as gym
+
+    plain = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+    with pytest.raises(ValueError, match="no `agent_names`"):
+        VecObservationNoise(plain, 0.1, mask=["agent_0"])
+    with pytest.raises(ValueError, match="one-hot"):
+        VecActionNoise(plain, 0.1)
+    noisy = VecObservationNoise(plain, 0.1, seed=0)  # generic VecEnvs work
+    assert noisy.reset().shape == (1, 4)
