@@ -1,0 +1,487 @@
+"""Stable-Baselines3 callback that runs the lookahead curriculum during ``model.learn``.
+
+The curriculum logic lives in :class:`~sb3_cl_callbacks.schedule.CurriculumSchedule`; this
+module is the glue: it evaluates the model, moves the difficulty levels of the training and
+evaluation environments, keeps and restores the models that mastered each level set, and
+saves enough state to resume an interrupted run.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import json
+import os
+import re
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
+
+from .schedule import CurriculumSchedule, KindSchedule
+
+__all__ = [
+    "LookaheadCurriculumCallback",
+    "evaluate_success_rate",
+    "find_level_holders",
+    "resolve_setter",
+    "STATE_FILE",
+    "LATEST_MODEL_FILE",
+]
+
+#: Name of the curriculum state file written in ``save_path``.
+STATE_FILE = "curriculum_state.json"
+#: Name of the model saved at every evaluation in ``save_path``.
+LATEST_MODEL_FILE = "latest_model.zip"
+_STATE_VERSION = 1
+
+EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
+Setter = Callable[[float], None]
+
+
+def evaluate_success_rate(
+    model: BaseAlgorithm, env: VecEnv, n_episodes: int, deterministic: bool = True
+) -> float:
+    """Fraction of ``n_episodes`` whole episodes whose last ``info`` has a true ``is_success``.
+
+    The env is reset first, so no episode is counted from the middle. Episodes are spread
+    evenly over the sub-envs (as in SB3's ``evaluate_policy``) so that short episodes are not
+    over-represented. Episode ends without an ``is_success`` key are not counted.
+
+    :param model: the policy to evaluate, through ``model.predict``.
+    :param env: the evaluation VecEnv; its auto-reset is relied on.
+    :param n_episodes: number of episodes to count.
+    :param deterministic: passed to ``model.predict``.
+    :return: success rate in [0, 1].
+    """
+    if n_episodes < 1:
+        raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes!r}")
+    n_envs = env.num_envs
+    targets = np.array([(n_episodes + i) // n_envs for i in range(n_envs)], dtype=int)
+    counts = np.zeros(n_envs, dtype=int)
+    successes = 0
+    ends_without_flag = 0
+    observations = env.reset()
+    states = None
+    episode_starts = np.ones((n_envs,), dtype=bool)
+    while (counts < targets).any():
+        actions, states = model.predict(
+            observations, state=states, episode_start=episode_starts, deterministic=deterministic
+        )
+        observations, _, dones, infos = env.step(actions)
+        episode_starts = dones
+        for i in np.flatnonzero(dones):
+            if counts[i] >= targets[i]:
+                continue
+            if "is_success" not in infos[i]:
+                ends_without_flag += 1
+                if ends_without_flag >= max(n_episodes, 10) and counts.sum() == 0:
+                    raise ValueError(
+                        f"{ends_without_flag} evaluation episodes ended without "
+                        "info['is_success']; add it in the env (e.g. a small wrapper) or pass "
+                        "evaluate_fn to the callback"
+                    )
+                continue
+            counts[i] += 1
+            successes += bool(infos[i]["is_success"])
+    return successes / int(targets.sum())
+
+
+def find_level_holders(env: Any, kind: str) -> list[Any]:
+    """Objects in a VecEnv wrapper chain with ``noise_kind == kind`` and a ``std`` attribute.
+
+    The chain is walked from ``env`` down through ``.venv`` while the object is a
+    :class:`~stable_baselines3.common.vec_env.VecEnvWrapper`, like SB3's
+    ``unwrap_vec_wrapper``; the innermost VecEnv is checked too.
+
+    :param env: the outermost VecEnv (e.g. ``model.get_env()``); ``None`` gives ``[]``.
+    :param kind: the kind name to match.
+    :return: the matching objects, outermost first.
+    """
+    found = []
+    while env is not None:
+        if getattr(env, "noise_kind", None) == kind and hasattr(env, "std"):
+            found.append(env)
+        if not isinstance(env, VecEnvWrapper):
+            break
+        env = env.venv
+    return found
+
+
+def resolve_setter(setter: Setter | str, kind: str = "?") -> Setter:
+    """Turn a setter given as a callable or a dotted name into a callable.
+
+    :param setter: a callable ``setter(level) -> None``, or ``"pkg.module:func"`` /
+        ``"pkg.module.func"`` naming one.
+    :param kind: the kind the setter is for, for error messages.
+    :return: the callable.
+    """
+    if callable(setter):
+        return setter
+    if not isinstance(setter, str) or not setter:
+        raise ValueError(
+            f"kind {kind!r}: `setter` must be a callable or a dotted name such as "
+            f"'pkg.module:func', got {setter!r}"
+        )
+    module_name, sep, attr = setter.partition(":")
+    if not sep:
+        module_name, _, attr = setter.rpartition(".")
+    if not module_name or not attr:
+        raise ValueError(
+            f"kind {kind!r}: setter {setter!r} must look like 'pkg.module:func' or "
+            "'pkg.module.func'"
+        )
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ValueError(
+            f"kind {kind!r}: cannot import module {module_name!r} of setter {setter!r}: {error}"
+        ) from error
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"kind {kind!r}: setter {setter!r}: {module_name} has no {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise ValueError(f"kind {kind!r}: setter {setter!r} is not callable, got {obj!r}")
+    return obj
+
+
+def _file_part(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", text)
+
+
+class LookaheadCurriculumCallback(BaseCallback):
+    """Lookahead curriculum learning: raise difficulty levels as the model masters them.
+
+    Every ``eval_freq`` calls the model is evaluated on ``eval_env`` at the current levels.
+    A success rate >= ``threshold`` masters the level set: the model is kept, SkipAhead
+    probes (if enabled) evaluate it at higher levels without training, and then the next
+    kind is raised by its step (round robin). ``patience`` evaluations below threshold
+    saturate the kind being raised: its level goes back to the last mastered one and the
+    model that mastered it is restored. When every kind is saturated, the mastered model is
+    restored and training stops (``learn`` returns early).
+
+    By default a kind's level is set by assigning ``std`` on every object in the
+    VecEnvWrapper chains of the training env and of ``eval_env`` whose ``noise_kind`` equals
+    the kind's name. A kind spec may carry ``"setter"`` instead: a callable
+    ``setter(level)`` or a dotted name ``"pkg.module:func"``, for any other knob.
+
+    Example::
+
+        callback = LookaheadCurriculumCallback(
+            eval_env, {"obs": {"step": 0.05, "limit": 2.0}}, eval_freq=5_000, skip_ahead=True
+        )
+        model.learn(1_000_000, callback=callback)
+        callback.mastered  # {'obs': 0.35}
+
+    :param eval_env: the evaluation env (a VecEnv, or a gym.Env that is wrapped in a
+        DummyVecEnv); may be ``None`` only when ``evaluate_fn`` is given.
+    :param kinds: ordered mapping from kind name to its schedule, e.g.
+        ``{"obs": {"step": 0.05, "limit": 2.0}, "action": {"step": 0.1}}``; keys are those of
+        :class:`~sb3_cl_callbacks.schedule.KindSchedule` plus ``setter``.
+    :param threshold: success rate in (0, 1] that masters a level set.
+    :param eval_freq: evaluate every ``eval_freq`` callback calls (as in ``EvalCallback``;
+        one call is one step of the whole VecEnv).
+    :param n_eval_episodes: episodes per evaluation.
+    :param skip_ahead: enable SkipAhead probes; a kind may still opt out with
+        ``"skip_ahead": False``, and ``reward`` never probes.
+    :param probe_episodes: episodes per SkipAhead probe.
+    :param patience: evaluations at one level set without mastering before the kind being
+        raised saturates; a kind may override it with ``"patience"``.
+    :param deterministic: whether evaluation uses deterministic actions.
+    :param save_path: directory for mastered checkpoints, ``latest_model.zip`` and
+        ``curriculum_state.json``; ``None`` saves nothing.
+    :param evaluate_fn: ``evaluate_fn(model, eval_env, n_episodes, deterministic) -> float``
+        returning a success rate in [0, 1]; replaces :func:`evaluate_success_rate`.
+    :param resume: continue from ``save_path/curriculum_state.json`` if it exists. The model
+        itself is loaded by the caller (e.g. from ``state["latest_model_path"]``).
+    :param verbose: 1 prints curriculum events.
+    """
+
+    def __init__(
+        self,
+        eval_env: VecEnv | gym.Env | None,
+        kinds: Mapping[str, Mapping[str, Any] | KindSchedule],
+        *,
+        threshold: float = 0.9,
+        eval_freq: int = 10_000,
+        n_eval_episodes: int = 100,
+        skip_ahead: bool = False,
+        probe_episodes: int = 100,
+        patience: int = 10,
+        deterministic: bool = True,
+        save_path: str | os.PathLike[str] | None = None,
+        evaluate_fn: EvaluateFn | None = None,
+        resume: bool = False,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose=verbose)
+        for name, value in (
+            ("eval_freq", eval_freq),
+            ("n_eval_episodes", n_eval_episodes),
+            ("probe_episodes", probe_episodes),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"`{name}` must be an integer >= 1, got {value!r}")
+        if eval_env is None and evaluate_fn is None:
+            raise ValueError("`eval_env` may be None only when `evaluate_fn` is given")
+        if evaluate_fn is not None and not callable(evaluate_fn):
+            raise ValueError(f"`evaluate_fn` must be callable, got {evaluate_fn!r}")
+        if resume and save_path is None:
+            raise ValueError("`resume=True` needs `save_path`, the folder of the interrupted run")
+        if isinstance(eval_env, gym.Env):
+            eval_env = DummyVecEnv([lambda env=eval_env: env])  # type: ignore[misc]
+        self.eval_env = eval_env
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.skip_ahead = bool(skip_ahead)
+        self.probe_episodes = probe_episodes
+        self.deterministic = deterministic
+        self.evaluate_fn: EvaluateFn = evaluate_fn or evaluate_success_rate
+        self.save_path = None if save_path is None else Path(save_path)
+
+        if not isinstance(kinds, Mapping):
+            raise ValueError(f"`kinds` must be a mapping of kind name to spec, got {kinds!r}")
+        self.setters: dict[str, Setter] = {}
+        specs: dict[str, Mapping[str, Any] | KindSchedule] = {}
+        for name, spec in kinds.items():
+            if isinstance(spec, Mapping):
+                spec = dict(spec)
+                if "setter" in spec:
+                    self.setters[name] = resolve_setter(spec.pop("setter"), name)
+                if not self.skip_ahead:
+                    spec["skip_ahead"] = False
+            elif isinstance(spec, KindSchedule) and not self.skip_ahead:
+                spec = copy.copy(spec)
+                spec.skip_ahead = False
+            specs[name] = spec
+        self.schedule = CurriculumSchedule(specs, threshold=threshold, patience=patience)
+
+        self.n_evaluations = 0
+        self.last_model_path: str | None = None
+        self.latest_model_path: str | None = None
+        self._mastered_params: dict[str, Any] | None = None
+        self.resumed = False
+        if resume:
+            self._load_state()
+
+    # ------------------------------------------------------------------ public state
+    @property
+    def levels(self) -> dict[str, float]:
+        """Current level of each kind (what the training env sees)."""
+        return self.schedule.levels
+
+    @property
+    def mastered(self) -> dict[str, float | None]:
+        """Highest mastered level of each kind, ``None`` if none was mastered."""
+        return self.schedule.mastered
+
+    @property
+    def history(self) -> list[dict[str, Any]]:
+        """The schedule's event list (see :data:`~sb3_cl_callbacks.schedule.EVENTS`)."""
+        return self.schedule.history
+
+    @property
+    def done(self) -> bool:
+        """Whether every kind is saturated."""
+        return self.schedule.done
+
+    @property
+    def skip_ahead_jumps(self) -> int:
+        """Total number of levels jumped by SkipAhead probes."""
+        return self.schedule.skip_ahead_jumps
+
+    @property
+    def state_path(self) -> Path | None:
+        """Where the curriculum state JSON is written, ``None`` without ``save_path``."""
+        return None if self.save_path is None else self.save_path / STATE_FILE
+
+    # ------------------------------------------------------------------ SB3 hooks
+    def _init_callback(self) -> None:
+        if self.save_path is not None:
+            self.save_path.mkdir(parents=True, exist_ok=True)
+
+    def _on_training_start(self) -> None:
+        missing = [
+            name
+            for name in self.schedule.names
+            if name not in self.setters and not find_level_holders(self.training_env, name)
+        ]
+        if missing:
+            raise ValueError(
+                f"no way to set the level of kind(s) {missing}: the training env's VecEnvWrapper "
+                f"chain has no object with noise_kind == {missing[0]!r} and a `std` attribute, "
+                f"and the kind has no 'setter'; wrap the env in a noise wrapper for that kind "
+                "or give the kind a setter"
+            )
+        self._set_levels(self.schedule.levels)
+        self._save_state()
+
+    def _on_step(self) -> bool:
+        if self.schedule.done:
+            return False
+        if self.n_calls % self.eval_freq != 0:
+            return True
+        self._evaluate_and_update()
+        return not self.schedule.done
+
+    # ------------------------------------------------------------------ curriculum
+    def _evaluate(self, n_episodes: int) -> float:
+        success = float(self.evaluate_fn(self.model, self.eval_env, n_episodes, self.deterministic))
+        if not 0.0 <= success <= 1.0:
+            raise ValueError(f"evaluate_fn must return a success rate in [0, 1], got {success!r}")
+        return success
+
+    def _evaluate_and_update(self) -> None:
+        schedule = self.schedule
+        timesteps = self.num_timesteps
+        success = self._evaluate(self.n_eval_episodes)
+        self.n_evaluations += 1
+        start = len(schedule.history)
+        outcome = schedule.report(success, timesteps)
+        self._print_events(start)
+        if outcome == "mastered":
+            self._keep_mastered()
+            mastered_before = schedule.mastered
+            while (probe := schedule.next_probe()) is not None:
+                self._set_levels(probe, eval_only=True)
+                start = len(schedule.history)
+                schedule.report_probe(self._evaluate(self.probe_episodes), timesteps)
+                self._print_events(start)
+            if schedule.mastered != mastered_before:
+                self._keep_mastered()
+        if (outcome == "saturated" or schedule.done) and self.restore_mastered():
+            if self.verbose >= 1:
+                print(f"Curriculum: restored the model that mastered {schedule.mastered}")
+        self._set_levels(schedule.levels)
+        self._record(success)
+        if self.save_path is not None:
+            latest = self.save_path / LATEST_MODEL_FILE
+            self.model.save(latest)
+            self.latest_model_path = str(latest)
+        self._save_state()
+
+    def _keep_mastered(self) -> None:
+        """Keep the model that mastered the current mastered level set (memory and file)."""
+        self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
+        if self.save_path is not None:
+            levels = self.schedule.mastered
+            name = "_".join(f"{_file_part(kind)}-{level}" for kind, level in levels.items())
+            path = self.save_path / f"mastered_{name}.zip"
+            self.model.save(path)
+            self.last_model_path = str(path)
+
+    def restore_mastered(self) -> bool:
+        """Put the parameters of the model that mastered :attr:`mastered` back in the model.
+
+        Uses the in-memory copy kept at the last mastery, or, after a resume, the checkpoint
+        file recorded in the state. Only the policy's parameters are restored (not optimizer
+        state or replay buffers).
+
+        :return: whether anything was restored (``False`` if nothing was mastered yet).
+        """
+        if self._mastered_params is not None:
+            self.model.policy.load_state_dict(self._mastered_params)
+        elif self.last_model_path is not None and Path(self.last_model_path).exists():
+            self.model.set_parameters(self.last_model_path, exact_match=False)
+            self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
+        else:
+            return False
+        return True
+
+    def _set_levels(self, levels: Mapping[str, float], eval_only: bool = False) -> None:
+        for kind, level in levels.items():
+            setter = self.setters.get(kind)
+            if setter is not None:
+                setter(level)
+                continue
+            envs = [self.eval_env] if eval_only else [self.training_env, self.eval_env]
+            for env in envs:
+                for holder in find_level_holders(env, kind):
+                    holder.std = level
+
+    def _record(self, success: float) -> None:
+        for kind, level in self.schedule.levels.items():
+            self.logger.record(f"curriculum/level/{kind}", level)
+        for kind, level in self.schedule.mastered.items():
+            if level is not None:
+                self.logger.record(f"curriculum/mastered/{kind}", level)
+        self.logger.record("curriculum/success_rate", success)
+        self.logger.record("curriculum/skip_ahead_jumps", self.schedule.skip_ahead_jumps)
+        self.logger.record("curriculum/stage", self.schedule.stage)
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+
+    def _print_events(self, start: int) -> None:
+        if self.verbose < 1:
+            return
+        for event in self.schedule.history[start:]:
+            success = "" if event["success"] is None else f" success={event['success']:.3f}"
+            kind = "" if event["kind"] is None else f" {event['kind']}"
+            print(
+                f"Curriculum: {event['event']}{kind} levels={event['levels']}{success} "
+                f"at {event['timesteps']} timesteps"
+            )
+
+    # ------------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, Any]:
+        """What ``curriculum_state.json`` holds."""
+        return {
+            "version": _STATE_VERSION,
+            "schedule": self.schedule.to_dict(),
+            "num_timesteps": int(self.num_timesteps),
+            "n_evaluations": self.n_evaluations,
+            "skip_ahead_jumps": self.schedule.skip_ahead_jumps,
+            "last_model_path": self.last_model_path,
+            "latest_model_path": self.latest_model_path,
+        }
+
+    def _save_state(self) -> None:
+        path = self.state_path
+        if path is None:
+            return
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "w", encoding="utf-8") as file:
+            json.dump(self.state_dict(), file, indent=2)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(tmp, path)
+
+    def _load_state(self) -> None:
+        path = self.state_path
+        assert path is not None  # checked in __init__
+        if not path.exists():
+            return
+        with open(path, encoding="utf-8") as file:
+            state = json.load(file)
+        if state.get("version") != _STATE_VERSION:
+            raise ValueError(
+                f"{path}: state version {state.get('version')!r} is not {_STATE_VERSION}"
+            )
+        saved = CurriculumSchedule.from_dict(state["schedule"])
+        if saved.to_dict()["config"] != self.schedule.to_dict()["config"]:
+            raise ValueError(
+                f"{path} was written for a different curriculum: saved "
+                f"{saved.to_dict()['config']}, given {self.schedule.to_dict()['config']}; "
+                "use the same kinds, threshold and patience, or a new save_path"
+            )
+        self.schedule = saved
+        self.n_evaluations = int(state["n_evaluations"])
+        self.last_model_path = state["last_model_path"]
+        self.latest_model_path = state["latest_model_path"]
+        self.resumed = True
+
+    @staticmethod
+    def load_state(save_path: str | os.PathLike[str]) -> dict[str, Any]:
+        """Read ``save_path/curriculum_state.json`` (e.g. to find the model to resume from).
+
+        :param save_path: the callback's ``save_path``.
+        :return: the state dict; see :meth:`state_dict`.
+        """
+        with open(Path(save_path) / STATE_FILE, encoding="utf-8") as file:
+            return json.load(file)

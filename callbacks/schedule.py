@@ -1,0 +1,467 @@
+"""The lookahead curriculum as a pure state machine.
+
+:class:`CurriculumSchedule` decides which difficulty levels the environment must show next,
+given the success rates a driver reports. It knows nothing about Stable-Baselines3: the
+driver (:class:`~sb3_cl_callbacks.LookaheadCurriculumCallback`, or a test with a scripted
+list of success rates) trains, evaluates and calls :meth:`CurriculumSchedule.report`.
+
+It generalises Algorithms 1-3 of "Robustness to Multi-Modal Environment Uncertainty in
+MARL using Curriculum Learning" (Agrawal et al., 2023) to any number of kinds: all kinds
+start at their ``start`` level; once that is mastered, kinds are raised one at a time by
+their ``step`` in round-robin order, each trained until mastered or saturated, until every
+kind is saturated. SkipAhead probes (evaluation without training at higher levels) follow
+each mastery for the kinds that allow them.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["KindSchedule", "CurriculumSchedule", "EVENTS"]
+
+#: Names of the events recorded in :attr:`CurriculumSchedule.history`.
+EVENTS = (
+    "mastered",  # an evaluation at the current levels reached the threshold
+    "not_mastered",  # an evaluation fell below the threshold
+    "probe_passed",  # a SkipAhead probe passed; the probed level is now current and mastered
+    "probe_failed",  # a SkipAhead probe failed; the kind stays at its last passing level
+    "raised",  # one kind was raised by its step; training at the new levels starts
+    "limit",  # raising a kind would exceed its limit: it saturates without training
+    "saturated",  # patience ran out; the kind goes back to its last mastered level
+    "done",  # every kind is saturated
+)
+
+_DECIMALS = 10
+# Kind that never skips ahead: reward noise does not act at evaluation, so an evaluation
+# at a higher reward-noise level says nothing about that level.
+_REWARD = "reward"
+
+
+def _check_number(name: str, value: Any, kind: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"kind {kind!r}: `{name}` must be a finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass
+class KindSchedule:
+    """How one difficulty knob (a noise kind, or anything else) is stepped.
+
+    :param name: the kind's name, e.g. ``"obs"``; free text, used in logs and file names.
+    :param step: how much one raise adds to the level (> 0).
+    :param start: the level at stage 0.
+    :param limit: the highest level ever trained or probed (>= ``start``); ``None`` means no
+        limit, so the kind saturates only when patience runs out.
+    :param skip_ahead: whether SkipAhead probes this kind after a mastery. ``None`` (default)
+        means yes, except for the kind named ``"reward"``, which never skips ahead because
+        reward noise does not act at evaluation.
+    :param patience: evaluations at one level without mastering before this kind saturates;
+        ``None`` uses the schedule's ``patience``.
+    """
+
+    name: str
+    step: float
+    start: float = 0.0
+    limit: float | None = None
+    skip_ahead: bool | None = None
+    patience: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a kind's name must be a non-empty string, got {self.name!r}")
+        self.step = _check_number("step", self.step, self.name)
+        if self.step <= 0:
+            raise ValueError(
+                f"kind {self.name!r}: `step` must be > 0, got {self.step!r}; "
+                "use a positive increment such as 0.05"
+            )
+        self.start = _check_number("start", self.start, self.name)
+        if self.limit is not None:
+            self.limit = _check_number("limit", self.limit, self.name)
+            if self.limit < self.start:
+                raise ValueError(
+                    f"kind {self.name!r}: `limit` must be >= start ({self.start!r}), "
+                    f"got {self.limit!r}; raise the limit or lower the start"
+                )
+        if self.skip_ahead is None:
+            self.skip_ahead = self.name != _REWARD
+        elif not isinstance(self.skip_ahead, bool):
+            raise ValueError(
+                f"kind {self.name!r}: `skip_ahead` must be True or False, got {self.skip_ahead!r}"
+            )
+        elif self.skip_ahead and self.name == _REWARD:
+            raise ValueError(
+                "kind 'reward': `skip_ahead` must be False, got True; reward noise does not "
+                "act at evaluation, so probing a higher reward level tells nothing"
+            )
+        if self.patience is not None:
+            _check_patience(self.patience, f"kind {self.name!r}: `patience`")
+
+    def level(self, k: int) -> float:
+        """The level after ``k`` steps above ``start``, rounded so ``0.1 * 3 == 0.3``."""
+        return round(self.start + k * self.step, _DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+
+    def within_limit(self, k: int) -> bool:
+        """Whether the level after ``k`` steps is still at or below the limit."""
+        return self.limit is None or self.level(k) <= round(self.limit, _DECIMALS)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The kind as plain JSON data."""
+        return dataclasses.asdict(self)
+
+
+_KIND_KEYS = tuple(f.name for f in dataclasses.fields(KindSchedule) if f.name != "name")
+
+
+def _check_patience(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(
+            f"{what} must be an integer >= 1 (evaluations without mastering before a kind "
+            f"saturates), got {value!r}"
+        )
+    return value
+
+
+def _make_kind(name: Any, spec: Mapping[str, Any] | KindSchedule) -> KindSchedule:
+    if isinstance(spec, KindSchedule):
+        if spec.name != name:
+            raise ValueError(f"kind {name!r} is given a KindSchedule named {spec.name!r}")
+        return copy.copy(spec)
+    if not isinstance(spec, Mapping):
+        raise ValueError(
+            f"kind {name!r}: expected a mapping such as {{'step': 0.05, 'limit': 2.0}} or a "
+            f"KindSchedule, got {spec!r}"
+        )
+    unknown = [key for key in spec if key not in _KIND_KEYS]
+    if unknown:
+        key = unknown[0]
+        close = difflib.get_close_matches(str(key), _KIND_KEYS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(
+            f"kind {name!r}: unknown key {key!r}{hint} Allowed keys: {', '.join(_KIND_KEYS)}"
+        )
+    if "step" not in spec:
+        raise ValueError(f"kind {name!r}: `step` is required, e.g. {{'step': 0.05}}")
+    return KindSchedule(name=name, **dict(spec))
+
+
+class CurriculumSchedule:
+    """Lookahead curriculum over one or more difficulty kinds (pure, no training inside).
+
+    A driver alternates training and evaluation at :attr:`levels` and reports each success
+    rate with :meth:`report`. After a mastery, while :attr:`probing` is true it evaluates the
+    levels :meth:`next_probe` returns (without training) and reports them with
+    :meth:`report_probe`. When :meth:`report` returns ``"saturated"``, the driver restores the
+    model that mastered :attr:`mastered`. Training stops when :attr:`done`.
+
+    Example::
+
+        schedule = CurriculumSchedule({"obs": {"step": 0.1, "limit": 0.3}})
+        schedule.report(0.95, timesteps=1000)        # stage 0 mastered; probes follow
+        while (levels := schedule.next_probe()) is not None:
+            schedule.report_probe(0.5, timesteps=1000)
+        schedule.levels                              # {'obs': 0.1}: train here next
+
+    :param kinds: ordered mapping from kind name to its :class:`KindSchedule` or a mapping of
+        :class:`KindSchedule` fields (``step``, ``start``, ``limit``, ``skip_ahead``,
+        ``patience``). The order is the round-robin order of raises.
+    :param threshold: success rate in (0, 1] at which a level set counts as mastered.
+    :param patience: evaluations at one level set without mastering before the kind being
+        raised saturates (at stage 0: before the whole curriculum gives up).
+    """
+
+    def __init__(
+        self,
+        kinds: Mapping[str, Mapping[str, Any] | KindSchedule],
+        *,
+        threshold: float = 0.9,
+        patience: int = 10,
+    ) -> None:
+        if not isinstance(kinds, Mapping) or not kinds:
+            raise ValueError(
+                f"`kinds` must be a non-empty mapping such as {{'obs': {{'step': 0.05}}}}, "
+                f"got {kinds!r}"
+            )
+        self.kinds: list[KindSchedule] = [_make_kind(name, spec) for name, spec in kinds.items()]
+        if (
+            isinstance(threshold, bool)
+            or not isinstance(threshold, (int, float))
+            or not 0 < threshold <= 1
+        ):
+            raise ValueError(
+                f"`threshold` must be a success rate in (0, 1], got {threshold!r}; "
+                "the paper uses 0.9"
+            )
+        self.threshold = float(threshold)
+        self.patience = _check_patience(patience, "`patience`")
+        self._names = [kind.name for kind in self.kinds]
+
+        n = len(self.kinds)
+        self._k: list[int] = [0] * n  # current level of each kind, in steps above start
+        self._mastered_k: list[int | None] = [None] * n
+        self._saturated: list[bool] = [False] * n
+        self._raising: int | None = None  # kind trained at a raised level; None at stage 0
+        self._last_raised: int | None = None
+        self._evals_at_level = 0
+        self._stage = 0
+        self._done = False
+        self._probe_queue: list[int] = []  # kinds still to probe after the last mastery
+        self._skip_ahead_jumps = 0
+        self.history: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------------ state, read-only
+    @property
+    def names(self) -> list[str]:
+        """Kind names in round-robin order."""
+        return list(self._names)
+
+    @property
+    def levels(self) -> dict[str, float]:
+        """The level of each kind the environment must show now (for training)."""
+        return {kind.name: kind.level(k) for kind, k in zip(self.kinds, self._k, strict=True)}
+
+    @property
+    def mastered(self) -> dict[str, float | None]:
+        """The highest mastered level of each kind, ``None`` before stage 0 is mastered."""
+        return {
+            kind.name: None if k is None else kind.level(k)
+            for kind, k in zip(self.kinds, self._mastered_k, strict=True)
+        }
+
+    @property
+    def saturated(self) -> dict[str, bool]:
+        """Whether each kind is saturated (never raised again)."""
+        return dict(zip(self._names, self._saturated, strict=True))
+
+    @property
+    def raising(self) -> str | None:
+        """The kind being trained at a raised level, ``None`` at stage 0 or when done."""
+        return None if self._raising is None else self._names[self._raising]
+
+    @property
+    def stage(self) -> int:
+        """Number of raises so far (0 while training at the start levels)."""
+        return self._stage
+
+    @property
+    def done(self) -> bool:
+        """Whether every kind is saturated, so training should stop."""
+        return self._done
+
+    @property
+    def probing(self) -> bool:
+        """Whether SkipAhead probes are pending; call :meth:`next_probe` until ``None``."""
+        return bool(self._probe_queue)
+
+    @property
+    def evals_at_level(self) -> int:
+        """Evaluations below threshold at the current level set."""
+        return self._evals_at_level
+
+    @property
+    def skip_ahead_jumps(self) -> int:
+        """Total number of steps jumped by passing SkipAhead probes."""
+        return self._skip_ahead_jumps
+
+    # ------------------------------------------------------------------ driver API
+    def report(self, success: float, timesteps: int = 0) -> str:
+        """Report the success rate of an evaluation at :attr:`levels` after training.
+
+        :param success: success rate in [0, 1].
+        :param timesteps: the learner's timestep count, stored in the history.
+        :return: ``"mastered"``, ``"not_mastered"`` or ``"saturated"`` (restore the model
+            that mastered :attr:`mastered`).
+        """
+        if self._done:
+            raise RuntimeError("the curriculum is done; no more evaluations are expected")
+        if self._probe_queue:
+            raise RuntimeError("SkipAhead probes are pending; report them with report_probe()")
+        success = self._check_success(success)
+        kind = self.raising
+        if success >= self.threshold:
+            self._mastered_k = list(self._k)
+            self._log("mastered", kind, success, timesteps)
+            if self._raising is None:
+                self._probe_queue = [i for i, k in enumerate(self.kinds) if k.skip_ahead]
+            elif self.kinds[self._raising].skip_ahead:
+                self._probe_queue = [self._raising]
+            self._advance(timesteps)
+            return "mastered"
+
+        self._evals_at_level += 1
+        self._log("not_mastered", kind, success, timesteps)
+        if self._evals_at_level < self._patience_now():
+            return "not_mastered"
+        if self._raising is None:  # stage 0 never mastered: nothing to raise from
+            self._saturated = [True] * len(self.kinds)
+            self._log("saturated", None, success, timesteps)
+        else:
+            i = self._raising
+            mastered_k = self._mastered_k[i]
+            assert mastered_k is not None  # a kind is raised only from a mastered level
+            self._k[i] = mastered_k
+            self._saturated[i] = True
+            self._raising = None
+            self._log("saturated", self._names[i], success, timesteps)
+        self._advance(timesteps)
+        return "saturated"
+
+    def next_probe(self) -> dict[str, float] | None:
+        """The levels to evaluate next without training, or ``None`` if no probe is pending."""
+        if not self._probe_queue:
+            return None
+        i = self._probe_queue[0]
+        levels = self.levels
+        levels[self._names[i]] = self.kinds[i].level(self._k[i] + 1)
+        return levels
+
+    def report_probe(self, success: float, timesteps: int = 0) -> bool:
+        """Report the success rate at the levels :meth:`next_probe` returned.
+
+        :param success: success rate in [0, 1] of the probe evaluation.
+        :param timesteps: the learner's timestep count, stored in the history.
+        :return: whether the probe passed (its levels are now current and mastered).
+        """
+        if not self._probe_queue:
+            raise RuntimeError("no SkipAhead probe is pending; see next_probe()")
+        success = self._check_success(success)
+        i = self._probe_queue[0]
+        name = self._names[i]
+        if success >= self.threshold:
+            self._k[i] += 1
+            self._mastered_k[i] = self._k[i]
+            self._skip_ahead_jumps += 1
+            self._log("probe_passed", name, success, timesteps)
+        else:
+            self._probe_queue.pop(0)
+            levels = self.levels
+            levels[name] = self.kinds[i].level(self._k[i] + 1)
+            self._log("probe_failed", name, success, timesteps, levels=levels)
+        self._advance(timesteps)
+        return success >= self.threshold
+
+    # ------------------------------------------------------------------ internals
+    def _patience_now(self) -> int:
+        if self._raising is None:
+            return self.patience
+        own = self.kinds[self._raising].patience
+        return self.patience if own is None else own
+
+    def _advance(self, timesteps: int) -> None:
+        """Drop probes that would exceed a limit; once none is left, raise the next kind."""
+        while self._probe_queue:
+            i = self._probe_queue[0]
+            if self.kinds[i].within_limit(self._k[i] + 1):
+                return  # a probe is pending for the driver
+            self._probe_queue.pop(0)
+        if self._raising is not None and not self._saturated[self._raising]:
+            # Just mastered a raised level: the raised kind is no longer "being raised".
+            self._raising = None
+        n = len(self.kinds)
+        start = -1 if self._last_raised is None else self._last_raised
+        for offset in range(1, n + 1):
+            i = (start + offset) % n
+            if self._saturated[i]:
+                continue
+            kind = self.kinds[i]
+            self._last_raised = i
+            if not kind.within_limit(self._k[i] + 1):
+                self._saturated[i] = True
+                self._log("limit", kind.name, None, timesteps)
+                continue
+            self._k[i] += 1
+            self._raising = i
+            self._evals_at_level = 0
+            self._stage += 1
+            self._log("raised", kind.name, None, timesteps)
+            return
+        self._raising = None
+        self._done = True
+        self._log("done", None, None, timesteps)
+
+    def _check_success(self, success: Any) -> float:
+        if isinstance(success, bool) or not isinstance(success, (int, float)):
+            raise ValueError(f"success rate must be a number in [0, 1], got {success!r}")
+        if not 0 <= success <= 1:
+            raise ValueError(f"success rate must be in [0, 1], got {success!r}")
+        return float(success)
+
+    def _log(
+        self,
+        event: str,
+        kind: str | None,
+        success: float | None,
+        timesteps: int,
+        levels: dict[str, float] | None = None,
+    ) -> None:
+        self.history.append(
+            {
+                "event": event,
+                "kind": kind,
+                "levels": self.levels if levels is None else levels,
+                "success": success,
+                "timesteps": int(timesteps),
+            }
+        )
+
+    # ------------------------------------------------------------------ persistence
+    def to_dict(self) -> dict[str, Any]:
+        """The whole schedule (configuration and state) as JSON-serialisable data."""
+        return {
+            "config": {
+                "kinds": [kind.to_dict() for kind in self.kinds],
+                "threshold": self.threshold,
+                "patience": self.patience,
+            },
+            "state": {
+                "k": list(self._k),
+                "mastered_k": list(self._mastered_k),
+                "saturated": list(self._saturated),
+                "raising": self._raising,
+                "last_raised": self._last_raised,
+                "evals_at_level": self._evals_at_level,
+                "stage": self._stage,
+                "done": self._done,
+                "probe_queue": list(self._probe_queue),
+                "skip_ahead_jumps": self._skip_ahead_jumps,
+                "history": copy.deepcopy(self.history),
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> CurriculumSchedule:
+        """Rebuild a schedule saved by :meth:`to_dict`; it continues exactly where it stopped."""
+        try:
+            config, state = data["config"], data["state"]
+            kinds = {spec["name"]: KindSchedule(**spec) for spec in config["kinds"]}
+            schedule = cls(kinds, threshold=config["threshold"], patience=config["patience"])
+            n = len(schedule.kinds)
+            for key in ("k", "mastered_k", "saturated"):
+                if len(state[key]) != n:
+                    raise ValueError(f"state[{key!r}] has {len(state[key])} entries, not {n}")
+            schedule._k = [int(k) for k in state["k"]]
+            schedule._mastered_k = [None if k is None else int(k) for k in state["mastered_k"]]
+            schedule._saturated = [bool(s) for s in state["saturated"]]
+            schedule._raising = state["raising"]
+            schedule._last_raised = state["last_raised"]
+            schedule._evals_at_level = int(state["evals_at_level"])
+            schedule._stage = int(state["stage"])
+            schedule._done = bool(state["done"])
+            schedule._probe_queue = [int(i) for i in state["probe_queue"]]
+            schedule._skip_ahead_jumps = int(state["skip_ahead_jumps"])
+            schedule.history = copy.deepcopy(list(state["history"]))
+        except (KeyError, TypeError) as error:
+            raise ValueError(f"not a saved {cls.__name__} (see to_dict()): {error!r}") from error
+        return schedule
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(levels={self.levels}, mastered={self.mastered}, "
+            f"stage={self._stage}, done={self._done})"
+        )

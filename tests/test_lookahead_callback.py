@@ -1,0 +1,408 @@
+"""LookaheadCurriculumCallback inside real SB3 learners, on a tiny env with scripted success."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from sb3_cl_callbacks import (
+    STATE_FILE,
+    LookaheadCurriculumCallback,
+    evaluate_success_rate,
+    find_level_holders,
+)
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.logger import KVWriter, Logger
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
+
+E = 16  # eval_freq in callback calls; n_envs is 1, so also in timesteps
+BUDGET = 10_000  # never reached: the curriculum stops learning first
+
+
+class CountingEnv(gym.Env):
+    """Episodes of ``length`` steps; observation is a random number, any action is fine."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self, length: int = 1):
+        self.length = length
+        self.t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.np_random.uniform(-1, 1, (1,)).astype(np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        obs = self.np_random.uniform(-1, 1, (1,)).astype(np.float32)
+        return obs, float(action), self.t >= self.length, False, {}
+
+
+class RecordingNoise(VecEnvWrapper):
+    """Holds a noise level for ``noise_kind``, records the level seen at every step.
+
+    With ``pass_below`` set, an ending episode succeeds iff ``std <= pass_below``.
+    """
+
+    def __init__(self, venv, noise_kind: str, pass_below: float | None = None):
+        super().__init__(venv)
+        self.noise_kind = noise_kind
+        self.std = -1.0  # the callback must set it before the first step
+        self.pass_below = pass_below
+        self.seen: list[float] = []
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.seen.append(self.std)
+        if self.pass_below is not None:
+            for i in np.flatnonzero(dones):
+                infos[i]["is_success"] = self.std <= self.pass_below
+        return obs, rewards, dones, infos
+
+
+def make_venv(*kinds: str, n_envs: int = 1, length: int = 1, pass_below=None):
+    """A DummyVecEnv wrapped in one RecordingNoise per kind (first kind outermost)."""
+    env = DummyVecEnv([lambda: CountingEnv(length)] * n_envs)
+    for kind in reversed(kinds):
+        env = RecordingNoise(env, kind, pass_below)
+    return env
+
+
+def holder(env, kind):
+    (found,) = find_level_holders(env, kind)
+    return found
+
+
+class ScriptedEval:
+    """evaluate_fn: success 1.0 iff every eval-env level is <= its bound; records each call."""
+
+    def __init__(self, eval_env, **bounds: float):
+        self.holders = {kind: holder(eval_env, kind) for kind in bounds}
+        self.bounds = bounds
+        self.calls: list[tuple] = []
+        self.params: list[dict] = []
+
+    def __call__(self, model, eval_env, n_episodes, deterministic):
+        levels = tuple(self.holders[k].std for k in self.bounds)
+        self.calls.append((*levels, n_episodes))
+        self.params.append(copy.deepcopy(model.policy.state_dict()))
+        return float(all(lv <= self.bounds[k] for k, lv in zip(self.bounds, levels, strict=True)))
+
+
+class Capture(KVWriter):
+    def __init__(self):
+        self.dumps: list[dict] = []
+
+    def write(self, key_values, key_excluded, step=0):
+        self.dumps.append(dict(key_values, step=step))
+
+
+def make_model(algo, env, seed=0):
+    if algo is PPO:
+        return PPO(
+            "MlpPolicy",
+            env,
+            n_steps=E,
+            batch_size=E,
+            n_epochs=1,
+            seed=seed,
+            policy_kwargs=dict(net_arch=[8]),
+        )
+    return DQN(
+        "MlpPolicy",
+        env,
+        learning_starts=4,
+        buffer_size=200,
+        batch_size=8,
+        train_freq=4,
+        target_update_interval=8,
+        seed=seed,
+        policy_kwargs=dict(net_arch=[8]),
+    )
+
+
+def same_params(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+ALGOS = pytest.mark.parametrize("algo", [PPO, DQN], ids=["PPO", "DQN"])
+
+
+@ALGOS
+def test_training_and_eval_envs_follow_the_schedule(algo, tmp_path):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.2)
+    model = make_model(algo, env)
+    capture = Capture()
+    model.set_logger(Logger(folder=None, output_formats=[capture]))
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        n_eval_episodes=3,
+        patience=2,
+        evaluate_fn=evaluate,
+        save_path=tmp_path,
+    )
+    model.learn(BUDGET, callback=callback)
+
+    # Levels 0, 0.1, 0.2 mastered at the first try; 0.3 fails twice and saturates.
+    assert holder(env, "obs").seen == [0.0] * E + [0.1] * E + [0.2] * E + [0.3] * 2 * E
+    assert evaluate.calls == [(0.0, 3), (0.1, 3), (0.2, 3), (0.3, 3), (0.3, 3)]
+    assert model.num_timesteps == 5 * E  # learn() returned early
+    assert callback.done and callback.mastered == {"obs": 0.2} and callback.levels == {"obs": 0.2}
+    assert holder(env, "obs").std == holder(eval_env, "obs").std == 0.2
+    assert [e["event"] for e in callback.history][-3:] == ["not_mastered", "saturated", "done"]
+
+    # The model that mastered 0.2 is back, not the one trained at 0.3.
+    mastered_file = tmp_path / "mastered_obs-0.2.zip"
+    mastered_params = algo.load(mastered_file).policy.state_dict()
+    assert same_params(model.policy.state_dict(), mastered_params)
+    assert not same_params(model.policy.state_dict(), evaluate.params[-1])
+
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "curriculum_state.json",
+        "latest_model.zip",
+        "mastered_obs-0.0.zip",
+        "mastered_obs-0.1.zip",
+        "mastered_obs-0.2.zip",
+    ]
+    state = json.loads((tmp_path / STATE_FILE).read_text())
+    assert state["schedule"] == callback.schedule.to_dict()
+    assert state["num_timesteps"] == 5 * E and state["n_evaluations"] == 5
+    assert state["last_model_path"] == str(mastered_file)
+    assert state["latest_model_path"] == str(tmp_path / "latest_model.zip")
+    assert state["skip_ahead_jumps"] == 0
+
+    logged = [d for d in capture.dumps if "curriculum/stage" in d]
+    assert [d["curriculum/level/obs"] for d in logged] == [0.1, 0.2, 0.3, 0.3, 0.2]
+    assert [d["curriculum/mastered/obs"] for d in logged] == [0.0, 0.1, 0.2, 0.2, 0.2]
+    assert [d["curriculum/success_rate"] for d in logged] == [1.0, 1.0, 1.0, 0.0, 0.0]
+    assert [d["curriculum/stage"] for d in logged] == [1, 2, 3, 3, 3]
+    assert [d["step"] for d in logged] == [E, 2 * E, 3 * E, 4 * E, 5 * E]
+
+
+@ALGOS
+def test_skip_ahead_probes_on_the_eval_env_only(algo):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.3)
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        n_eval_episodes=5,
+        probe_episodes=7,
+        skip_ahead=True,
+        patience=2,
+        evaluate_fn=evaluate,
+    )
+    model = make_model(algo, env)
+    model.learn(BUDGET, callback=callback)
+    assert evaluate.calls == [
+        (0.0, 5),
+        (0.1, 7),
+        (0.2, 7),
+        (0.3, 7),
+        (0.4, 7),
+        (0.4, 5),
+        (0.4, 5),
+    ]
+    assert holder(env, "obs").seen == [0.0] * E + [0.4] * 2 * E  # probes never trained
+    assert callback.skip_ahead_jumps == 3
+    assert callback.mastered == {"obs": 0.3}
+    assert model.num_timesteps == 3 * E
+
+
+def test_reward_never_probes_and_kinds_alternate_over_a_wrapper_chain(tmp_path):
+    env = make_venv("reward", "obs", "action")
+    eval_env = make_venv("obs", "action")  # no reward noise at evaluation
+    evaluate = ScriptedEval(eval_env, obs=0.1, action=0.1)
+    kinds = {"reward": {"step": 1.0, "limit": 1.0}, "obs": {"step": 0.1}, "action": {"step": 0.1}}
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        kinds,
+        eval_freq=E,
+        patience=1,
+        skip_ahead=False,
+        evaluate_fn=evaluate,
+        save_path=tmp_path,
+    )
+    make_model(PPO, env).learn(BUDGET, callback=callback)
+    # (obs, action) at each evaluation: stage 0; reward 1; obs 0.1; action 0.1; reward at its
+    # limit, so obs 0.2 (fails, back to 0.1); action 0.2 (fails); done.
+    assert [c[:2] for c in evaluate.calls] == [
+        (0.0, 0.0),
+        (0.0, 0.0),
+        (0.1, 0.0),
+        (0.1, 0.1),
+        (0.2, 0.1),
+        (0.1, 0.2),
+    ]
+    assert holder(env, "reward").seen == [0.0] * E + [1.0] * 5 * E
+    assert holder(env, "obs").seen == [0.0] * 2 * E + [0.1] * 2 * E + [0.2] * E + [0.1] * E
+    assert holder(env, "action").seen == [0.0] * 3 * E + [0.1] * 2 * E + [0.2] * E
+    assert callback.mastered == {"reward": 1.0, "obs": 0.1, "action": 0.1}
+    assert (tmp_path / "mastered_reward-1.0_obs-0.1_action-0.1.zip").exists()
+    assert not [e for e in callback.history if e["event"].startswith("probe")]
+
+
+KNOB_CALLS: list[float] = []
+
+
+def set_knob(level: float) -> None:
+    KNOB_CALLS.append(level)
+
+
+@pytest.mark.parametrize("setter", [set_knob, f"{__name__}:set_knob", f"{__name__}.set_knob"])
+def test_setter_drives_a_kind_without_wrapper(setter):
+    KNOB_CALLS.clear()
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.0)
+    kinds = {"obs": {"step": 0.1}, "knob": {"step": 2.0, "limit": 4.0, "setter": setter}}
+    callback = LookaheadCurriculumCallback(
+        eval_env, kinds, eval_freq=E, patience=1, skip_ahead=True, evaluate_fn=evaluate
+    )
+    make_model(PPO, env).learn(BUDGET, callback=callback)
+    # Training start; after stage 0 the obs probe (knob still 0) fails, knob probes 2.0 and
+    # 4.0 pass, levels are set (4.0); obs 0.1 fails and saturates (4.0); knob is at its limit.
+    assert KNOB_CALLS == [0.0, 0.0, 2.0, 4.0, 4.0, 4.0]
+    assert callback.mastered == {"obs": 0.0, "knob": 4.0}
+    assert [e["event"] for e in callback.history] == [
+        "mastered",
+        "probe_failed",
+        "probe_passed",
+        "probe_passed",
+        "raised",
+        "not_mastered",
+        "saturated",
+        "limit",
+        "done",
+    ]
+
+
+def test_missing_wrapper_raises_at_training_start():
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    callback = LookaheadCurriculumCallback(
+        eval_env, {"obs": {"step": 0.1}, "action": {"step": 0.1}}, evaluate_fn=lambda *a: 1.0
+    )
+    with pytest.raises(ValueError, match=r"kind\(s\) \['action'\].*noise_kind == 'action'"):
+        make_model(PPO, env).learn(BUDGET, callback=callback)
+
+
+def test_bad_setter_and_arguments_raise():
+    eval_env = make_venv("obs")
+    with pytest.raises(ValueError, match="no_such_module_xyz"):
+        LookaheadCurriculumCallback(
+            eval_env, {"obs": {"step": 0.1, "setter": "no_such_module_xyz:f"}}
+        )
+    with pytest.raises(ValueError, match="'stepp'.*did you mean 'step'"):
+        LookaheadCurriculumCallback(eval_env, {"obs": {"stepp": 0.1}})
+    with pytest.raises(ValueError, match="`eval_freq` must be an integer >= 1, got 0"):
+        LookaheadCurriculumCallback(eval_env, {"obs": {"step": 0.1}}, eval_freq=0)
+    with pytest.raises(ValueError, match="save_path"):
+        LookaheadCurriculumCallback(eval_env, {"obs": {"step": 0.1}}, resume=True)
+
+
+def test_default_evaluation_counts_is_success_of_whole_episodes():
+    env = make_venv("obs")
+    eval_env = make_venv("obs", n_envs=2, length=3, pass_below=0.15)
+    callback = LookaheadCurriculumCallback(
+        eval_env, {"obs": {"step": 0.1}}, eval_freq=E, n_eval_episodes=4, patience=1
+    )
+    model = make_model(PPO, env)
+    model.learn(BUDGET, callback=callback)
+    assert holder(env, "obs").seen == [0.0] * E + [0.1] * E + [0.2] * E
+    # 4 episodes of 3 steps on 2 sub-envs: 6 vector steps per evaluation.
+    assert holder(eval_env, "obs").seen == [0.0] * 6 + [0.1] * 6 + [0.2] * 6
+    assert callback.mastered == {"obs": 0.1}
+    evaluations = [e for e in callback.history if e["event"] in ("mastered", "not_mastered")]
+    assert [e["success"] for e in evaluations] == [1.0, 1.0, 0.0]
+
+
+def test_evaluate_success_rate_mixes_and_requires_is_success():
+    model = make_model(PPO, make_venv("obs"))
+    eval_env = make_venv("obs", n_envs=2, length=2, pass_below=0.5)
+    holder(eval_env, "obs").std = 0.0
+    assert evaluate_success_rate(model, eval_env, 5, True) == 1.0
+    assert len(holder(eval_env, "obs").seen) == 6  # sub-env 1 needs 3 episodes of 2 steps
+    holder(eval_env, "obs").std = 1.0
+    assert evaluate_success_rate(model, eval_env, 5, True) == 0.0
+    with pytest.raises(ValueError, match=r"without info\['is_success'\]"):
+        evaluate_success_rate(model, make_venv("obs"), 3, True)
+
+
+@ALGOS
+def test_resume_continues_an_interrupted_run_identically(algo, tmp_path):
+    kinds = {"obs": {"step": 0.1}}
+    common = dict(eval_freq=E, n_eval_episodes=3, patience=3)
+
+    # Uninterrupted: 0, 0.1, 0.2 mastered; 0.3 fails 3 times; done after 6 evaluations.
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    full = LookaheadCurriculumCallback(
+        eval_env,
+        kinds,
+        evaluate_fn=ScriptedEval(eval_env, obs=0.2),
+        save_path=tmp_path / "a",
+        **common,
+    )
+    make_model(algo, env).learn(BUDGET, callback=full)
+    assert full.done and full.schedule.stage == 3
+
+    # Interrupted after 4 evaluations (one failure at 0.3), then resumed in a new process-like
+    # setting: new envs, a model loaded from the latest checkpoint, a new callback.
+    run = tmp_path / "b"
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    first = LookaheadCurriculumCallback(
+        eval_env, kinds, evaluate_fn=ScriptedEval(eval_env, obs=0.2), save_path=run, **common
+    )
+    make_model(algo, env).learn(4 * E, callback=first)
+    assert not first.done and first.levels == {"obs": 0.3}
+    state = LookaheadCurriculumCallback.load_state(run)
+    assert state["n_evaluations"] == 4 and state["schedule"]["state"]["evals_at_level"] == 1
+
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    model = algo.load(state["latest_model_path"], env=env)
+    assert model.num_timesteps == 4 * E
+    second = LookaheadCurriculumCallback(
+        eval_env,
+        kinds,
+        evaluate_fn=ScriptedEval(eval_env, obs=0.2),
+        save_path=run,
+        resume=True,
+        **common,
+    )
+    assert second.resumed and second.levels == {"obs": 0.3}
+    model.learn(BUDGET, callback=second, reset_num_timesteps=False)
+
+    assert holder(env, "obs").seen == [0.3] * 2 * E  # two more failures, not three
+    assert second.history == full.history
+    assert second.schedule.to_dict() == full.schedule.to_dict()
+    assert model.num_timesteps == 6 * E
+    # Restored from the checkpoint file (no in-memory copy in the resumed callback).
+    mastered_params = algo.load(run / "mastered_obs-0.2.zip").policy.state_dict()
+    assert same_params(model.policy.state_dict(), mastered_params)
+
+
+def test_resume_with_a_different_curriculum_is_refused(tmp_path):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        evaluate_fn=lambda *a: 0.0,
+        save_path=tmp_path,
+    )
+    make_model(PPO, env).learn(E, callback=callback)
+    with pytest.raises(ValueError, match="different curriculum"):
+        LookaheadCurriculumCallback(
+            eval_env, {"obs": {"step": 0.2}}, save_path=tmp_path, resume=True
+        )
