@@ -1,8 +1,8 @@
 """Build the shared-policy SB3 VecEnv of an MPE game, with noise wrappers on top.
 
 The chain, one line each (STYLE.md): mpe2 game (continuous interface, no clipping wrapper)
--> :class:`~sb3_robust_cl.success.EpisodeSuccess` -> SuperSuit ``pad_observations_v0`` and
-``agent_indicator_v0`` (games with two roles) -> ``pettingzoo_env_to_vec_env_v1`` ->
+-> :class:`~sb3_robust_cl.success.EpisodeSuccess` -> :class:`~sb3_robust_cl.indicator.PadWithIndicator`
+(games with two roles, or ``agent_ids``) -> SuperSuit ``pettingzoo_env_to_vec_env_v1`` ->
 ``concat_vec_envs_v1`` -> :class:`~sb3_robust_cl.vec_env.MultiAgentVecEnv` -> ``VecMonitor``
 (noise-free episode returns) -> action, observation and reward noise.
 """
@@ -20,6 +20,7 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_robust_cl.games import GameSpec, get_game
+from sb3_robust_cl.indicator import PadWithIndicator
 from sb3_robust_cl.success import EpisodeSuccess, check_success_rule
 from sb3_robust_cl.vec_env import MultiAgentVecEnv
 from sb3_robust_cl.wrappers import NOISE_KINDS, NOISE_WRAPPERS
@@ -96,11 +97,13 @@ def make_vec_env(
     seed: int | None = None,
     noise: Mapping[str, float] | None = None,
     noise_agents: str | Sequence[str] = "default",
+    noise_kinds: Sequence[str] = NOISE_KINDS,
     truncate: float = 2.0,
     max_cycles: int = 100,
     continuous_actions: bool = False,
     success_rule: str = "held",
     hold_steps: int = 10,
+    agent_ids: bool = False,
     monitor: bool = True,
     **game_kwargs: Any,
 ) -> VecEnv:
@@ -113,6 +116,8 @@ def make_vec_env(
     :param noise: ``{"obs": mu, "action": nu, "reward": epsilon}``; a wrapper of each kind is
         stacked even at level 0, so a curriculum can raise it later.
     :param noise_agents: who is perturbed: see :func:`noise_agent_mask`.
+    :param noise_kinds: the kinds to stack wrappers for (an evaluation env leaves out
+        ``"reward"``, which plays no part at evaluation); a level for a kind left out is an error.
     :param truncate: truncation of the noise, in sigmas.
     :param max_cycles: episode length (the paper's 100; mpe2's default is 25).
     :param continuous_actions: the policy acts with ``Box(0, 1, (5,))`` instead of
@@ -121,6 +126,9 @@ def make_vec_env(
         ``hold_steps`` consecutive steps), ``"any"`` (the paper's: met at some step) or
         ``"final"`` (met at the last step). All three are in ``info`` as ``success_<rule>``.
     :param hold_steps: steps the ``"held"`` rule asks for.
+    :param agent_ids: append a one-hot agent index to every observation (breaks the symmetry
+        of identical agents under one shared policy); without it, games with two roles get a
+        one-hot role indicator. Noise never touches these columns.
     :param monitor: wrap a ``VecMonitor`` under the noise (episode returns stay noise-free).
     :param game_kwargs: passed to the mpe2 game (e.g. ``N=3``, ``local_ratio=0.5``).
     """
@@ -131,6 +139,16 @@ def make_vec_env(
         raise ValueError(f"`max_cycles` must be an integer >= 1, got {max_cycles!r}")
     check_success_rule(success_rule, hold_steps)
     levels = parse_noise(noise)
+    for kind in noise_kinds:
+        if kind not in NOISE_KINDS:
+            raise ValueError(
+                f"unknown noise kind {kind!r} in `noise_kinds`: use {', '.join(NOISE_KINDS)}"
+            )
+    for kind, level in levels.items():
+        if level and kind not in noise_kinds:
+            raise ValueError(
+                f"noise {kind}={level} was given, but {kind!r} is not in `noise_kinds`"
+            )
     for key in ("continuous_actions", "render_mode"):
         if key in game_kwargs:
             raise ValueError(f"`{key}` is set by make_vec_env itself; remove it from game_kwargs")
@@ -138,8 +156,8 @@ def make_vec_env(
     par = _build_game(spec, max_cycles, success_rule, hold_steps, game_kwargs)
     agent_names = list(par.possible_agents)
     own_dims = [par.observation_space(a).shape[0] for a in agent_names]
-    if len(set(own_dims)) > 1:
-        par = ss.agent_indicator_v0(ss.pad_observations_v0(par), type_only=True)
+    if agent_ids or len(set(own_dims)) > 1:
+        par = PadWithIndicator(par, by="agent" if agent_ids else "role")
     vec = ss.pettingzoo_env_to_vec_env_v1(par)
     concat = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=0, base_class="gymnasium")
 
@@ -158,7 +176,7 @@ def make_vec_env(
         venv = VecMonitor(venv)
 
     mask = np.tile(noise_agent_mask(spec, agent_names, noise_agents), n_envs)
-    for kind in _STACK_ORDER:
+    for kind in (k for k in _STACK_ORDER if k in noise_kinds):
         venv = NOISE_WRAPPERS[kind](venv, levels[kind], truncate=truncate, mask=mask)
     venv.seed(seed)
     return venv

@@ -9,15 +9,16 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.logger import KVWriter, Logger
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
+
 from sb3_cl_callbacks import (
     STATE_FILE,
     LookaheadCurriculumCallback,
     evaluate_success_rate,
     find_level_holders,
 )
-from stable_baselines3 import DQN, PPO
-from stable_baselines3.common.logger import KVWriter, Logger
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 E = 16  # eval_freq in callback calls; n_envs is 1, so also in timesteps
 BUDGET = 10_000  # never reached: the curriculum stops learning first

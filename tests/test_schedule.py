@@ -6,6 +6,7 @@ import json
 from collections.abc import Callable, Iterable
 
 import pytest
+
 from sb3_cl_callbacks import CurriculumSchedule, KindSchedule
 
 Levels = dict[str, float]

@@ -16,10 +16,11 @@ import tempfile
 import gymnasium as gym
 import numpy as np
 import torch
-from sb3_cl_callbacks import LookaheadCurriculumCallback
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from sb3_cl_callbacks import LookaheadCurriculumCallback
 
 EPISODE_STEPS = 100  # an episode succeeds when the pole is still up after this many steps
 

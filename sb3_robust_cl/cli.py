@@ -1,0 +1,285 @@
+"""``sb3-robust-cl``: train, evaluate, demo. Errors are one line and exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import yaml
+
+__all__ = ["main"]
+
+PROG = "sb3-robust-cl"
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise CliError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _key_values(values: Sequence[str], flag: str) -> dict[str, Any]:
+    """rl-zoo's ``key:value`` pairs (values parsed as safe Python literals)."""
+    from sb3_robust_cl.config import parse_hyperparam_value
+
+    out = {}
+    for item in values:
+        key, sep, text = item.partition(":")
+        if not sep or not key:
+            raise CliError(f"{flag} expects key:value pairs, got {item!r}")
+        try:
+            out[key] = parse_hyperparam_value(text)
+        except ValueError as error:
+            raise CliError(f"{flag} {item!r}: {error}") from None
+    return out
+
+
+def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[float]]:
+    """``obs=0.5 action=0.2`` (or, with ``many``, ``obs=0,0.25,0.5``) into levels per kind."""
+    from sb3_robust_cl.wrappers import NOISE_KINDS
+
+    out: dict[str, list[float]] = {}
+    for item in values:
+        kind, sep, text = item.partition("=")
+        if not sep:
+            raise CliError(f"--noise expects kind=level, got {item!r} (e.g. obs=0.5)")
+        if kind not in NOISE_KINDS:
+            raise CliError(
+                f"--noise: unknown kind {kind!r} in {item!r}: use {', '.join(NOISE_KINDS)}"
+            )
+        parts = text.split(",") if many else [text]
+        levels = []
+        for part in parts:
+            try:
+                level = float(part)
+            except ValueError:
+                raise CliError(f"--noise {item!r}: {part!r} is not a number") from None
+            if not math.isfinite(level) or level < 0:
+                raise CliError(f"--noise {item!r}: levels must be finite numbers >= 0, got {part}")
+            levels.append(level)
+        out[kind] = levels
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from sb3_robust_cl.config import ALGOS
+
+    parser = _Parser(prog=PROG, description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    train = sub.add_parser("train", help="train from a zoo YAML entry (fixed noise or curriculum)")
+    train.add_argument("--algo", default="ppo", type=str.lower, choices=ALGOS)
+    train.add_argument("--env", help="game id or paper alias, e.g. simple_spread_v3")
+    train.add_argument(
+        "-n", "--n-timesteps", type=int, default=-1, help="agent-steps (default: the entry's)"
+    )
+    train.add_argument("-f", "--log-folder", default="logs")
+    train.add_argument("-tb", "--tensorboard-log", default="")
+    train.add_argument("--seed", type=int, default=None)
+    train.add_argument(
+        "-conf", "--conf-file", default=None, help="zoo YAML (default zoo_configs/<algo>.yml)"
+    )
+    train.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE")
+    train.add_argument("--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE")
+    train.add_argument(
+        "--eval-freq", type=int, default=25_000, help="agent-steps between evaluations; -1 off"
+    )
+    train.add_argument(
+        "--eval-episodes", type=int, default=100, help="game episodes per evaluation"
+    )
+    train.add_argument("--progress", action="store_true", help="progress bar")
+    train.add_argument(
+        "--noise",
+        nargs="+",
+        default=[],
+        metavar="KIND=LEVEL",
+        help="fixed levels: obs=0.5 action=0.2 reward=10",
+    )
+    train.add_argument(
+        "--curriculum",
+        nargs="+",
+        default=None,
+        metavar="KIND",
+        help="run the lookahead curriculum over these kinds",
+    )
+    train.add_argument(
+        "--skip-ahead",
+        action="store_true",
+        default=None,
+        help="SkipAhead after each mastered level",
+    )
+    train.add_argument(
+        "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
+    )
+    train.add_argument("--verbose", type=int, default=1)
+
+    evaluate = sub.add_parser(
+        "evaluate", help="evaluate a saved model over game episodes and noise levels"
+    )
+    evaluate.add_argument("model", help="a saved .zip or a run folder")
+    evaluate.add_argument("--n-episodes", type=int, default=1000)
+    evaluate.add_argument(
+        "--noise",
+        nargs="+",
+        default=[],
+        metavar="KIND=L1,L2",
+        help="obs=0,0.25,0.5 action=0.1 (grid)",
+    )
+    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.add_argument("--n-envs", type=int, default=50, help="game copies stepped at once")
+    group = evaluate.add_mutually_exclusive_group()
+    group.add_argument("--deterministic", dest="deterministic", action="store_true", default=True)
+    group.add_argument("--stochastic", dest="deterministic", action="store_false")
+    evaluate.add_argument("--success-rule", choices=("held", "any", "final"), default=None)
+    evaluate.add_argument("--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE")
+    evaluate.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help="folder for evaluation.csv/.json (default: the run folder)",
+    )
+
+    demo = sub.add_parser("demo", help="a short curriculum on cooperative navigation")
+    demo.add_argument("-f", "--log-folder", default="logs")
+    demo.add_argument("-n", "--n-timesteps", type=int, default=None)
+    return parser
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.config import load_config
+    from sb3_robust_cl.train import train
+
+    if args.resume:
+        args = _resume_args(args)
+    if not args.env:
+        raise CliError("train: --env is required (e.g. --env simple_spread_v3)")
+    noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
+    hyperparams = _key_values(args.hyperparams, "--hyperparams")
+    if args.n_timesteps > 0:
+        hyperparams["n_timesteps"] = args.n_timesteps
+    if noise:
+        hyperparams["noise"] = {**(_entry_noise(args) or {}), **noise}
+    config = load_config(
+        args.algo,
+        args.env,
+        args.conf_file,
+        hyperparams=hyperparams,
+        env_kwargs=_key_values(args.env_kwargs, "--env-kwargs"),
+    )
+    result = train(
+        config,
+        log_folder=args.log_folder,
+        tensorboard_log=args.tensorboard_log or None,
+        seed=args.seed,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        progress=args.progress,
+        curriculum_kinds=args.curriculum,
+        skip_ahead=args.skip_ahead,
+        resume=args.resume,
+        args={k: v for k, v in vars(args).items() if k != "command"},
+        verbose=args.verbose,
+    )
+    _print_result(result)
+    return 130 if result.interrupted else 0
+
+
+def _entry_noise(args: argparse.Namespace) -> dict | None:
+    from sb3_robust_cl.config import default_config_path, read_yaml
+    from sb3_robust_cl.games import get_game
+
+    data = read_yaml(args.conf_file or default_config_path(args.algo))
+    entry = data.get(get_game(args.env).id) or {}
+    return dict(entry.get("noise") or {}) if isinstance(entry, dict) else None
+
+
+def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
+    run_dir = Path(args.resume)
+    files = list(run_dir.glob("*/args.yml"))
+    if not run_dir.is_dir() or len(files) != 1:
+        raise CliError(
+            f"--resume {str(run_dir)!r}: not a run folder (expected one <env>/args.yml inside)"
+        )
+    saved = yaml.safe_load(files[0].read_text()) or {}
+    merged = argparse.Namespace(
+        **{**vars(args), **{k: v for k, v in saved.items() if k in vars(args)}}
+    )
+    merged.resume = str(run_dir)
+    return merged
+
+
+def _print_result(result: Any) -> None:
+    from rich.console import Console
+
+    console = Console()
+    state = "interrupted; saved" if result.interrupted else "done"
+    console.print(f"[bold]{state}[/bold]: model {result.model_path}")
+    if result.mastered is not None:
+        levels = ", ".join(f"{k} {'none' if v is None else v}" for k, v in result.mastered.items())
+        console.print(f"levels mastered: {levels}")
+        console.print(f"curriculum checkpoints and state: {result.run_dir / 'curriculum'}")
+    if result.final_eval:
+        e = result.final_eval
+        console.print(
+            f"final evaluation: success {e['success_mean']:.3f} +- {e['success_std']:.3f} "
+            f"over {e['episodes']} episodes, true return {e['return_mean']:.2f}"
+        )
+    if result.tensorboard_dir:
+        console.print(f"TensorBoard: tensorboard --logdir {result.tensorboard_dir}")
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.evaluate_run import evaluate_run
+
+    levels = parse_noise_levels(args.noise, many=True)
+    if "reward" in levels:
+        raise CliError(
+            "evaluate: reward noise is never applied at evaluation; drop reward=... from --noise"
+        )
+    evaluate_run(
+        args.model,
+        levels,
+        n_episodes=args.n_episodes,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        deterministic=args.deterministic,
+        success_rule=args.success_rule,
+        env_kwargs=_key_values(args.env_kwargs, "--env-kwargs"),
+        output=args.output,
+    )
+    return 0
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.demo import run_demo
+
+    run_demo(args.log_folder, n_timesteps=args.n_timesteps)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        handler = {"train": _run_train, "evaluate": _run_evaluate, "demo": _run_demo}[args.command]
+        return handler(args)
+    except CliError as error:
+        print(str(error), file=sys.stderr)
+        return 2
+    except ValueError as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""``sb3-robust-cl evaluate``: a saved model over a grid of noise levels, as a table, CSV and JSON.
+
+The game and its settings come from the run folder's ``<env>/config.yml``; flags override
+them. Reward noise never acts at evaluation.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_robust_cl.config import build_config
+from sb3_robust_cl.evaluate import evaluate_games
+from sb3_robust_cl.train import build_env
+
+__all__ = ["evaluate_run", "find_run"]
+
+
+def find_run(model: str | Path) -> tuple[Path, Path, dict[str, Any]]:
+    """``(model_zip, run_dir, saved_config)`` for a model ``.zip`` or a run folder."""
+    path = Path(model)
+    if path.is_dir():
+        run_dir = path
+        configs = list(run_dir.glob("*/config.yml"))
+        if len(configs) != 1:
+            raise ValueError(
+                f"{str(path)!r} is not a run folder: expected one <env>/config.yml inside"
+            )
+        zip_path = run_dir / f"{configs[0].parent.name}.zip"
+    elif path.suffix == ".zip" and path.is_file():
+        zip_path = path
+        run_dir = path.parent
+        configs = list(run_dir.glob("*/config.yml"))
+        if len(configs) != 1 and run_dir.name == "curriculum":  # a curriculum checkpoint
+            run_dir = run_dir.parent
+            configs = list(run_dir.glob("*/config.yml"))
+        if len(configs) != 1:
+            raise ValueError(
+                f"no <env>/config.yml beside {str(path)!r}: evaluate a model inside its run folder"
+            )
+    else:
+        raise ValueError(f"model {str(path)!r} not found: pass a saved .zip or a run folder")
+    if not zip_path.is_file():
+        raise ValueError(f"no model {zip_path.name} in {str(run_dir)!r}")
+    saved = yaml.safe_load(configs[0].read_text()) or {}
+    return zip_path, run_dir, saved
+
+
+def evaluate_run(
+    model: str | Path,
+    levels: Mapping[str, Sequence[float]],
+    *,
+    n_episodes: int = 1000,
+    seed: int = 0,
+    n_envs: int = 50,
+    deterministic: bool = True,
+    success_rule: str | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    output: str | Path | None = None,
+    print_table: bool = True,
+) -> list[dict[str, Any]]:
+    """Evaluate ``model`` at every combination of ``levels`` (kinds left out are at 0)."""
+    if n_episodes < 1:
+        raise ValueError(f"--n-episodes must be >= 1, got {n_episodes}")
+    zip_path, run_dir, saved = find_run(model)
+    algo, env = saved.pop("algo"), saved.pop("env")
+    overrides = dict(env_kwargs or {})
+    if success_rule:
+        overrides["success_rule"] = success_rule
+    config = build_config(algo, env, saved, env_kwargs=overrides)
+    model_obj = config.algo_class.load(zip_path, device="cpu")
+    kinds = [k for k in ("obs", "action") if k in levels] or ["obs"]
+    grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
+    stats_path = run_dir / env / "vecnormalize.pkl"
+    rows = []
+    for combo in grid:
+        noise = dict(zip(kinds, combo))
+        venv = build_env(
+            config, seed=seed, evaluation=True, n_envs=min(n_envs, n_episodes), noise=noise
+        )
+        if isinstance(venv, VecNormalize) and stats_path.exists():
+            venv = VecNormalize.load(str(stats_path), venv.venv)
+            venv.training, venv.norm_reward = False, False
+        start = time.perf_counter()
+        stats = evaluate_games(model_obj, venv, n_episodes, deterministic=deterministic)
+        venv.close()
+        rows.append(
+            {
+                **{f"noise_{k}": v for k, v in noise.items()},
+                **stats.summary(),
+                "seconds": round(time.perf_counter() - start, 2),
+            }
+        )
+    out_dir = Path(output) if output else run_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with (out_dir / "evaluation.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    meta = {
+        "model": str(zip_path),
+        "env": env,
+        "algo": algo,
+        "n_episodes": n_episodes,
+        "seed": seed,
+        "deterministic": deterministic,
+        "success_rule": config.env_kwargs.get("success_rule", "held"),
+    }
+    (out_dir / "evaluation.json").write_text(json.dumps({**meta, "rows": rows}, indent=2))
+    if print_table:
+        _print(rows, meta, out_dir)
+    return rows
+
+
+def _print(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{meta['env']} ({meta['algo']}): success rule {meta['success_rule']!r}")
+    noise_cols = [k for k in rows[0] if k.startswith("noise_")]
+    for col in [*noise_cols, "success", "true return", "episodes"]:
+        table.add_column(col, justify="right")
+    for row in rows:
+        table.add_row(
+            *[f"{row[c]:g}" for c in noise_cols],
+            f"{row['success_mean']:.3f} +- {row['success_std']:.3f}",
+            f"{row['return_mean']:.2f} +- {row['return_std']:.2f}",
+            str(row["episodes"]),
+        )
+    console = Console()
+    console.print(table)
+    console.print(f"written: {out_dir / 'evaluation.csv'}, {out_dir / 'evaluation.json'}")

@@ -1,0 +1,141 @@
+"""SB3 callbacks of the plugin: noise levels in TensorBoard, and game-episode evaluation.
+
+Both follow SB3's conventions (``BaseCallback``, ``self.logger.record("ns/key")``,
+``evaluations.npz`` as ``EvalCallback`` writes it).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_robust_cl.evaluate import evaluate_games, good_agent_rows
+from sb3_robust_cl.wrappers import find_noise_wrappers
+
+__all__ = ["GameEvalCallback", "NoiseLoggerCallback"]
+
+
+class NoiseLoggerCallback(BaseCallback):
+    """Log ``noise/<kind>`` (the training env's current levels) and the true game-episode
+    return ``rollout/true_return_mean`` (noise-free, good agents) at every rollout end."""
+
+    def __init__(self, window: int = 100) -> None:
+        super().__init__()
+        self._returns: deque[float] = deque(maxlen=window)
+        self._good: np.ndarray | None = None
+
+    def _on_training_start(self) -> None:
+        self._good = good_agent_rows(self.training_env)
+
+    def _on_step(self) -> bool:
+        dones = self.locals.get("dones")
+        infos = self.locals.get("infos")
+        if dones is None or infos is None or self._good is None:
+            return True
+        ended = [
+            infos[i]["episode"]["r"]
+            for i in np.flatnonzero(dones & self._good)
+            if "episode" in infos[i]
+        ]
+        if ended:
+            self._returns.append(float(np.mean(ended)))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        for wrapper in find_noise_wrappers(self.training_env):
+            self.logger.record(f"noise/{wrapper.noise_kind}", wrapper.std)
+        if self._returns:
+            self.logger.record("rollout/true_return_mean", float(np.mean(self._returns)))
+
+
+class GameEvalCallback(BaseCallback):
+    """Every ``eval_freq`` calls, evaluate ``n_eval_episodes`` game episodes on ``eval_env``.
+
+    Logs ``eval/success_rate``, ``eval/success_std``, ``eval/mean_reward`` (true return) and
+    ``eval/mean_ep_length``; appends to ``log_path/evaluations.npz`` (EvalCallback's layout,
+    with ``successes``) and ``evaluations.csv``; saves ``best_model.zip`` on a new best success.
+    """
+
+    def __init__(
+        self,
+        eval_env: VecEnv,
+        *,
+        eval_freq: int,
+        n_eval_episodes: int = 100,
+        log_path: str | Path | None = None,
+        deterministic: bool = True,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        self.eval_env = eval_env
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.log_path = Path(log_path) if log_path is not None else None
+        self.deterministic = deterministic
+        self.best_success = -np.inf
+        self.records: list[dict[str, Any]] = []
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict[str, Any]:
+        stats = evaluate_games(
+            self.model,
+            self.eval_env,
+            self.n_eval_episodes,
+            deterministic=self.deterministic,
+            train_env=self.training_env,
+        )
+        summary = stats.summary()
+        self.logger.record("eval/success_rate", summary["success_mean"])
+        self.logger.record("eval/success_std", summary["success_std"])
+        self.logger.record("eval/mean_reward", summary["return_mean"])
+        self.logger.record("eval/mean_ep_length", float(np.mean(stats.length)))
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        record = {"timesteps": self.num_timesteps, **summary}
+        self.records.append(record)
+        if self.verbose:
+            print(
+                f"eval at {self.num_timesteps}: success {summary['success_mean']:.3f} "
+                f"+- {summary['success_std']:.3f}, true return {summary['return_mean']:.2f}"
+            )
+        if self.log_path is not None:
+            self._write(stats, record)
+        return record
+
+    def _write(self, stats: Any, record: dict[str, Any]) -> None:
+        self.log_path.mkdir(parents=True, exist_ok=True)
+        npz = self.log_path / "evaluations.npz"
+        previous = dict(np.load(npz)) if npz.exists() else {}
+
+        def stack(key: str, row: np.ndarray) -> np.ndarray:
+            if key in previous and previous[key].shape[1:] == row.shape:
+                return np.concatenate([previous[key], row[None]])
+            return row[None]
+
+        np.savez(
+            npz,
+            timesteps=np.append(previous.get("timesteps", np.array([], int)), self.num_timesteps),
+            results=stack("results", stats.true_return),
+            ep_lengths=stack("ep_lengths", stats.length),
+            successes=stack("successes", stats.success),
+        )
+        path = self.log_path / "evaluations.csv"
+        new = not path.exists()
+        with path.open("a", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(record))
+            if new:
+                writer.writeheader()
+            writer.writerow(record)
+        if record["success_mean"] > self.best_success:
+            self.best_success = record["success_mean"]
+            self.model.save(self.log_path / "best_model.zip")
