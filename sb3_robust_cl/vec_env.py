@@ -70,6 +70,7 @@ class MultiAgentVecEnv(VecEnv):
         super().__init__(num_envs, concat_env.observation_space, action_space)
         self._one_hot = np.eye(ACTION_DIM, dtype=np.float32)
         self._base_seed: int | None = None
+        self._started = False
         self._actions: np.ndarray | None = None
 
     @property
@@ -83,17 +84,22 @@ class MultiAgentVecEnv(VecEnv):
         return [game.unwrapped.world for game in self.games]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Seed the next ``reset``: copy ``c`` gets the ``c``-th child of ``SeedSequence(seed)``."""
+        """Seed the next ``reset``: copy ``c`` gets the ``c``-th child of ``SeedSequence(seed)``.
+        Later resets without a seed continue each copy's stream (SB3's convention)."""
         self._base_seed = None if seed is None else int(seed)
         return [self._base_seed] * self.num_envs
 
-    def _copy_seeds(self) -> list[int]:
+    def _copy_seeds(self) -> list[int | None]:
+        if self._base_seed is None and self._started:
+            return [None] * self.n_copies  # continue each copy's own stream
+        # first reset without a seed: fresh entropy, since SuperSuit's copies are clones
         sequence = np.random.SeedSequence(self._base_seed)
         return [int(s) for s in sequence.generate_state(self.n_copies, dtype=np.uint32)]
 
     def reset(self) -> np.ndarray:
         seeds = self._copy_seeds()
         self._base_seed = None
+        self._started = True
         observations, infos = [], []
         for vec, seed in zip(self.concat_env.vec_envs, seeds):
             obs, info = vec.reset(seed=seed)

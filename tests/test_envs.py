@@ -160,3 +160,10 @@ def test_bad_parameters(kwargs, match):
     n_envs = kwargs.pop("n_envs", 1)
     with pytest.raises(ValueError, match=match):
         sb3_robust_cl.make_vec_env("simple_spread_v3", n_envs, **kwargs)
+
+
+def test_later_resets_continue_the_seeded_streams(spread):
+    a, b = spread(2, seed=21, noise={"obs": 0.3}), spread(2, seed=21, noise={"obs": 0.3})
+    for _ in range(3):
+        assert np.array_equal(a.reset(), b.reset())
+        assert np.array_equal(positions(a), positions(b))

@@ -1,0 +1,67 @@
+"""``sb3-robust-cl demo``: a short lookahead curriculum on cooperative navigation.
+
+A smaller game than the paper's (2 agents, 2 landmarks, 50-step episodes) so that PPO masters
+the noise-free level within minutes on 2 cores; then observation noise rises in steps of
+0.1, with SkipAhead, until a level cannot be mastered within the patience or the budget ends.
+It prints the levels mastered and where the model and TensorBoard logs are.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sb3_robust_cl.config import load_config
+from sb3_robust_cl.evaluate_run import evaluate_run
+from sb3_robust_cl.train import train
+
+__all__ = ["DEMO_TIMESTEPS", "run_demo"]
+
+DEMO_TIMESTEPS = 2_000_000
+
+
+def run_demo(
+    log_folder: str | Path = "logs", *, n_timesteps: int | None = None, seed: int = 0
+) -> None:
+    """Train the demo curriculum into ``log_folder`` and evaluate the result."""
+    steps = int(n_timesteps or DEMO_TIMESTEPS)
+    config = load_config(
+        "ppo",
+        "simple_spread_v3",
+        hyperparams={
+            "n_timesteps": steps,
+            "curriculum": {
+                "kinds": {"obs": {"step": 0.1, "limit": 2.0}},
+                "threshold": 0.9,
+                "skip_ahead": True,
+                "eval_freq": 50_000,
+                "n_eval_episodes": 50,
+                "probe_episodes": 50,
+                "patience": 6,
+            },
+        },
+        env_kwargs={"N": 2, "max_cycles": 50},
+    )
+    log_folder = Path(log_folder)
+    print(
+        f"demo: lookahead curriculum on observation noise, cooperative navigation (N=2), {steps:,} agent-steps"
+    )
+    result = train(
+        config,
+        log_folder=log_folder,
+        tensorboard_log=log_folder / "tensorboard",
+        seed=seed,
+        eval_freq=0,
+        progress=True,
+        curriculum_kinds=["obs"],
+        skip_ahead=True,
+        args={"command": "demo", "n_timesteps": steps, "seed": seed},
+    )
+    mastered = (result.mastered or {}).get("obs")
+    print(
+        f"levels mastered: obs {mastered if mastered is not None else 'none (level 0 not yet mastered)'}"
+    )
+    levels = sorted({0.0, *([mastered] if mastered else []), round((mastered or 0.0) + 0.2, 10)})
+    evaluate_run(result.model_path, {"obs": levels}, n_episodes=100, seed=1)
+    print(f"model: {result.model_path}")
+    print(f"curriculum checkpoints and state: {result.run_dir / 'curriculum'}")
+    print(f"TensorBoard: tensorboard --logdir {result.tensorboard_dir}")

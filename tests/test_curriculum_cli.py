@@ -1,0 +1,173 @@
+"""The curriculum wired into the plugin: real MPE training, levels the env sees, resume."""
+
+import json
+
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback
+from tbparse import SummaryReader
+
+from sb3_robust_cl.cli import main
+
+CONF = """
+simple_spread_v3:
+  n_envs: 4
+  n_timesteps: {steps}
+  policy_kwargs: "dict(net_arch=[8])"
+  n_steps: 25
+  batch_size: 50
+  n_epochs: 1
+  env_kwargs: {{N: 1, max_cycles: 10, success_rule: any}}
+  callback: {callback}
+  curriculum:
+    kinds:
+      obs: {{step: 0.1, limit: 0.3}}
+      action: {{step: 0.5, limit: 1.0}}
+    threshold: 0.05
+    eval_freq: 200
+    n_eval_episodes: 20
+    probe_episodes: 20
+    patience: 2
+"""
+
+
+class InterruptAt(BaseCallback):
+    """Simulates Ctrl-C after ``timesteps`` agent-steps."""
+
+    def __init__(self, timesteps: int) -> None:
+        super().__init__()
+        self.timesteps = timesteps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.timesteps:
+            raise KeyboardInterrupt
+        return True
+
+
+def write_conf(tmp_path, steps=1600, callback="null"):
+    path = tmp_path / "cl.yml"
+    path.write_text(CONF.format(steps=steps, callback=callback))
+    return path
+
+
+def state_of(run):
+    return json.loads((run / "curriculum" / "curriculum_state.json").read_text())
+
+
+def test_curriculum_drives_real_training_envs(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    code = main(
+        [
+            "train",
+            "--env",
+            "simple_spread_v3",
+            "-conf",
+            str(write_conf(tmp_path)),
+            "-f",
+            str(logs),
+            "-tb",
+            str(tmp_path / "tb"),
+            "--curriculum",
+            "obs",
+            "action",
+            "--skip-ahead",
+            "--seed",
+            "0",
+            "--eval-freq",
+            "-1",
+            "--verbose",
+            "0",
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "levels mastered: obs" in out
+    run = logs / "ppo" / "simple_spread_v3_1"
+    state = state_of(run)
+    history = state["schedule"]["state"]["history"]
+    assert history[0]["event"] in ("mastered", "not_mastered")
+    checkpoints = sorted(p.name for p in (run / "curriculum").glob("mastered_obs-*_action-*.zip"))
+    assert checkpoints, "a checkpoint per mastered level set"
+    # the training env really saw the raised levels: TensorBoard's noise/<kind> follows them
+    scalars = SummaryReader(str(tmp_path / "tb" / "simple_spread_v3")).scalars
+    seen_obs = set(scalars[scalars.tag == "noise/obs"].value.round(6))
+    raised = {round(e["levels"]["obs"], 6) for e in history if e["event"] == "raised"}
+    assert raised and raised & seen_obs
+    assert max(seen_obs) <= 0.3 + 1e-9  # the limit holds
+    assert {"curriculum/level/obs", "curriculum/success_rate", "curriculum/stage"} <= set(
+        scalars.tag
+    )
+
+
+def test_interrupted_run_saves_and_resumes_with_the_same_state(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    conf = write_conf(
+        tmp_path, steps=1600, callback="[{test_curriculum_cli.InterruptAt: {timesteps: 700}}]"
+    )
+    args = [
+        "train",
+        "--env",
+        "simple_spread_v3",
+        "-conf",
+        str(conf),
+        "-f",
+        str(logs),
+        "--curriculum",
+        "obs",
+        "action",
+        "--seed",
+        "1",
+        "--eval-freq",
+        "-1",
+        "--verbose",
+        "0",
+    ]
+    assert main(args) == 130  # Ctrl-C: the model is saved, the state is on disk
+    run = logs / "ppo" / "simple_spread_v3_1"
+    assert (run / "simple_spread_v3.zip").is_file()
+    before = state_of(run)
+    # resume without the interrupting callback
+    conf.write_text(
+        conf.read_text().replace("[{test_curriculum_cli.InterruptAt: {timesteps: 700}}]", "null")
+    )
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run), "--verbose", "0"]) == 0
+    after = state_of(run)
+    n_before = len(before["schedule"]["state"]["history"])
+    assert (
+        after["schedule"]["state"]["history"][:n_before] == before["schedule"]["state"]["history"]
+    )
+    assert after["num_timesteps"] > before["num_timesteps"]
+    assert not (logs / "ppo" / "simple_spread_v3_2").exists()  # same folder, no new run
+    from stable_baselines3 import PPO
+
+    trained = PPO.load(run / "simple_spread_v3.zip").num_timesteps
+    assert trained > 700
+    assert trained >= 1600 or after["schedule"]["state"]["done"]  # budget spent, or curriculum over
+
+
+def test_curriculum_without_kinds_is_an_error(tmp_path, capsys):
+    path = tmp_path / "c.yml"
+    path.write_text("simple_spread_v3:\n  n_timesteps: 10\n  curriculum: {threshold: 0.9}\n")
+    assert main(["train", "--env", "cn", "-conf", str(path), "-f", str(tmp_path)]) == 2
+    assert "no kinds" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind, message", [("state", "unknown curriculum kind 'state'")])
+def test_unknown_curriculum_kind(tmp_path, capsys, kind, message):
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                "cn",
+                "-conf",
+                str(write_conf(tmp_path)),
+                "-f",
+                str(tmp_path),
+                "--curriculum",
+                kind,
+            ]
+        )
+        == 2
+    )
+    assert message in capsys.readouterr().err
