@@ -18,6 +18,7 @@ demo: install
 
 test: install-test
 	$(PYTHON) -m ruff check .
+	$(PYTHON) -m ruff format --check .
 	$(PYTHON) -m pytest
 
 test-slow: install-test

@@ -33,7 +33,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_cl_callbacks import LookaheadCurriculumCallback
-from sb3_robust_cl.config import RunConfig
+from sb3_robust_cl.config import RunConfig, suggest
 from sb3_robust_cl.envs import make_vec_env
 from sb3_robust_cl.evaluate import evaluate_games
 from sb3_robust_cl.metrics import GameEvalCallback, NoiseLoggerCallback
@@ -63,6 +63,7 @@ class TrainResult:
     model: BaseAlgorithm
     interrupted: bool = False
     mastered: dict[str, float | None] | None = None
+    mastered_model_path: Path | None = None  # the checkpoint that mastered the final levels
     final_eval: dict[str, Any] = field(default_factory=dict)
     tensorboard_dir: Path | None = None
 
@@ -116,8 +117,6 @@ def curriculum_settings(
     block = dict(config.curriculum or {})
     for key in block:
         if key not in CURRICULUM_KEYS:
-            from sb3_robust_cl.config import suggest
-
             raise ValueError(
                 f"unknown key {key!r} in `curriculum`: {suggest(key, CURRICULUM_KEYS)}"
                 f"use {', '.join(CURRICULUM_KEYS)}"

@@ -1,0 +1,186 @@
+"""The results table of a sweep: one JSON file per finished run, rebuilt into ``results.csv``.
+
+Layout of a sweep folder ``DIR``::
+
+    rows/<run_id>.json   one row per run, written atomically (temporary file + os.replace)
+    results.csv          every row, rebuilt atomically by the sweep's driver only
+    runs/<run_id>/       the run's own folder (rl-zoo layout below it, TensorBoard logs)
+
+A run is *finished* when its row exists with ``status == "ok"``; a row with
+``status == "failed"`` records the error, and the next ``sweep`` retries that run. Every
+writer writes its own file, so concurrent runs never write the same file, and a reader never
+sees half a row. Nested values (levels, evaluations) are JSON text in the CSV; :func:`load_results`
+decodes them.
+
+Example::
+
+    store = ResultsStore("sweeps/smoke")
+    store.write_row({"run_id": "a", "status": "ok"})
+    store.rebuild_csv()
+    df = load_results("sweeps/smoke")
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+__all__ = ["COLUMNS", "JSON_COLUMNS", "ResultsStore", "atomic_write_text", "load_results"]
+
+#: Columns of ``results.csv``, in order.
+COLUMNS = (
+    "run_id",
+    "game",
+    "method",
+    "kinds",
+    "levels",
+    "mastered",
+    "skip_ahead",
+    "seed",
+    "budget",
+    "timesteps",
+    "wall_seconds",
+    "threshold",
+    "success_mean",
+    "success_std",
+    "return_mean",
+    "converged",
+    "evaluations",
+    "status",
+    "error",
+    "run_dir",
+    "tensorboard_dir",
+    "spec",
+)
+#: Columns whose CSV text is JSON (mappings and lists).
+JSON_COLUMNS = ("levels", "mastered", "evaluations", "spec")
+CSV_NAME = "results.csv"
+ROWS_DIR = "rows"
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that readers see the old file or the new one, never a part."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+class ResultsStore:
+    """The results of the sweep in folder ``root``.
+
+    :param root: the sweep folder (``sweep -f DIR``).
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.rows_dir = self.root / ROWS_DIR
+        self.csv_path = self.root / CSV_NAME
+
+    def row_path(self, run_id: str) -> Path:
+        return self.rows_dir / f"{run_id}.json"
+
+    def write_row(self, row: Mapping[str, Any]) -> Path:
+        """Store one run's row (atomic; replaces an earlier row of the same run)."""
+        run_id = row.get("run_id")
+        if not run_id:
+            raise ValueError(f"a results row needs a run_id, got {dict(row)!r}")
+        path = self.row_path(str(run_id))
+        atomic_write_text(path, json.dumps(dict(row), indent=1, sort_keys=True) + "\n")
+        return path
+
+    def read_row(self, run_id: str) -> dict[str, Any] | None:
+        """The stored row of ``run_id``, ``None`` if there is none (or it is unreadable)."""
+        path = self.row_path(run_id)
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+
+    def rows(self) -> list[dict[str, Any]]:
+        """Every stored row, sorted by run id."""
+        if not self.rows_dir.is_dir():
+            return []
+        out = []
+        for path in sorted(self.rows_dir.glob("*.json")):
+            try:
+                out.append(json.loads(path.read_text(encoding="utf-8")))
+            except json.JSONDecodeError:  # not ours: ours are written atomically
+                continue
+        return out
+
+    def finished(self) -> set[str]:
+        """Run ids with a row of status ``ok`` (the ones a re-run skips)."""
+        return {row["run_id"] for row in self.rows() if row.get("status") == "ok"}
+
+    def rebuild_csv(self, rows: Iterable[Mapping[str, Any]] | None = None) -> Path:
+        """Rewrite ``results.csv`` from the rows (atomically). Call from one process only."""
+        rows = self.rows() if rows is None else list(rows)
+        buffer = io.StringIO()
+        extra = sorted({k for row in rows for k in row} - set(COLUMNS))
+        writer = csv.DictWriter(buffer, fieldnames=[*COLUMNS, *extra], extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _cell(k, row.get(k)) for k in (*COLUMNS, *extra)})
+        atomic_write_text(self.csv_path, buffer.getvalue())
+        return self.csv_path
+
+
+def _cell(key: str, value: Any) -> Any:
+    if key in JSON_COLUMNS or isinstance(value, (dict, list)):
+        return json.dumps(value, sort_keys=True)
+    if value is None:
+        return ""
+    return value
+
+
+def load_results(root: str | Path) -> Any:
+    """``root/results.csv`` (or, if missing, the rows) as a pandas DataFrame, JSON decoded.
+
+    :raises ValueError: when ``root`` holds no results.
+    """
+    import pandas as pd
+
+    store = ResultsStore(root)
+    if store.csv_path.is_file():
+        frame = pd.read_csv(store.csv_path, keep_default_na=False, dtype={"error": str})
+        for column in JSON_COLUMNS:
+            if column in frame:
+                frame[column] = [json.loads(v) if v else None for v in frame[column]]
+    else:
+        rows = store.rows()
+        if not rows:
+            raise ValueError(
+                f"no results in {str(root)!r}: expected results.csv or rows/*.json "
+                "(run `sb3-robust-cl sweep SWEEP.yml -f DIR` first)"
+            )
+        frame = pd.DataFrame(rows)
+    if frame.empty:
+        raise ValueError(f"{str(store.csv_path)!r} has no rows")
+    for column in ("success_mean", "success_std", "return_mean", "wall_seconds", "threshold"):
+        if column in frame:
+            frame[column] = pd.to_numeric(frame[column], errors="coerce")
+    for column in ("skip_ahead", "converged"):
+        if column in frame:
+            frame[column] = [_boolean(v) for v in frame[column]]
+    return frame
+
+
+def _boolean(value: Any) -> bool | None:
+    if isinstance(value, bool) or value is None:
+        return value
+    text = str(value).strip().lower()
+    if text in ("true", "1"):
+        return True
+    if text in ("false", "0"):
+        return False
+    return None
