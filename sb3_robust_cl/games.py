@@ -29,16 +29,10 @@ def spread_goal_met(world: Any) -> bool:
     return all(any(_overlap(agent, lm) for agent in world.agents) for lm in world.landmarks)
 
 
-def push_goal_met(world: Any) -> bool:
-    """Keep-away: the good agent overlaps its goal landmark (0.05 + 0.05 = 0.1)."""
-    good = [a for a in world.agents if not a.adversary]
-    return any(_overlap(agent, agent.goal_a) for agent in good)
-
-
-def adversary_goal_met(world: Any) -> bool:
-    """Physical deception: some good agent overlaps the target landmark (0.15 + 0.08 = 0.23)."""
-    good = [a for a in world.agents if not a.adversary]
-    return any(_overlap(agent, agent.goal_a) for agent in good)
+def good_agent_at_goal(world: Any) -> bool:
+    """Keep-away and physical deception: some good agent overlaps its goal landmark
+    (``agent.goal_a``): 0.05 + 0.05 = 0.1 in keep-away, 0.15 + 0.08 = 0.23 in deception."""
+    return any(_overlap(agent, agent.goal_a) for agent in world.agents if not agent.adversary)
 
 
 @dataclass(frozen=True)
@@ -76,7 +70,7 @@ GAMES: dict[str, GameSpec] = {
             module="mpe2.simple_push_v3",
             paper_name="Keep Away",
             aliases=("keep_away", "ka", "simple_push"),
-            goal_met=push_goal_met,
+            goal_met=good_agent_at_goal,
             default_noise_agents="good",
         ),
         GameSpec(
@@ -84,7 +78,7 @@ GAMES: dict[str, GameSpec] = {
             module="mpe2.simple_adversary_v3",
             paper_name="Physical Deception",
             aliases=("physical_deception", "pd", "simple_adversary"),
-            goal_met=adversary_goal_met,
+            goal_met=good_agent_at_goal,
             default_noise_agents="good",
         ),
     )

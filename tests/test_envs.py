@@ -167,3 +167,25 @@ def test_later_resets_continue_the_seeded_streams(spread):
     for _ in range(3):
         assert np.array_equal(a.reset(), b.reset())
         assert np.array_equal(positions(a), positions(b))
+
+
+@pytest.mark.parametrize("game, radius", [("simple_spread_v3", 0.20), ("simple_push_v3", 0.10),
+                                          ("simple_adversary_v3", 0.23)])
+def test_goal_distance_is_the_sum_of_entity_sizes(game, radius):
+    venv = sb3_robust_cl.make_vec_env(game, 1, seed=0)
+    venv.reset()
+    world = venv.worlds[0]
+    spec = sb3_robust_cl.get_game(game)
+    good = [a for a in world.agents if not getattr(a, "adversary", False)]
+    targets = world.landmarks if game == "simple_spread_v3" else [good[0].goal_a]
+
+    def place(offset):
+        for agent in world.agents:
+            agent.state.p_pos = np.array([5.0, 5.0])  # far from everything
+        for agent, target in zip(good, targets):
+            agent.state.p_pos = target.state.p_pos + np.array([offset, 0.0])
+
+    place(radius - 0.005)
+    assert spec.goal_met(world)
+    place(radius + 0.005)
+    assert not spec.goal_met(world)
