@@ -56,6 +56,12 @@ def final_success(model_path: Path, kind: str, level: float, args: argparse.Name
     return rows[0]
 
 
+def _mastered(state: dict, kind: str) -> float | None:
+    from sb3_cl_callbacks import CurriculumSchedule
+
+    return CurriculumSchedule.from_dict(state["schedule"]).mastered.get(kind)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kind", choices=("obs", "action"), required=True)
@@ -69,6 +75,17 @@ def main() -> None:
     parser.add_argument("--patience", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--mode", choices=("all", "curriculum", "baseline"), default="all")
+    parser.add_argument(
+        "--skip",
+        choices=("both", "off", "on"),
+        default="both",
+        help="curriculum runs without/with SkipAhead",
+    )
+    parser.add_argument(
+        "--from-run",
+        default=None,
+        help="record an existing curriculum run folder instead of training it",
+    )
     parser.add_argument("--baseline-levels", type=float, nargs="*", default=None)
     parser.add_argument("--logs", default="/tmp/cl_vs_baseline_logs")
     parser.add_argument("--out", default="docs/results/cl_vs_baseline")

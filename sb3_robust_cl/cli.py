@@ -1,4 +1,4 @@
-"""``sb3-robust-cl``: train, evaluate, demo. Errors are one line and exit code 2."""
+"""``sb3-robust-cl``: train, evaluate, demo, sweep, report. Errors are one line and exit code 2."""
 
 from __future__ import annotations
 
@@ -149,6 +149,17 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="a short curriculum on cooperative navigation")
     demo.add_argument("-f", "--log-folder", default="logs")
     demo.add_argument("-n", "--n-timesteps", type=int, default=None)
+
+    sweep = sub.add_parser("sweep", help="run a grid of baseline and curriculum runs on Ray")
+    sweep.add_argument("sweep_file", metavar="SWEEP.yml", help="e.g. zoo_configs/sweeps/smoke.yml")
+    sweep.add_argument("-f", "--folder", required=True, metavar="DIR", help="results and runs")
+    sweep.add_argument("--address", default=None, help="join this Ray cluster (default: local)")
+    sweep.add_argument("--max-concurrent", type=int, default=None, metavar="N")
+    sweep.add_argument("--dry-run", action="store_true", help="list the runs and their state")
+
+    report = sub.add_parser("report", help="tables and plots from a sweep folder")
+    report.add_argument("folder", metavar="DIR", help="a sweep folder (sweep -f DIR)")
+    report.add_argument("-o", "--output", required=True, metavar="OUT")
     return parser
 
 
@@ -264,11 +275,39 @@ def _run_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_sweep(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.sweep import load_sweep, plan, run_sweep
+
+    sweep = load_sweep(args.sweep_file)
+    if args.dry_run:
+        for run, state in plan(sweep, args.folder):
+            print(f"{state:8} {run.run_id}  ({run.budget} agent-steps)")
+        return 0
+    summary = run_sweep(
+        sweep, args.folder, address=args.address, max_concurrent=args.max_concurrent
+    )
+    return 1 if summary.failed else 0
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.report import write_report
+
+    path = write_report(args.folder, args.output)
+    print(f"written: {path}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        handler = {"train": _run_train, "evaluate": _run_evaluate, "demo": _run_demo}[args.command]
+        handler = {
+            "train": _run_train,
+            "evaluate": _run_evaluate,
+            "demo": _run_demo,
+            "sweep": _run_sweep,
+            "report": _run_report,
+        }[args.command]
         return handler(args)
     except CliError as error:
         print(str(error), file=sys.stderr)

@@ -338,7 +338,7 @@ def build_config(
         truncate=truncate,
         noise_agents=agents,
         curriculum=params.get("curriculum"),
-        raw=dict(params),
+        raw={**params, "env_kwargs": merged_env_kwargs} if merged_env_kwargs else dict(params),
     )
 
 

@@ -29,14 +29,15 @@ def run_demo(
         "simple_spread_v3",
         hyperparams={
             "n_timesteps": steps,
+            "batch_size": 512,  # 16 sub-envs x 128 steps = 4 minibatches
             "curriculum": {
                 "kinds": {"obs": {"step": 0.1, "limit": 2.0}},
                 "threshold": 0.9,
                 "skip_ahead": True,
-                "eval_freq": 50_000,
+                "eval_freq": 40_000,
                 "n_eval_episodes": 50,
                 "probe_episodes": 50,
-                "patience": 6,
+                "patience": 15,
             },
         },
         env_kwargs={"N": 2, "max_cycles": 50},

@@ -95,7 +95,8 @@ class ResultsStore:
         if not run_id:
             raise ValueError(f"a results row needs a run_id, got {dict(row)!r}")
         path = self.row_path(str(run_id))
-        atomic_write_text(path, json.dumps(dict(row), indent=1, sort_keys=True) + "\n")
+        text = json.dumps(dict(row), indent=1, sort_keys=True, default=_plain)
+        atomic_write_text(path, text + "\n")
         return path
 
     def read_row(self, run_id: str) -> dict[str, Any] | None:
@@ -135,9 +136,18 @@ class ResultsStore:
         return self.csv_path
 
 
+def _plain(value: Any) -> Any:
+    """numpy scalars and arrays (and paths) as JSON values."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (Path, tuple, set)):
+        return str(value) if isinstance(value, Path) else list(value)
+    raise TypeError(f"cannot store {type(value).__name__} {value!r} in a results row")
+
+
 def _cell(key: str, value: Any) -> Any:
     if key in JSON_COLUMNS or isinstance(value, (dict, list)):
-        return json.dumps(value, sort_keys=True)
+        return json.dumps(value, sort_keys=True, default=_plain)
     if value is None:
         return ""
     return value

@@ -276,3 +276,15 @@ def test_console_script_is_installed():
         ["sb3-robust-cl", "train", "--env", "nope"], capture_output=True, text=True
     )
     assert result.returncode == 2 and "unknown game 'nope'" in result.stderr
+
+
+def test_saved_config_records_cli_env_kwargs(tmp_path, tiny_conf):
+    logs = tmp_path / "logs"
+    assert main(["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "--eval-freq", "-1",
+                 "--verbose", "0", "--env-kwargs", "N:2", "agent_ids:True"]) == 0
+    run = run_dir_of(logs, "ppo", "simple_spread_v3")
+    import yaml
+
+    saved = yaml.safe_load((run / "simple_spread_v3" / "config.yml").read_text())
+    assert saved["env_kwargs"] == {"max_cycles": 10, "N": 2, "agent_ids": True}
+    assert main(["evaluate", str(run), "--n-episodes", "2"]) == 0  # rebuilt with N=2

@@ -1,0 +1,638 @@
+"""``sb3-robust-cl report DIR -o OUT``: the paper's tables and plots from a sweep's results.
+
+Writes ``OUT/report.md`` and PNG plots beside it (contents in ``docs/sweeps.md``):
+
+- per game and kind, the paper's Table 1 form: success mean +- std at each level for the
+  baseline (trained at that level) and the curriculum (its model evaluated at that level);
+  reward noise as converged yes/no; the highest mastered level per method in bold;
+- two kinds at once: the levels each curriculum run reached, and the (obs, action) success grid;
+- bar plots of the highest mastered level per kind and method with 95% bootstrap confidence
+  intervals over seeds (the mean; the interquartile mean with 4 seeds or more, as rliable);
+- success against noise level per method; curriculum level against timesteps (from
+  ``curriculum_state.json``); training curves read back from TensorBoard logs (tbparse).
+
+Success mean +- std pools the evaluation episodes of every seed (the paper's "0.94 +- 0.2" is
+over episodes); the confidence intervals are over seeds. matplotlib is imported only here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_robust_cl.games import get_game
+from sb3_robust_cl.results import load_results
+
+__all__ = ["PAPER", "bootstrap_ci", "iqm", "write_report"]
+
+KINDS = ("obs", "action", "reward")
+KIND_NAMES = {"obs": "observation mu", "action": "action nu", "reward": "reward epsilon"}
+#: Highest level mastered in the paper (SPEC.md section 5): (baseline, lookahead CL).
+PAPER = {
+    ("simple_spread_v3", "reward"): (9, 47),
+    ("simple_spread_v3", "obs"): (0.5, 1.1),
+    ("simple_spread_v3", "action"): (2.0, 2.2),
+    ("simple_push_v3", "reward"): (40, 43),
+    ("simple_push_v3", "obs"): (0.9, 2.5),
+    ("simple_push_v3", "action"): (2.0, 3.1),
+}
+N_BOOT = 2000
+
+
+# --------------------------------------------------------------------------- statistics
+def iqm(values: Sequence[float]) -> float:
+    """Interquartile mean: the mean of the middle 50% (rliable's aggregate)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    k = int(len(x) * 0.25)
+    return float(x[k : len(x) - k].mean())
+
+
+def point_estimate(values: Sequence[float]) -> float:
+    """IQM with 4 values or more, else the mean."""
+    return iqm(values) if len(values) >= 4 else float(np.mean(values))
+
+
+def bootstrap_ci(
+    values: Sequence[float],
+    statistic: Callable[[Sequence[float]], float] = point_estimate,
+    *,
+    n_boot: int = N_BOOT,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` over ``values`` (resampled with a seeded
+    Generator). One value gives a zero-width interval."""
+    x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan
+    if len(x) == 1:
+        return float(x[0]), float(x[0])
+    rng = np.random.default_rng(seed)
+    samples = rng.choice(x, size=(n_boot, len(x)), replace=True)
+    stats = np.array([statistic(s) for s in samples])
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(stats, [alpha, 1 - alpha])
+    return float(low), float(high)
+
+
+def pooled(evals: Sequence[dict[str, Any]]) -> tuple[float, float, int]:
+    """Success mean and std over the episodes of several evaluations taken together."""
+    episodes = sum(int(e["episodes"]) for e in evals)
+    if episodes == 0:
+        return math.nan, math.nan, 0
+    p = sum(float(e["success_mean"]) * int(e["episodes"]) for e in evals) / episodes
+    return p, math.sqrt(max(p * (1 - p), 0.0)), episodes
+
+
+# --------------------------------------------------------------------------- helpers
+def method_label(row: Any) -> str:
+    if row["method"] == "baseline":
+        return "baseline"
+    return "curriculum + SkipAhead" if row["skip_ahead"] is True else "curriculum"
+
+
+def _fmt(level: float) -> str:
+    return format(float(level), "g")
+
+
+def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _bold(text: str, on: bool) -> str:
+    return f"**{text}**" if on else text
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.]+", "_", text).strip("_")
+
+
+def _evals_at(row: Any, kind_levels: dict[str, float], roles: Sequence[str]) -> list[dict]:
+    """Evaluations of ``row`` at exactly these levels (obs/action; others at 0)."""
+    want = {"obs": 0.0, "action": 0.0, **kind_levels}
+    return [
+        e
+        for e in row["evaluations"] or []
+        if e.get("role") in roles
+        and math.isclose(e["noise_obs"], want["obs"], abs_tol=1e-9)
+        and math.isclose(e["noise_action"], want["action"], abs_tol=1e-9)
+    ]
+
+
+def _cell(evals: Sequence[dict[str, Any]], n_seeds: int) -> tuple[str, float]:
+    p, sd, _ = pooled(evals)
+    if math.isnan(p):
+        return "", math.nan
+    seeds = f" (n={n_seeds})" if n_seeds > 1 else ""
+    return f"{p:.2f} +- {sd:.2f}{seeds}", p
+
+
+def _yes_no(flags: Sequence[bool]) -> tuple[str, bool]:
+    if not flags:
+        return "", False
+    yes = sum(bool(f) for f in flags)
+    passed = yes * 2 >= len(flags) and yes > 0
+    text = "yes" if passed else "no"
+    return (f"{text} ({yes}/{len(flags)})" if len(flags) > 1 else text), passed
+
+
+def highest_mastered(group: Any, kind: str) -> dict[int, float]:
+    """Per seed, the highest level of ``kind`` mastered (0 when none was)."""
+    out: dict[int, float] = {}
+    for seed, runs in group.groupby("seed"):
+        if (runs["method"] == "baseline").all():
+            levels = [r["levels"][kind] for _, r in runs.iterrows() if r["converged"]]
+            out[int(seed)] = max(levels, default=0.0)
+        else:
+            values = [(r["mastered"] or {}).get(kind) for _, r in runs.iterrows()]
+            out[int(seed)] = max((v for v in values if v is not None), default=0.0)
+    return out
+
+
+# --------------------------------------------------------------------------- the report
+class _Report:
+    def __init__(self, root: Path, out: Path) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        self.plt = plt
+        self.root, self.out = root, out
+        frame = load_results(root)
+        self.all = frame
+        self.ok = frame[frame["status"] == "ok"].copy()
+        self.ok["label"] = [method_label(r) for _, r in self.ok.iterrows()]
+        self.lines: list[str] = []
+        self.plots: list[str] = []
+
+    # ------------------------------------------------------------------ assembly
+    def write(self) -> Path:
+        name = self._sweep_name()
+        frame, ok = self.all, self.ok
+        self.lines += [
+            f"# Sweep report: {name}",
+            "",
+            f"Results: `{self.root}`. Runs: {len(frame)} ({len(ok)} ok, "
+            f"{len(frame) - len(ok)} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
+            f" Mastered: success >= {self._threshold():g}. Wall time of all runs: "
+            f"{_duration(frame['wall_seconds'].sum())} (summed over runs).",
+            "",
+            "Success is mean +- std over the evaluation episodes of all seeds together; "
+            "baseline cells are runs trained at that level, curriculum cells are the curriculum's "
+            "model (the checkpoint that mastered its levels) evaluated at that level. "
+            "Reward noise never acts at evaluation: a reward level is *converged* when the "
+            "noise-free evaluation succeeds. Bold: the highest level each method masters.",
+            "",
+        ]
+        budgets = ok.groupby("label")["budget"].agg(["min", "max"])
+        if len(budgets):
+            self.lines.append(
+                "Budgets (agent-steps per run): "
+                + "; ".join(
+                    f"{label} {_range(r['min'], r['max'])}" for label, r in budgets.iterrows()
+                )
+                + "."
+            )
+            self.lines.append("")
+        for game in sorted(ok["game"].unique()):
+            self._game(game)
+        self._failures()
+        path = self.out / "report.md"
+        path.write_text("\n".join(self.lines).rstrip() + "\n")
+        return path
+
+    def _sweep_name(self) -> str:
+        import yaml
+
+        sweep = self.root / "sweep.yml"
+        if sweep.is_file():
+            data = yaml.safe_load(sweep.read_text()) or {}
+            if isinstance(data, dict) and data.get("name"):
+                return str(data["name"])
+        return self.root.name
+
+    def _threshold(self) -> float:
+        values = self.all["threshold"].dropna()
+        return float(values.iloc[0]) if len(values) else 0.9
+
+    def _game(self, game: str) -> None:
+        spec = get_game(game)
+        runs = self.ok[self.ok["game"] == game]
+        self.lines += [f"## {spec.paper_name} (`{game}`)", ""]
+        single = [k for k in KINDS if (runs["kinds"] == k).any()]
+        for kind in single:
+            self._single_kind(game, kind, runs[runs["kinds"] == kind])
+        if single:
+            self._bar_plot(game, runs, single)
+        pairs = sorted({k for k in runs["kinds"] if "+" in k})
+        if pairs:
+            self.lines += ["### Two kinds at once", ""]
+            for kinds in pairs:
+                self._pair(game, kinds, runs[runs["kinds"] == kinds])
+        self._curriculum_plots(game, runs)
+        self._training_curves(game, runs)
+
+    # ------------------------------------------------------------------ single kinds
+    def _single_kind(self, game: str, kind: str, runs: Any) -> None:
+        threshold = self._threshold()
+        labels = sorted(runs["label"].unique(), key=_label_order)
+        levels = set()
+        for _, row in runs.iterrows():
+            if row["method"] == "baseline":
+                levels.add(round(row["levels"][kind], 10))
+            elif kind == "reward":
+                mastered = (row["mastered"] or {}).get("reward")
+                if mastered is not None:
+                    levels.add(round(mastered, 10))
+            else:
+                levels.update(
+                    round(e[f"noise_{kind}"], 10)
+                    for e in row["evaluations"] or []
+                    if e.get("role") in ("grid", "mastered")
+                )
+        levels = sorted(levels)
+        cells: dict[str, list[tuple[str, bool]]] = {}
+        for label in labels:
+            group = runs[runs["label"] == label]
+            column = []
+            for level in levels:
+                column.append(self._level_cell(group, kind, level, threshold))
+            cells[label] = column
+        best = {
+            label: max((lv for lv, (_, m) in zip(levels, col) if m), default=None)
+            for label, col in cells.items()
+        }
+        rows = []
+        for i, level in enumerate(levels):
+            row = [_fmt(level)]
+            for label in labels:
+                text, mastered = cells[label][i]
+                row.append(_bold(text, mastered and best[label] == level) if text else "")
+            rows.append(row)
+        mastered_row = ["highest mastered per seed"]
+        for label in labels:
+            per_seed = highest_mastered(runs[runs["label"] == label], kind)
+            mastered_row.append(", ".join(_fmt(v) for v in per_seed.values()))
+        rows.append(mastered_row)
+        self.lines += [
+            f"### {KIND_NAMES[kind]}",
+            "",
+            _table([f"{kind} level", *labels], rows),
+            "",
+        ]
+        paper = PAPER.get((game, kind))
+        ours = ", ".join(
+            f"{label} {'none' if best[label] is None else _fmt(best[label])}" for label in labels
+        )
+        line = f"Highest mastered here: {ours}."
+        if paper:
+            line += (
+                f" Paper (MADDPG-family learner): baseline {paper[0]:g}, lookahead CL {paper[1]:g}."
+            )
+        self.lines += [line, ""]
+        if kind != "reward":
+            self._success_plot(game, kind, runs, labels)
+
+    def _level_cell(self, group: Any, kind: str, level: float, threshold: float) -> tuple:
+        if group.empty:
+            return "", False
+        if group["method"].iloc[0] == "baseline":
+            at = group[[math.isclose(r[kind], level, abs_tol=1e-9) for r in group["levels"]]]
+            if at.empty:
+                return "", False
+            if kind == "reward":
+                return _yes_no(list(at["converged"]))
+            evals = [e for _, r in at.iterrows() for e in _evals_at(r, {kind: level}, ["fixed"])]
+            text, p = _cell(evals, len(at))
+            return text, bool(p >= threshold)
+        if kind == "reward":
+            flags = [
+                ((r["mastered"] or {}).get("reward") or -1) >= level for _, r in group.iterrows()
+            ]
+            return _yes_no(flags)
+        evals = []
+        for _, r in group.iterrows():  # the grid evaluation, else the one at the mastered level
+            evals += _evals_at(r, {kind: level}, ["grid"]) or _evals_at(
+                r, {kind: level}, ["mastered"]
+            )
+        text, p = _cell(evals, len(group))
+        return text, bool(p >= threshold)
+
+    # ------------------------------------------------------------------ pairs
+    def _pair(self, game: str, kinds: str, runs: Any) -> None:
+        threshold = self._threshold()
+        names = kinds.split("+")
+        self.lines += [f"#### {' + '.join(KIND_NAMES[k] for k in names)}", ""]
+        curriculum = runs[runs["method"] == "curriculum"]
+        if len(curriculum):
+            rows = []
+            for _, r in curriculum.sort_values(["label", "seed"]).iterrows():
+                mastered = r["mastered"] or {}
+                rows.append(
+                    [
+                        r["label"],
+                        str(r["seed"]),
+                        *["none" if mastered.get(k) is None else _fmt(mastered[k]) for k in names],
+                        f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
+                        f"{int(r['timesteps']):,}",
+                    ]
+                )
+            self.lines += [
+                "Levels the curriculum reached (one model robust to both):",
+                "",
+                _table(
+                    [
+                        "method",
+                        "seed",
+                        *[f"{k} reached" for k in names],
+                        "success at the reached levels",
+                        "agent-steps",
+                    ],
+                    rows,
+                ),
+                "",
+            ]
+        if set(names) == {"obs", "action"}:
+            for label in sorted(runs["label"].unique(), key=_label_order):
+                group = runs[runs["label"] == label]
+                role = ["fixed"] if label == "baseline" else ["grid"]
+                grid: dict[tuple[float, float], list[dict]] = {}
+                for _, r in group.iterrows():
+                    for e in r["evaluations"] or []:
+                        if e.get("role") in role:
+                            key = (round(e["noise_obs"], 10), round(e["noise_action"], 10))
+                            grid.setdefault(key, []).append(e)
+                if grid:
+                    self._grid(game, label, grid, threshold, len(group["seed"].unique()))
+        elif runs["method"].eq("baseline").any():
+            base = runs[runs["method"] == "baseline"]
+            rows = []
+            for _, r in base.sort_values("seed").iterrows():
+                rows.append(
+                    [
+                        *[_fmt(r["levels"][k]) for k in names],
+                        str(r["seed"]),
+                        f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
+                        "yes" if r["converged"] else "no",
+                    ]
+                )
+            self.lines += [
+                "Baseline trained at both levels:",
+                "",
+                _table([*names, "seed", "success", "mastered"], rows),
+                "",
+            ]
+
+    def _grid(
+        self,
+        game: str,
+        label: str,
+        grid: dict[tuple[float, float], list[dict]],
+        threshold: float,
+        n_seeds: int,
+    ) -> None:
+        obs = sorted({k[0] for k in grid})
+        action = sorted({k[1] for k in grid})
+        values = np.full((len(obs), len(action)), np.nan)
+        rows = []
+        for i, o in enumerate(obs):
+            row = [_fmt(o)]
+            for j, a in enumerate(action):
+                p, _, _ = pooled(grid.get((o, a), []))
+                values[i, j] = p
+                row.append("" if math.isnan(p) else _bold(f"{p:.2f}", p >= threshold))
+            rows.append(row)
+        self.lines += [
+            f"(obs, action) success grid, {label} ({n_seeds} seed(s); bold: >= {threshold:g}):",
+            "",
+            _table(["obs \\ action", *map(_fmt, action)], rows),
+            "",
+        ]
+        plt = self.plt
+        fig, ax = plt.subplots(figsize=(1.2 + 0.8 * len(action), 1.0 + 0.6 * len(obs)))
+        image = ax.imshow(values, vmin=0, vmax=1, cmap="viridis", origin="lower", aspect="auto")
+        ax.set_xticks(range(len(action)), [_fmt(a) for a in action])
+        ax.set_yticks(range(len(obs)), [_fmt(o) for o in obs])
+        ax.set_xlabel("action noise nu")
+        ax.set_ylabel("observation noise mu")
+        for i in range(len(obs)):
+            for j in range(len(action)):
+                if not math.isnan(values[i, j]):
+                    ax.text(j, i, f"{values[i, j]:.2f}", ha="center", va="center", color="w")
+        ax.set_title(f"{game}: success, {label}")
+        fig.colorbar(image, ax=ax)
+        self._save(fig, f"{game}_grid_obs_action_{_slug(label)}.png", f"{label} grid")
+
+    # ------------------------------------------------------------------ plots
+    def _save(self, fig: Any, name: str, caption: str) -> None:
+        fig.tight_layout()
+        fig.savefig(self.out / name, dpi=90)
+        self.plt.close(fig)
+        self.plots.append(name)
+        self.lines += [f"![{caption}]({name})", ""]
+
+    def _bar_plot(self, game: str, runs: Any, kinds: Sequence[str]) -> None:
+        plt = self.plt
+        fig, axes = plt.subplots(1, len(kinds), figsize=(3.6 * len(kinds), 3.2), squeeze=False)
+        rows = []
+        for ax, kind in zip(axes[0], kinds):
+            group = runs[runs["kinds"] == kind]
+            labels = sorted(group["label"].unique(), key=_label_order)
+            for i, label in enumerate(labels):
+                values = list(highest_mastered(group[group["label"] == label], kind).values())
+                centre = point_estimate(values)
+                low, high = bootstrap_ci(values)
+                ax.bar(i, centre, color=f"C{i}")
+                ax.errorbar(i, centre, yerr=[[centre - low], [high - centre]], color="k", capsize=4)
+                stat = "IQM" if len(values) >= 4 else "mean"
+                rows.append(
+                    [
+                        KIND_NAMES[kind],
+                        label,
+                        f"{centre:g} ({stat})",
+                        f"[{low:g}, {high:g}]",
+                        str(len(values)),
+                    ]
+                )
+            ax.set_xticks(range(len(labels)), [lb.replace(" + ", "\n+ ") for lb in labels])
+            ax.set_title(KIND_NAMES[kind])
+            ax.set_ylabel("highest mastered level")
+        fig.suptitle(f"{game}: highest mastered level, 95% bootstrap CI over seeds")
+        self.lines += [
+            "### Highest mastered level",
+            "",
+            _table(["noise", "method", "level", "95% CI over seeds", "seeds"], rows),
+            "",
+        ]
+        self._save(fig, f"{game}_highest_mastered.png", "highest mastered level")
+
+    def _success_plot(self, game: str, kind: str, runs: Any, labels: Sequence[str]) -> None:
+        plt = self.plt
+        fig, ax = plt.subplots(figsize=(5, 3.4))
+        for i, label in enumerate(labels):
+            group = runs[runs["label"] == label]
+            role = "fixed" if label == "baseline" else "grid"
+            by_level: dict[float, list[float]] = {}
+            for _, r in group.iterrows():
+                for e in r["evaluations"] or []:
+                    other = "action" if kind == "obs" else "obs"
+                    if e.get("role") == role and e[f"noise_{other}"] == 0:
+                        by_level.setdefault(round(e[f"noise_{kind}"], 10), []).append(
+                            e["success_mean"]
+                        )
+            if not by_level:
+                continue
+            xs = sorted(by_level)
+            ys = [float(np.mean(by_level[x])) for x in xs]
+            cis = [bootstrap_ci(by_level[x], np.mean) for x in xs]
+            ax.errorbar(
+                xs,
+                ys,
+                yerr=[[y - c[0] for y, c in zip(ys, cis)], [c[1] - y for y, c in zip(ys, cis)]],
+                marker="o",
+                capsize=3,
+                label=label,
+                color=f"C{i}",
+            )
+        ax.axhline(self._threshold(), color="grey", linestyle=":", label="threshold")
+        ax.set_xlabel(f"{KIND_NAMES[kind]} (evaluation level)")
+        ax.set_ylabel("success rate")
+        ax.set_ylim(-0.02, 1.02)
+        ax.legend(fontsize="small")
+        ax.set_title(f"{game}: success against {kind} noise")
+        self._save(fig, f"{game}_{kind}_success.png", f"success against {kind} noise")
+
+    def _curriculum_plots(self, game: str, runs: Any) -> None:
+        curriculum = runs[runs["method"] == "curriculum"]
+        if curriculum.empty:
+            return
+        plt = self.plt
+        added = False
+        for (kinds, label), group in curriculum.groupby(["kinds", "label"]):
+            names = kinds.split("+")
+            fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3), squeeze=False)
+            drawn = False
+            for _, r in group.sort_values("seed").iterrows():
+                history = _history(self.root / r["run_dir"])
+                if not history:
+                    continue
+                for ax, kind in zip(axes[0], names):
+                    points = [(0, history[0]["levels"].get(kind, 0.0))]
+                    points += [(h["timesteps"], h["levels"].get(kind, 0.0)) for h in history]
+                    xs, ys = zip(*points)
+                    ax.step(xs, ys, where="post", label=f"seed {r['seed']}")
+                    drawn = True
+            if not drawn:
+                plt.close(fig)
+                continue
+            for ax, kind in zip(axes[0], names):
+                ax.set_xlabel("agent-steps")
+                ax.set_ylabel(f"{kind} level")
+                ax.legend(fontsize="small")
+            fig.suptitle(f"{game}: curriculum level against timesteps, {kinds} ({label})")
+            if not added:
+                self.lines += ["### Curriculum level against timesteps", ""]
+                added = True
+            self._save(
+                fig, f"{game}_curriculum_{_slug(kinds)}_{_slug(label)}.png", f"{kinds} {label}"
+            )
+
+    def _training_curves(self, game: str, runs: Any) -> None:
+        from tbparse import SummaryReader
+
+        plt = self.plt
+        added = False
+        for kinds, group in runs.groupby("kinds"):
+            fig, ax = plt.subplots(figsize=(5.5, 3.4))
+            legend: dict[str, int] = {}
+            for _, r in group.sort_values(["label", "seed"]).iterrows():
+                tb = self.root / r["tensorboard_dir"] if r["tensorboard_dir"] else None
+                if tb is None or not tb.is_dir():
+                    continue
+                scalars = SummaryReader(str(tb)).scalars
+                curve = scalars[scalars["tag"] == "rollout/success_rate"]
+                if curve.empty:
+                    continue
+                name = r["label"]
+                if r["method"] == "baseline":
+                    name += " " + ", ".join(f"{k}={_fmt(v)}" for k, v in r["levels"].items())
+                first = name not in legend
+                color = legend.setdefault(name, len(legend))
+                ax.plot(
+                    curve["step"],
+                    curve["value"],
+                    color=f"C{color % 10}",
+                    alpha=0.8,
+                    label=name if first else None,
+                )
+            if not legend:
+                plt.close(fig)
+                continue
+            ax.set_xlabel("agent-steps")
+            ax.set_ylabel("rollout/success_rate")
+            ax.set_ylim(-0.02, 1.02)
+            ax.legend(fontsize="x-small")
+            ax.set_title(f"{game}: training success, {kinds} (TensorBoard)")
+            if not added:
+                self.lines += ["### Training curves (TensorBoard, `rollout/success_rate`)", ""]
+                added = True
+            self._save(fig, f"{game}_training_{_slug(kinds)}.png", f"training {kinds}")
+
+    def _failures(self) -> None:
+        failed = self.all[self.all["status"] != "ok"]
+        if failed.empty:
+            return
+        rows = [[r["run_id"], str(r["error"]).replace("|", "/")] for _, r in failed.iterrows()]
+        self.lines += [
+            "## Failed runs",
+            "",
+            "Re-running the same `sweep` command retries them.",
+            "",
+            _table(["run", "error"], rows),
+            "",
+        ]
+
+
+def _label_order(label: str) -> tuple[int, str]:
+    return (0 if label == "baseline" else 1, label)
+
+
+def _range(low: Any, high: Any) -> str:
+    return f"{int(low):,}" if low == high else f"{int(low):,}-{int(high):,}"
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _history(run_dir: Path) -> list[dict[str, Any]]:
+    path = run_dir / "curriculum" / "curriculum_state.json"
+    if not path.is_file():
+        return []
+    state = json.loads(path.read_text())
+    return list(state.get("schedule", {}).get("state", {}).get("history", []))
+
+
+def write_report(root: str | Path, out: str | Path) -> Path:
+    """Write ``out/report.md`` and its PNG plots from the sweep folder ``root``.
+
+    :raises ValueError: when ``root`` holds no results.
+    """
+    root, out = Path(root), Path(out)
+    if not root.is_dir():
+        raise ValueError(f"sweep folder {str(root)!r} not found")
+    out.mkdir(parents=True, exist_ok=True)
+    return _Report(root, out).write()

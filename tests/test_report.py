@@ -1,0 +1,100 @@
+"""`report`: the paper's tables and PNG plots from the smoke sweep's results."""
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sb3_robust_cl.cli import main
+from sb3_robust_cl.report import bootstrap_ci, iqm, point_estimate, pooled, write_report
+from sb3_robust_cl.results import ResultsStore, load_results
+from sb3_robust_cl.sweep import execute_run, load_sweep
+
+SMOKE = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps" / "smoke.yml"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def smoke_results(tmp_path_factory):
+    """The smoke sweep's runs, executed in this process (Ray's part is tested in test_sweep)."""
+    root = tmp_path_factory.mktemp("smoke")
+    for run in load_sweep(SMOKE).runs:
+        row = execute_run(run, root)
+        assert row["status"] == "ok", row["error"]
+    ResultsStore(root).rebuild_csv()
+    shutil.copy(SMOKE, root / "sweep.yml")
+    return root
+
+
+def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
+    out = tmp_path / "report"
+    path = write_report(smoke_results, out)
+    text = path.read_text()
+    assert text.startswith("# Sweep report: smoke")
+    # Table 1 form per kind: levels as rows, one column per method
+    assert "### observation mu" in text
+    assert "| obs level | baseline | curriculum + SkipAhead |" in text
+    assert "### reward epsilon" in text
+    assert "| reward level | baseline | curriculum |" in text
+    reward_table = text.split("### reward epsilon")[1].split("###")[0]
+    assert "yes" in reward_table or "no" in reward_table  # reward: converged yes/no
+    assert " +- " in text.split("### observation mu")[1].split("###")[0]
+    assert "**" in text  # the highest mastered level per method is bold
+    assert "Paper (MADDPG-family learner): baseline 0.5, lookahead CL 1.1." in text
+    # two kinds, the (obs, action) grid, bar plot table with CIs over seeds
+    assert "#### observation mu + action nu" in text
+    assert "(obs, action) success grid" in text
+    assert "| obs \\ action | 0 | 0.5 |" in text
+    assert "95% CI over seeds" in text
+    images = [line.split("(")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]
+    expected = {
+        "simple_spread_v3_highest_mastered.png",
+        "simple_spread_v3_obs_success.png",
+        "simple_spread_v3_grid_obs_action_curriculum_SkipAhead.png",
+        "simple_spread_v3_curriculum_obs_curriculum_SkipAhead.png",
+        "simple_spread_v3_curriculum_reward_curriculum.png",
+        "simple_spread_v3_training_obs.png",
+    }
+    assert expected <= set(images)
+    for name in images:
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG) and len(data) > 2000, name
+    assert sorted(p.name for p in out.glob("*.png")) == sorted(images)
+
+
+def test_report_cli_and_failed_runs(smoke_results, tmp_path, capsys):
+    root = tmp_path / "sweep"
+    shutil.copytree(smoke_results, root, ignore=shutil.ignore_patterns("runs"))
+    store = ResultsStore(root)
+    failed = dict(store.read_row("simple_spread_v3-baseline-obs0-seed0"))
+    failed.update(run_id="x-failed", status="failed", error="RuntimeError: boom | bang")
+    store.write_row(failed)
+    store.rebuild_csv()
+    assert len(load_results(root)) == 8
+    # without run folders (moved results): tables still, no curriculum/TensorBoard plots
+    assert main(["report", str(root), "-o", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "## Failed runs" in text and "x-failed" in text and "boom / bang" in text
+    assert "Runs: 8 (7 ok, 1 failed)" in text
+    assert main(["report", str(tmp_path / "missing"), "-o", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "not found" in err
+
+
+def test_bootstrap_and_aggregates_are_seeded_and_exact():
+    assert iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(3.5)  # middle 50%: 2, 3, 4, 5
+    assert point_estimate([1.0, 2.0, 6.0]) == pytest.approx(3.0)  # mean below 4 seeds
+    assert point_estimate([1.0, 2.0, 3.0, 100.0]) == pytest.approx(2.5)  # IQM from 4 seeds
+    values = [0.5, 0.6, 0.9, 1.1, 0.7]
+    low, high = bootstrap_ci(values)
+    assert (low, high) == bootstrap_ci(values)  # seeded Generator
+    assert low <= point_estimate(values) <= high
+    assert min(values) <= low and high <= max(values)
+    assert bootstrap_ci([0.4]) == (0.4, 0.4)
+    assert all(math.isnan(v) for v in bootstrap_ci([]))
+    p, sd, n = pooled(
+        [{"success_mean": 1.0, "episodes": 30}, {"success_mean": 0.5, "episodes": 10}]
+    )
+    assert (p, n) == (pytest.approx(0.875), 40) and sd == pytest.approx(np.sqrt(0.875 * 0.125))

@@ -1,0 +1,234 @@
+"""Sweeps on a real local Ray: the smoke grid end to end, kill and resume, failures, bad files."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sb3_robust_cl.cli import main
+from sb3_robust_cl.results import ResultsStore, load_results
+from sb3_robust_cl.sweep import check_configs, load_sweep, parse_sweep, plan, run_sweep
+
+ray = pytest.importorskip("ray")
+
+SWEEPS = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps"
+SMOKE = SWEEPS / "smoke.yml"
+
+
+class Quiet:
+    def __init__(self):
+        self.lines = []
+
+    def print(self, text, *args, **kwargs):
+        self.lines.append(str(text))
+
+
+@pytest.fixture(scope="module")
+def ray_address():
+    """One local Ray for the whole module (start-up is ~10 s); 2 CPUs at most."""
+    context = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield context.address_info["address"]
+    ray.shutdown()
+
+
+def test_smoke_sweep_end_to_end_then_rerun_skips_everything(ray_address, tmp_path):
+    sweep = load_sweep(SMOKE)
+    ids = [run.run_id for run in sweep.runs]
+    assert len(ids) == len(set(ids)) == 7
+    summary = run_sweep(sweep, tmp_path, console=Quiet())
+    assert (summary.ok, summary.failed, summary.skipped) == (7, 0, 0)
+
+    frame = load_results(tmp_path)
+    assert sorted(frame["run_id"]) == sorted(ids)
+    assert set(frame["status"]) == {"ok"}
+    for _, row in frame.iterrows():
+        run_dir = tmp_path / row["run_dir"]
+        assert (run_dir / "simple_spread_v3.zip").is_file()
+        assert (run_dir / "simple_spread_v3" / "config.yml").is_file()
+        assert (tmp_path / row["tensorboard_dir"]).is_dir()
+        assert row["timesteps"] > 0 and row["wall_seconds"] > 0
+        assert row["evaluations"], row["run_id"]
+        assert row["evaluations"][0]["episodes"] == 50
+    by_id = frame.set_index("run_id")
+    # baseline: evaluated at its fixed level; reward noise is evaluated noise-free
+    obs = by_id.loc["simple_spread_v3-baseline-obs0.2-seed0"]
+    assert obs["levels"] == {"obs": 0.2} and obs["evaluations"][0]["noise_obs"] == 0.2
+    reward = by_id.loc["simple_spread_v3-baseline-reward5-seed0"]
+    assert reward["evaluations"][0]["noise_obs"] == 0.0
+    assert reward["budget"] == 300
+    # curriculum: mastered levels recorded, evaluated there and on the (obs, action) grid
+    pair = by_id.loc["simple_spread_v3-curriculum-obs+action-skip-seed0"]
+    assert set(pair["mastered"]) == {"obs", "action"} and pair["budget"] == 400
+    grid = [e for e in pair["evaluations"] if e["role"] == "grid"]
+    assert {(e["noise_obs"], e["noise_action"]) for e in grid} == {
+        (0.0, 0.0),
+        (0.0, 0.5),
+        (0.2, 0.0),
+        (0.2, 0.5),
+    }
+    config = yaml.safe_load(
+        (tmp_path / pair["run_dir"] / "simple_spread_v3" / "config.yml").read_text()
+    )
+    assert config["env_kwargs"]["N"] == 1  # the sweep's overrides are in the run's config
+    assert config["curriculum"]["skip_ahead"] is True
+
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "rows").iterdir()}
+    again = run_sweep(sweep, tmp_path, console=Quiet())
+    assert (again.ok, again.failed, again.skipped) == (0, 0, 7)
+    assert mtimes == {p.name: p.stat().st_mtime_ns for p in (tmp_path / "rows").iterdir()}
+
+
+def test_kill_mid_sweep_and_resume_repeats_and_loses_nothing(ray_address, tmp_path):
+    """SIGKILL the `sweep` CLI (joined to the module's Ray with --address) once rows exist."""
+    command = [
+        sys.executable,
+        "-m",
+        "sb3_robust_cl.cli",
+        "sweep",
+        str(SMOKE),
+        "-f",
+        str(tmp_path),
+        "--address",
+        ray_address,
+        "--max-concurrent",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    rows = tmp_path / "rows"
+    deadline = time.monotonic() + 90
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if rows.is_dir() and len(list(rows.glob("*.json"))) >= 2:
+                break
+            time.sleep(0.05)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    time.sleep(2)  # Ray stops the dead driver's task
+    before = {p.name: p.stat().st_mtime_ns for p in rows.glob("*.json")}
+    assert 2 <= len(before) < 7, f"kill came too late or too early: {sorted(before)}"
+
+    summary = run_sweep(load_sweep(SMOKE), tmp_path, console=Quiet())
+    assert summary.skipped == len(before)
+    assert summary.ok == 7 - len(before) and summary.failed == 0
+    after = {p.name: p.stat().st_mtime_ns for p in rows.glob("*.json")}
+    assert len(after) == 7
+    assert all(after[name] == mtime for name, mtime in before.items())
+    frame = load_results(tmp_path)
+    assert sorted(frame["run_id"]) == sorted(r.run_id for r in load_sweep(SMOKE).runs)
+    assert frame["run_id"].is_unique and set(frame["status"]) == {"ok"}
+    # every run folder is the run's own, however many attempts it took
+    assert all(p.name == "simple_spread_v3_1" for p in tmp_path.glob("runs/*/ppo/*"))
+
+
+def test_failed_run_is_recorded_does_not_stop_others_and_is_retried(ray_address, tmp_path):
+    data = {
+        "games": {"simple_spread_v3": None, "simple_push_v3": {"hyperparams": {"batch_size": 1}}},
+        "seeds": [0],
+        "budget": 64,
+        "eval_episodes": 4,
+        "env_kwargs": {"max_cycles": 10},
+        "hyperparams": {"n_envs": 1, "policy_kwargs": "dict(net_arch=[8])", "n_steps": 16},
+        "methods": {"baseline": {"levels": {"obs": [0.1]}}},
+    }
+    sweep = parse_sweep(data)
+    summary = run_sweep(sweep, tmp_path, console=Quiet())
+    assert (summary.ok, summary.failed) == (1, 1)
+    frame = load_results(tmp_path).set_index("run_id")
+    failed = frame.loc["simple_push_v3-baseline-obs0.1-seed0"]
+    assert failed["status"] == "failed" and "batch_size" in failed["error"]
+    assert (tmp_path / "runs" / "simple_push_v3-baseline-obs0.1-seed0" / "error.txt").is_file()
+    assert frame.loc["simple_spread_v3-baseline-obs0.1-seed0", "status"] == "ok"
+    states = dict((run.run_id, state) for run, state in plan(sweep, tmp_path))
+    assert sorted(states.values()) == ["failed", "finished"]
+
+    again = run_sweep(sweep, tmp_path, console=Quiet())  # retries the failed run only
+    assert (again.skipped, again.failed) == (1, 1)
+    assert len(ResultsStore(tmp_path).rows()) == 2
+
+
+def write(tmp_path, text):
+    path = tmp_path / "bad.yml"
+    path.write_text(text)
+    return path
+
+
+GOOD = """
+games: [simple_spread_v3]
+seeds: [0]
+budget: 100
+methods:
+  baseline: {levels: {obs: [0.0, 0.1]}}
+"""
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            GOOD.replace("baseline:", "baselin:"),
+            "unknown method 'baselin': did you mean 'baseline'?",
+        ),
+        (GOOD.replace("seeds: [0]", "seeds: []"), "`seeds` must be a non-empty list"),
+        (GOOD.replace("[simple_spread_v3]", "[]"), "`games` must be a non-empty list"),
+        (GOOD.replace("[0.0, 0.1]", "[0.0, -0.1]"), "bad level -0.1"),
+        (GOOD.replace("[0.0, 0.1]", "0.5"), "must be a list of levels"),
+        (GOOD.replace("[0.0, 0.1]", "[]"), "must be a list of levels"),
+        (GOOD.replace("[0.0, 0.1]", "[0.1, 0.1]"), "lists level 0.1 twice"),
+        (GOOD.replace("obs:", "obz:"), "unknown noise kind 'obz'"),
+        (GOOD.replace("seeds:", "seed:"), "did you mean 'seeds'?"),
+        (GOOD.replace("budget: 100", "budget: -5"), "`budget` must be a positive integer"),
+        (GOOD.replace("budget: 100", ""), "no budget for baseline"),
+        (GOOD.replace("{levels: {obs: [0.0, 0.1]}}", "{}"), "`methods.baseline` has no levels"),
+        ("methods: {}\n", "`games` must be a non-empty list"),
+        ("- a list\n", "must be a mapping"),
+        (GOOD + "hyperparams: {n_stepz: 8}\n", "did you mean 'n_steps'?"),
+        (GOOD + "hyperparams: {n_timesteps: 8}\n", "must not set 'n_timesteps'"),
+    ],
+)
+def test_malformed_sweep_exits_2_with_one_line(tmp_path, capsys, text, message):
+    code = main(["sweep", str(write(tmp_path, text)), "-f", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1, err
+    assert message in err
+    assert not (tmp_path / "out" / "rows").exists()
+
+
+def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
+    first = [r.run_id for r in load_sweep(SMOKE).runs]
+    assert first == [r.run_id for r in load_sweep(SMOKE).runs]
+    assert "simple_spread_v3-curriculum-reward-seed0" in first  # no SkipAhead tag for reward
+    counts = {}
+    for name in ("paper_cn", "paper_ka", "paper_pd"):
+        sweep = load_sweep(SWEEPS / f"{name}.yml")
+        check_configs(sweep)
+        ids = [r.run_id for r in sweep.runs]
+        assert len(ids) == len(set(ids))
+        assert {r.seed for r in sweep.runs} == {0, 1, 2}
+        counts[name] = len(ids)
+    cn = load_sweep(SWEEPS / "paper_cn.yml")
+    kinds = {r.kinds for r in cn.runs if r.method == "curriculum"}
+    assert kinds == {
+        ("obs",),
+        ("action",),
+        ("reward",),
+        ("reward", "obs"),
+        ("reward", "action"),
+        ("obs", "action"),
+    }
+    steps = {
+        k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
+    }
+    assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
+    assert counts == {"paper_cn": 93, "paper_ka": 78, "paper_pd": 72}
+    assert main(["sweep", str(SMOKE), "-f", "/nonexistent/x", "--dry-run"]) == 0
+    assert capsys.readouterr().out.count("todo ") == 7
