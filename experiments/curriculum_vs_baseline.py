@@ -98,9 +98,29 @@ def main() -> None:
     def save() -> None:
         results_path.write_text(json.dumps(results, indent=2))
 
-    mastered_levels = []
+    mastered_levels = [r["mastered"] for r in results["runs"] if r.get("mastered") is not None]
+    if args.from_run:
+        run = Path(args.from_run)
+        state = json.loads((run / "curriculum" / "curriculum_state.json").read_text())
+        level = _mastered(state, args.kind)
+        row = {
+            "method": "curriculum",
+            "kind": args.kind,
+            "mastered": level,
+            "timesteps": state["num_timesteps"],
+            "seconds": None,
+            "run_dir": str(run),
+            "note": "recorded from its run folder",
+        }
+        if level is not None:
+            row["final"] = final_success(Path(state["last_model_path"]), args.kind, level, args)
+            mastered_levels.append(level)
+        results["runs"].append(row)
+        save()
+        print(json.dumps(row), flush=True)
+    skips = {"both": (False, True), "off": (False,), "on": (True,)}[args.skip]
     if args.mode in ("all", "curriculum"):
-        for skip in (False, True):
+        for skip in skips:
             start = time.time()
             result = train(
                 config_for(args.kind, args, skip=skip),
@@ -129,7 +149,9 @@ def main() -> None:
             save()
             print(json.dumps(row), flush=True)
     levels = (
-        args.baseline_levels if args.baseline_levels is not None else sorted(set(mastered_levels))
+        args.baseline_levels
+        if args.baseline_levels is not None
+        else sorted(set(mastered_levels) - {0.0})
     )
     if args.mode in ("all", "baseline"):
         for level in levels:

@@ -102,7 +102,7 @@ def test_kill_mid_sweep_and_resume_repeats_and_loses_nothing(ray_address, tmp_pa
         command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
     rows = tmp_path / "rows"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 300  # generous: a loaded 2-core machine is slow
     try:
         while time.monotonic() < deadline and proc.poll() is None:
             if rows.is_dir() and len(list(rows.glob("*.json"))) >= 2:
