@@ -111,9 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--skip-ahead",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
         default=None,
-        help="SkipAhead after each mastered level",
+        help="SkipAhead after each mastered level (default: the entry's curriculum.skip_ahead)",
     )
     train.add_argument(
         "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
@@ -223,6 +223,8 @@ def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
         **{**vars(args), **{k: v for k, v in saved.items() if k in vars(args)}}
     )
     merged.resume = str(run_dir)
+    if args.n_timesteps > 0:  # extend (or shorten) the run's budget
+        merged.n_timesteps = args.n_timesteps
     return merged
 
 

@@ -57,7 +57,18 @@ SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf", "delta_std")
 ENV_KWARGS = tuple(
     p
     for p in inspect.signature(make_vec_env).parameters
-    if p not in ("game", "n_envs", "seed", "noise")
+    if p
+    not in (
+        "game",
+        "n_envs",
+        "seed",
+        "noise",
+        "noise_agents",
+        "noise_kinds",
+        "truncate",
+        "monitor",
+        "game_kwargs",
+    )
 )
 
 

@@ -59,7 +59,8 @@ class GameEvalCallback(BaseCallback):
 
     Logs ``eval/success_rate``, ``eval/success_std``, ``eval/mean_reward`` (true return) and
     ``eval/mean_ep_length``; appends to ``log_path/evaluations.npz`` (EvalCallback's layout,
-    with ``successes``) and ``evaluations.csv``; saves ``best_model.zip`` on a new best success.
+    with ``successes``) and ``evaluations.csv``; with ``save_best``, saves ``best_model.zip`` on a
+    new best success (off under a curriculum: successes at different levels do not compare).
     """
 
     def __init__(
@@ -70,15 +71,22 @@ class GameEvalCallback(BaseCallback):
         n_eval_episodes: int = 100,
         log_path: str | Path | None = None,
         deterministic: bool = True,
+        save_best: bool = True,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
+        self.save_best = save_best
         self.eval_env = eval_env
         self.eval_freq = eval_freq
         self.n_eval_episodes = n_eval_episodes
         self.log_path = Path(log_path) if log_path is not None else None
         self.deterministic = deterministic
         self.best_success = -np.inf
+        previous = self.log_path / "evaluations.csv" if self.log_path is not None else None
+        if previous is not None and previous.exists():  # a resumed run keeps its best so far
+            with previous.open() as handle:
+                rates = [float(row["success_mean"]) for row in csv.DictReader(handle)]
+            self.best_success = max(rates, default=-np.inf)
         self.records: list[dict[str, Any]] = []
 
     def _on_step(self) -> bool:
@@ -136,6 +144,6 @@ class GameEvalCallback(BaseCallback):
             if new:
                 writer.writeheader()
             writer.writerow(record)
-        if record["success_mean"] > self.best_success:
+        if self.save_best and record["success_mean"] > self.best_success:
             self.best_success = record["success_mean"]
             self.model.save(self.log_path / "best_model.zip")

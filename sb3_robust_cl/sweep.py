@@ -36,13 +36,14 @@ import yaml
 from sb3_robust_cl.config import suggest
 from sb3_robust_cl.games import get_game
 from sb3_robust_cl.results import ResultsStore, atomic_write_text
+from sb3_robust_cl.train import CURRICULUM_STEPS
 
 __all__ = ["KINDS", "METHODS", "RunSpec", "Sweep", "execute_run", "load_sweep", "run_sweep"]
 
 KINDS = ("obs", "action", "reward")
 METHODS = ("baseline", "curriculum")
 #: The paper's curriculum steps *(code)*.
-DEFAULT_STEPS = {"obs": 0.05, "action": 0.1, "reward": 1.0}
+DEFAULT_STEPS = CURRICULUM_STEPS
 SWEEP_KEYS = (
     "name",
     "algo",

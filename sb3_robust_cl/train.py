@@ -113,7 +113,8 @@ def build_env(
 def curriculum_settings(
     config: RunConfig, kinds: Sequence[str] | None, skip_ahead: bool | None
 ) -> dict[str, Any] | None:
-    """The curriculum block of the entry, narrowed to ``kinds`` (CLI ``--curriculum``)."""
+    """The entry's curriculum settings for ``kinds`` (CLI ``--curriculum``), or None without
+    kinds: the YAML block only supplies settings, so a baseline run never runs a curriculum."""
     block = dict(config.curriculum or {})
     for key in block:
         if key not in CURRICULUM_KEYS:
@@ -121,14 +122,10 @@ def curriculum_settings(
                 f"unknown key {key!r} in `curriculum`: {suggest(key, CURRICULUM_KEYS)}"
                 f"use {', '.join(CURRICULUM_KEYS)}"
             )
-    if not kinds and not block:
+    if not kinds:
         return None
     spec = dict(block.get("kinds") or {})
-    chosen = list(kinds) if kinds else list(spec)
-    if not chosen:
-        raise ValueError(
-            "the curriculum has no kinds: pass --curriculum obs action, or set curriculum.kinds"
-        )
+    chosen = list(kinds)
     for kind in chosen:
         if kind not in CURRICULUM_STEPS:
             raise ValueError(f"unknown curriculum kind {kind!r}: use {', '.join(CURRICULUM_STEPS)}")
@@ -202,6 +199,8 @@ def train(
     if resume:
         model, env = _load_for_resume(run_dir, config, env, algo_class)
         model.tensorboard_log = str(tb_dir) if tb_dir else None
+        env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
+        eval_env.seed(seed + 10_000 + model.num_timesteps)
     else:
         model = algo_class(
             config.policy,
@@ -222,6 +221,7 @@ def train(
             eval_freq=max(eval_freq // n_sub_envs, 1),
             n_eval_episodes=eval_episodes,
             log_path=run_dir,
+            save_best=curriculum is None,
             verbose=verbose,
         )
         callbacks.append(evaluator)
@@ -271,6 +271,8 @@ def train(
         tensorboard_dir=tb_dir,
         mastered=curriculum_callback.mastered if curriculum_callback else None,
     )
+    if curriculum_callback is not None and curriculum_callback.last_model_path:
+        result.mastered_model_path = Path(curriculum_callback.last_model_path)
     if final_eval_episodes > 0 and not interrupted:
         result.final_eval = evaluate_games(
             model, eval_env, final_eval_episodes, train_env=model.get_env()

@@ -145,11 +145,36 @@ def test_interrupted_run_saves_and_resumes_with_the_same_state(tmp_path, capsys)
     assert trained >= 1600 or after["schedule"]["state"]["done"]  # budget spent, or curriculum over
 
 
-def test_curriculum_without_kinds_is_an_error(tmp_path, capsys):
-    path = tmp_path / "c.yml"
-    path.write_text("simple_spread_v3:\n  n_timesteps: 10\n  curriculum: {threshold: 0.9}\n")
-    assert main(["train", "--env", "cn", "-conf", str(path), "-f", str(tmp_path)]) == 2
-    assert "no kinds" in capsys.readouterr().err
+def test_a_curriculum_block_alone_does_not_make_a_baseline_run_a_curriculum(tmp_path):
+    """The zoo entries carry curriculum settings; only --curriculum turns the curriculum on."""
+    logs = tmp_path / "logs"
+    conf = write_conf(tmp_path, steps=300)
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                "cn",
+                "-conf",
+                str(conf),
+                "-f",
+                str(logs),
+                "--noise",
+                "obs=0.2",
+                "--eval-freq",
+                "-1",
+                "--verbose",
+                "0",
+                "-tb",
+                str(tmp_path / "tb"),
+            ]
+        )
+        == 0
+    )
+    run = logs / "ppo" / "simple_spread_v3_1"
+    assert not (run / "curriculum").exists()
+    scalars = SummaryReader(str(tmp_path / "tb" / "simple_spread_v3")).scalars
+    assert set(scalars[scalars.tag == "noise/obs"].value.round(6)) == {0.2}  # the fixed level held
 
 
 @pytest.mark.parametrize("kind, message", [("state", "unknown curriculum kind 'state'")])

@@ -169,8 +169,10 @@ def test_later_resets_continue_the_seeded_streams(spread):
         assert np.array_equal(positions(a), positions(b))
 
 
-@pytest.mark.parametrize("game, radius", [("simple_spread_v3", 0.20), ("simple_push_v3", 0.10),
-                                          ("simple_adversary_v3", 0.23)])
+@pytest.mark.parametrize(
+    "game, radius",
+    [("simple_spread_v3", 0.20), ("simple_push_v3", 0.10), ("simple_adversary_v3", 0.23)],
+)
 def test_goal_distance_is_the_sum_of_entity_sizes(game, radius):
     venv = sb3_robust_cl.make_vec_env(game, 1, seed=0)
     venv.reset()

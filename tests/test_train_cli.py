@@ -280,8 +280,27 @@ def test_console_script_is_installed():
 
 def test_saved_config_records_cli_env_kwargs(tmp_path, tiny_conf):
     logs = tmp_path / "logs"
-    assert main(["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "--eval-freq", "-1",
-                 "--verbose", "0", "--env-kwargs", "N:2", "agent_ids:True"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                "cn",
+                "-conf",
+                str(tiny_conf()),
+                "-f",
+                str(logs),
+                "--eval-freq",
+                "-1",
+                "--verbose",
+                "0",
+                "--env-kwargs",
+                "N:2",
+                "agent_ids:True",
+            ]
+        )
+        == 0
+    )
     run = run_dir_of(logs, "ppo", "simple_spread_v3")
     import yaml
 
