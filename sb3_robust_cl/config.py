@@ -201,22 +201,33 @@ def default_config_path(algo: str) -> Path:
     return Path(__file__).resolve().parent.parent / "zoo_configs" / f"{algo}.yml"
 
 
-def read_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a zoo file; a missing or malformed file is a ``ValueError`` naming it."""
+def read_yaml_mapping(
+    path: str | Path, what: str, *, missing: str = "", shape: str = "a mapping"
+) -> dict[str, Any]:
+    """Read a YAML file that must hold a mapping; a missing file, bad YAML or another shape is
+    a one-line ``ValueError`` naming the file (``what``: "config file", "sweep file")."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"config file {str(path)!r} not found: pass an existing file with -conf")
+        raise ValueError(f"{what} {str(path)!r} not found{missing}")
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ValueError(f"config file {str(path)!r} is not valid YAML{where}") from None
+        raise ValueError(f"{what} {str(path)!r} is not valid YAML{where}") from None
     if not isinstance(data, dict):
-        raise ValueError(
-            f"config file {str(path)!r} must map env ids to entries, got {type(data).__name__}"
-        )
+        raise ValueError(f"{what} {str(path)!r} must be {shape}, got {type(data).__name__}")
     return data
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a zoo file; a missing or malformed file is a ``ValueError`` naming it."""
+    return read_yaml_mapping(
+        path,
+        "config file",
+        missing=": pass an existing file with -conf",
+        shape="a mapping of env ids to entries",
+    )
 
 
 def _noise_block(block: Any) -> tuple[dict[str, float], float, Any]:

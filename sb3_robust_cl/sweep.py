@@ -31,9 +31,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from sb3_robust_cl.config import suggest
+from sb3_robust_cl.config import read_yaml_mapping, suggest
 from sb3_robust_cl.games import get_game
 from sb3_robust_cl.results import ResultsStore, atomic_write_text
 from sb3_robust_cl.train import CURRICULUM_STEPS
@@ -128,20 +126,10 @@ class Sweep:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; every problem is a one-line ``ValueError``."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"sweep file {str(path)!r} not found")
+    data = read_yaml_mapping(
+        path, "sweep file", shape="a mapping with games, methods, seeds, budget"
+    )
     text = path.read_text()
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ValueError(f"sweep file {str(path)!r} is not valid YAML{where}") from None
-    if not isinstance(data, Mapping):
-        raise ValueError(
-            f"sweep file {str(path)!r} must be a mapping with games, methods, seeds, budget; "
-            f"got {type(data).__name__}"
-        )
     try:
         sweep = parse_sweep(data, base_dir=path.parent, default_name=path.stem)
     except ValueError as error:
