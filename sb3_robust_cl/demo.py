@@ -16,7 +16,7 @@ from sb3_robust_cl.train import train
 
 __all__ = ["DEMO_TIMESTEPS", "run_demo"]
 
-DEMO_TIMESTEPS = 2_000_000
+DEMO_TIMESTEPS = 1_500_000
 
 
 def run_demo(
