@@ -95,8 +95,11 @@ def main() -> None:
     results_path = out / f"{args.kind}_seed{args.seed}.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {"runs": []}
 
-    def save() -> None:
+    def record(row: dict) -> None:
+        """Keep a finished run: in the results file at once, so an interruption loses nothing."""
+        results["runs"].append(row)
         results_path.write_text(json.dumps(results, indent=2))
+        print(json.dumps(row), flush=True)
 
     mastered_levels = [r["mastered"] for r in results["runs"] if r.get("mastered") is not None]
     if args.from_run:
@@ -115,9 +118,7 @@ def main() -> None:
         if level is not None:
             row["final"] = final_success(Path(state["last_model_path"]), args.kind, level, args)
             mastered_levels.append(level)
-        results["runs"].append(row)
-        save()
-        print(json.dumps(row), flush=True)
+        record(row)
     skips = {"both": (False, True), "off": (False,), "on": (True,)}[args.skip]
     if args.mode in ("all", "curriculum"):
         for skip in skips:
@@ -145,9 +146,7 @@ def main() -> None:
                     result.mastered_model_path or result.model_path, args.kind, level, args
                 )
                 mastered_levels.append(level)
-            results["runs"].append(row)
-            save()
-            print(json.dumps(row), flush=True)
+            record(row)
     levels = (
         args.baseline_levels
         if args.baseline_levels is not None
@@ -172,9 +171,7 @@ def main() -> None:
                 "final": final_success(result.model_path, args.kind, level, args),
                 "run_dir": str(result.run_dir),
             }
-            results["runs"].append(row)
-            save()
-            print(json.dumps(row), flush=True)
+            record(row)
 
 
 if __name__ == "__main__":
