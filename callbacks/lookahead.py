@@ -193,6 +193,8 @@ class LookaheadCurriculumCallback(BaseCallback):
     :param probe_episodes: episodes per SkipAhead probe.
     :param patience: evaluations at one level set without mastering before the kind being
         raised saturates; a kind may override it with ``"patience"``.
+    :param stage0_patience: evaluations at stage 0 (no noise raised yet) without mastering
+        before the curriculum gives up; ``None`` uses ``patience``.
     :param deterministic: whether evaluation uses deterministic actions.
     :param save_path: directory for mastered checkpoints, ``latest_model.zip`` and
         ``curriculum_state.json``; ``None`` saves nothing.
@@ -214,6 +216,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         skip_ahead: bool = False,
         probe_episodes: int = 100,
         patience: int = 10,
+        stage0_patience: int | None = None,
         deterministic: bool = True,
         save_path: str | os.PathLike[str] | None = None,
         evaluate_fn: EvaluateFn | None = None,
@@ -260,7 +263,9 @@ class LookaheadCurriculumCallback(BaseCallback):
                 spec = copy.copy(spec)
                 spec.skip_ahead = False
             specs[name] = spec
-        self.schedule = CurriculumSchedule(specs, threshold=threshold, patience=patience)
+        self.schedule = CurriculumSchedule(
+            specs, threshold=threshold, patience=patience, stage0_patience=stage0_patience
+        )
 
         self.n_evaluations = 0
         self.last_model_path: str | None = None

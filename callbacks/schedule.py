@@ -173,7 +173,10 @@ class CurriculumSchedule:
         ``patience``). The order is the round-robin order of raises.
     :param threshold: success rate in (0, 1] at which a level set counts as mastered.
     :param patience: evaluations at one level set without mastering before the kind being
-        raised saturates (at stage 0: before the whole curriculum gives up).
+        raised saturates.
+    :param stage0_patience: evaluations at stage 0 (every kind at its start level) without
+        mastering before the whole curriculum gives up; ``None`` uses ``patience``. Learning
+        the task at all usually takes far longer than re-mastering one raised level.
     """
 
     def __init__(
@@ -182,6 +185,7 @@ class CurriculumSchedule:
         *,
         threshold: float = 0.9,
         patience: int = 10,
+        stage0_patience: int | None = None,
     ) -> None:
         if not isinstance(kinds, Mapping) or not kinds:
             raise ValueError(
@@ -200,6 +204,11 @@ class CurriculumSchedule:
             )
         self.threshold = float(threshold)
         self.patience = _check_patience(patience, "`patience`")
+        self.stage0_patience = (
+            None
+            if stage0_patience is None
+            else _check_patience(stage0_patience, "`stage0_patience`")
+        )
         self._names = [kind.name for kind in self.kinds]
 
         n = len(self.kinds)
@@ -349,7 +358,7 @@ class CurriculumSchedule:
     # ------------------------------------------------------------------ internals
     def _patience_now(self) -> int:
         if self._raising is None:
-            return self.patience
+            return self.patience if self.stage0_patience is None else self.stage0_patience
         own = self.kinds[self._raising].patience
         return self.patience if own is None else own
 
@@ -418,6 +427,7 @@ class CurriculumSchedule:
                 "kinds": [kind.to_dict() for kind in self.kinds],
                 "threshold": self.threshold,
                 "patience": self.patience,
+                "stage0_patience": self.stage0_patience,
             },
             "state": {
                 "k": list(self._k),
@@ -440,7 +450,12 @@ class CurriculumSchedule:
         try:
             config, state = data["config"], data["state"]
             kinds = {spec["name"]: KindSchedule(**spec) for spec in config["kinds"]}
-            schedule = cls(kinds, threshold=config["threshold"], patience=config["patience"])
+            schedule = cls(
+                kinds,
+                threshold=config["threshold"],
+                patience=config["patience"],
+                stage0_patience=config.get("stage0_patience"),
+            )
             n = len(schedule.kinds)
             for key in ("k", "mastered_k", "saturated"):
                 if len(state[key]) != n:

@@ -157,6 +157,32 @@ def highest_mastered(group: Any, kind: str) -> dict[int, float]:
     return out
 
 
+def share_noise_free(runs: Any) -> Any:
+    """``runs`` with the noise-free baseline of each seed also filed under every other kind
+    (and pair) of the sweep: training with all noise at 0 is one run, level 0 of every table."""
+    import pandas as pd
+
+    def noise_free(row: Any) -> bool:
+        return row["method"] == "baseline" and not any((row["levels"] or {}).values())
+
+    shared = [r for _, r in runs.iterrows() if noise_free(r)]
+    if not shared:
+        return runs
+    have = {(r["seed"], r["kinds"]) for r in shared}
+    copies = []
+    for kinds in runs["kinds"].unique():
+        for row in shared:
+            if (row["seed"], kinds) not in have:
+                copy = row.copy()
+                copy["kinds"] = kinds
+                copy["levels"] = {k: 0.0 for k in kinds.split("+")}
+                copies.append(copy)
+                have.add((row["seed"], kinds))
+    if not copies:
+        return runs
+    return pd.concat([runs, pd.DataFrame(copies)], ignore_index=True)
+
+
 # --------------------------------------------------------------------------- the report
 class _Report:
     def __init__(self, root: Path, out: Path) -> None:
@@ -226,7 +252,7 @@ class _Report:
 
     def _game(self, game: str) -> None:
         spec = get_game(game)
-        runs = self.ok[self.ok["game"] == game]
+        runs = share_noise_free(self.ok[self.ok["game"] == game])
         self.lines += [f"## {spec.paper_name} (`{game}`)", ""]
         single = [k for k in KINDS if (runs["kinds"] == k).any()]
         for kind in single:

@@ -69,6 +69,7 @@ CURRICULUM_KEYS = (
     "probe_episodes",
     "patience",
     "level_budget",
+    "stage0_budget",
     "deterministic",
     "eval_levels",
 )
@@ -317,6 +318,10 @@ def parse_sweep(
                 for pair in pairs:
                     (k1, l1), (k2, l2) = pair.items()
                     grid += [{k1: a, k2: b} for a in l1 for b in l2]
+                # Every kind at 0 is the same noise-free training: run it once (the report
+                # shares it with every kind's table).
+                noise_free = [g for g in grid if not any(g.values())]
+                grid = [g for g in grid if any(g.values()) or g is noise_free[0]]
                 for levels in grid:
                     tag = "-".join(f"{k}{_fmt(v)}" for k, v in levels.items())
                     runs.append(
@@ -448,6 +453,8 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
                 "(level_budget = patience * eval_freq agent-steps)"
             )
         out["level_budget"] = _count(block["level_budget"], "methods.curriculum.level_budget")
+    if "stage0_budget" in block:
+        out["stage0_budget"] = _count(block["stage0_budget"], "methods.curriculum.stage0_budget")
     eval_levels = {k: list(v) for k, v in base_levels.items() if k != "reward"}
     given = _levels_by_kind(block.get("eval_levels"), "methods.curriculum.eval_levels")
     if "reward" in given:
@@ -486,10 +493,14 @@ def build_run_config(run: RunSpec) -> Any:
         merged = {**entry, **block, "threshold": run.threshold, "kinds": kinds}
         if run.skip_ahead is not None:
             merged["skip_ahead"] = run.skip_ahead
-        level_budget = merged.pop("level_budget", None)
-        if level_budget is not None:
-            eval_freq = int(merged.get("eval_freq", 25_000))
-            merged["patience"] = max(1, math.ceil(level_budget / eval_freq))
+        eval_freq = int(merged.get("eval_freq", 25_000))
+        for budget_key, patience_key in (
+            ("level_budget", "patience"),
+            ("stage0_budget", "stage0_patience"),
+        ):
+            steps = merged.pop(budget_key, None)
+            if steps is not None:
+                merged[patience_key] = max(1, math.ceil(steps / eval_freq))
         hyper["curriculum"] = merged
     return load_config(run.algo, run.game, run.conf_file, hyperparams=hyper)
 

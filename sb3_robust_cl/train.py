@@ -50,6 +50,7 @@ CURRICULUM_KEYS = (
     "n_eval_episodes",
     "probe_episodes",
     "patience",
+    "stage0_patience",
     "deterministic",
 )
 
@@ -236,6 +237,11 @@ def train(
             skip_ahead=bool(curriculum.get("skip_ahead", False)),
             probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
             patience=int(curriculum.get("patience", 10)),
+            stage0_patience=(
+                None
+                if curriculum.get("stage0_patience") is None
+                else int(curriculum["stage0_patience"])
+            ),
             deterministic=bool(curriculum.get("deterministic", True)),
             save_path=run_dir / "curriculum",
             evaluate_fn=lambda m, venv, n, det: (

@@ -40,6 +40,9 @@ def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
     assert "| reward level | baseline | curriculum |" in text
     reward_table = text.split("### reward epsilon")[1].split("###")[0]
     assert "yes" in reward_table or "no" in reward_table  # reward: converged yes/no
+    # the one noise-free baseline run (obs0) is level 0 of the reward table too
+    zero = [line for line in reward_table.splitlines() if line.startswith("| 0 |")]
+    assert len(zero) == 1 and zero[0].split("|")[2].strip() in ("yes", "no", "**yes**"), zero
     assert " +- " in text.split("### observation mu")[1].split("###")[0]
     assert "**" in text  # the highest mastered level per method is bold
     assert "Paper (MADDPG-family learner): baseline 0.5, lookahead CL 1.1." in text
@@ -72,12 +75,12 @@ def test_report_cli_and_failed_runs(smoke_results, tmp_path, capsys):
     failed.update(run_id="x-failed", status="failed", error="RuntimeError: boom | bang")
     store.write_row(failed)
     store.rebuild_csv()
-    assert len(load_results(root)) == 8
+    assert len(load_results(root)) == 7
     # without run folders (moved results): tables still, no curriculum/TensorBoard plots
     assert main(["report", str(root), "-o", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "report.md").read_text()
     assert "## Failed runs" in text and "x-failed" in text and "boom / bang" in text
-    assert "Runs: 8 (7 ok, 1 failed)" in text
+    assert "Runs: 7 (6 ok, 1 failed)" in text
     assert main(["report", str(tmp_path / "missing"), "-o", str(tmp_path / "o2")]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "not found" in err

@@ -287,6 +287,32 @@ def test_stage0_failure_saturates_everything():
     assert s.stage == 0
 
 
+def test_stage0_patience_gives_learning_the_task_longer_than_a_raised_level():
+    s = CurriculumSchedule(
+        {"obs": {"step": 0.1, "skip_ahead": False}}, patience=1, stage0_patience=3
+    )
+    drive(s, scripted([0.1, 0.2, 0.95, 0.5]))
+    assert trace(s) == [
+        ("not_mastered", None, 0.0),
+        ("not_mastered", None, 0.0),
+        ("mastered", None, 0.0),
+        ("raised", "obs", 0.1),
+        ("not_mastered", "obs", 0.1),
+        ("saturated", "obs", 0.0),
+        ("done", None, 0.0),
+    ]
+    again = CurriculumSchedule.from_dict(s.to_dict())
+    assert (again.patience, again.stage0_patience) == (1, 3)
+    gives_up = CurriculumSchedule({"obs": {"step": 0.1}}, patience=5, stage0_patience=2)
+    drive(gives_up, lambda levels, t: 0.5)
+    assert [e["event"] for e in gives_up.history] == [
+        "not_mastered",
+        "not_mastered",
+        "saturated",
+        "done",
+    ]
+
+
 def test_threshold_is_inclusive():
     s = CurriculumSchedule({"obs": {"step": 0.1}}, threshold=0.9, patience=1)
     assert s.report(0.9) == "mastered"

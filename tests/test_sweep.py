@@ -12,7 +12,14 @@ import yaml
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.results import ResultsStore, load_results
-from sb3_robust_cl.sweep import check_configs, load_sweep, parse_sweep, plan, run_sweep
+from sb3_robust_cl.sweep import (
+    build_run_config,
+    check_configs,
+    load_sweep,
+    parse_sweep,
+    plan,
+    run_sweep,
+)
 
 ray = pytest.importorskip("ray")
 
@@ -39,9 +46,9 @@ def ray_address():
 def test_smoke_sweep_end_to_end_then_rerun_skips_everything(ray_address, tmp_path):
     sweep = load_sweep(SMOKE)
     ids = [run.run_id for run in sweep.runs]
-    assert len(ids) == len(set(ids)) == 7
+    assert len(ids) == len(set(ids)) == 6
     summary = run_sweep(sweep, tmp_path, console=Quiet())
-    assert (summary.ok, summary.failed, summary.skipped) == (7, 0, 0)
+    assert (summary.ok, summary.failed, summary.skipped) == (6, 0, 0)
 
     frame = load_results(tmp_path)
     assert sorted(frame["run_id"]) == sorted(ids)
@@ -79,7 +86,7 @@ def test_smoke_sweep_end_to_end_then_rerun_skips_everything(ray_address, tmp_pat
 
     mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "rows").iterdir()}
     again = run_sweep(sweep, tmp_path, console=Quiet())
-    assert (again.ok, again.failed, again.skipped) == (0, 0, 7)
+    assert (again.ok, again.failed, again.skipped) == (0, 0, 6)
     assert mtimes == {p.name: p.stat().st_mtime_ns for p in (tmp_path / "rows").iterdir()}
 
 
@@ -114,13 +121,13 @@ def test_kill_mid_sweep_and_resume_repeats_and_loses_nothing(ray_address, tmp_pa
         proc.wait()
     time.sleep(2)  # Ray stops the dead driver's task
     before = {p.name: p.stat().st_mtime_ns for p in rows.glob("*.json")}
-    assert 2 <= len(before) < 7, f"kill came too late or too early: {sorted(before)}"
+    assert 2 <= len(before) < 6, f"kill came too late or too early: {sorted(before)}"
 
     summary = run_sweep(load_sweep(SMOKE), tmp_path, console=Quiet())
     assert summary.skipped == len(before)
-    assert summary.ok == 7 - len(before) and summary.failed == 0
+    assert summary.ok == 6 - len(before) and summary.failed == 0
     after = {p.name: p.stat().st_mtime_ns for p in rows.glob("*.json")}
-    assert len(after) == 7
+    assert len(after) == 6
     assert all(after[name] == mtime for name, mtime in before.items())
     frame = load_results(tmp_path)
     assert sorted(frame["run_id"]) == sorted(r.run_id for r in load_sweep(SMOKE).runs)
@@ -207,8 +214,11 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
     first = [r.run_id for r in load_sweep(SMOKE).runs]
     assert first == [r.run_id for r in load_sweep(SMOKE).runs]
     assert "simple_spread_v3-curriculum-reward-seed0" in first  # no SkipAhead tag for reward
+    # obs 0 and reward 0 are the same noise-free training: one run
+    assert "simple_spread_v3-baseline-obs0-seed0" in first
+    assert "simple_spread_v3-baseline-reward0-seed0" not in first
     counts = {}
-    for name in ("paper_cn", "paper_ka", "paper_pd"):
+    for name in ("paper_cn", "paper_ka", "paper_pd", "paper_cn_small"):
         sweep = load_sweep(SWEEPS / f"{name}.yml")
         check_configs(sweep)
         ids = [r.run_id for r in sweep.runs]
@@ -229,6 +239,12 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 93, "paper_ka": 78, "paper_pd": 72}
+    assert counts == {"paper_cn": 87, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 30}
+    # budgets in agent-steps become patience in evaluations (eval_freq 50k)
+    small = load_sweep(SWEEPS / "paper_cn_small.yml")
+    curriculum = next(r for r in small.runs if r.method == "curriculum")
+    block = build_run_config(curriculum).raw["curriculum"]
+    assert (block["patience"], block["stage0_patience"]) == (5, 16)
+    assert build_run_config(curriculum).raw["env_kwargs"]["N"] == 2
     assert main(["sweep", str(SMOKE), "-f", "/nonexistent/x", "--dry-run"]) == 0
-    assert capsys.readouterr().out.count("todo ") == 7
+    assert capsys.readouterr().out.count("todo ") == 6
