@@ -239,12 +239,12 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 87, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 30}
+    assert counts == {"paper_cn": 87, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 21}
     # budgets in agent-steps become patience in evaluations (eval_freq 50k)
     small = load_sweep(SWEEPS / "paper_cn_small.yml")
     curriculum = next(r for r in small.runs if r.method == "curriculum")
     block = build_run_config(curriculum).raw["curriculum"]
-    assert (block["patience"], block["stage0_patience"]) == (5, 16)
+    assert (block["patience"], block["stage0_patience"]) == (4, 16)
     assert build_run_config(curriculum).raw["env_kwargs"]["N"] == 2
     assert main(["sweep", str(SMOKE), "-f", "/nonexistent/x", "--dry-run"]) == 0
     assert capsys.readouterr().out.count("todo ") == 6
