@@ -11,6 +11,7 @@ from .lookahead import (
     evaluate_success_rate,
     find_level_holders,
     resolve_setter,
+    vecnormalize_path,
 )
 from .schedule import EVENTS, CurriculumSchedule, KindSchedule
 
@@ -24,4 +25,5 @@ __all__ = [
     "evaluate_success_rate",
     "find_level_holders",
     "resolve_setter",
+    "vecnormalize_path",
 ]

@@ -12,6 +12,7 @@ import copy
 import importlib
 import json
 import os
+import pickle
 import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -21,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
 from .schedule import CurriculumSchedule, KindSchedule
 
@@ -30,6 +31,7 @@ __all__ = [
     "evaluate_success_rate",
     "find_level_holders",
     "resolve_setter",
+    "vecnormalize_path",
     "STATE_FILE",
     "LATEST_MODEL_FILE",
 ]
@@ -42,6 +44,21 @@ _STATE_VERSION = 1
 
 EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
 Setter = Callable[[float], None]
+
+
+def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
+    """Where the ``VecNormalize`` statistics saved with the checkpoint ``model_path`` are:
+    ``mastered_obs-0.2.zip`` -> ``mastered_obs-0.2_vecnormalize.pkl`` (same folder)."""
+    path = Path(model_path)
+    return path.with_name(f"{path.stem}_vecnormalize.pkl")
+
+
+def _find_vec_normalize(env: VecEnv | None) -> VecNormalize | None:
+    while env is not None:
+        if isinstance(env, VecNormalize):
+            return env
+        env = env.venv if isinstance(env, VecEnvWrapper) else None
+    return None
 
 
 def evaluate_success_rate(
@@ -92,6 +109,18 @@ def evaluate_success_rate(
     return successes / int(targets.sum())
 
 
+_MISSING = object()
+
+
+def _own_attribute(obj: Any, name: str) -> Any:
+    """``obj.name`` without ``VecEnvWrapper.__getattr__``, which would find the attribute of a
+    wrapper further down the chain (a VecNormalize above a noise wrapper is not a holder)."""
+    try:
+        return object.__getattribute__(obj, name)
+    except AttributeError:
+        return _MISSING
+
+
 def find_level_holders(env: Any, kind: str) -> list[Any]:
     """Objects in a VecEnv wrapper chain with ``noise_kind == kind`` and a ``std`` attribute.
 
@@ -105,7 +134,7 @@ def find_level_holders(env: Any, kind: str) -> list[Any]:
     """
     found = []
     while env is not None:
-        if getattr(env, "noise_kind", None) == kind and hasattr(env, "std"):
+        if _own_attribute(env, "noise_kind") == kind and _own_attribute(env, "std") is not _MISSING:
             found.append(env)
         if not isinstance(env, VecEnvWrapper):
             break
@@ -271,6 +300,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.last_model_path: str | None = None
         self.latest_model_path: str | None = None
         self._mastered_params: dict[str, Any] | None = None
+        self._mastered_norm: tuple[Any, Any] | None = None  # VecNormalize obs_rms, ret_rms
         self.resumed = False
         if resume:
             self._load_state()
@@ -337,6 +367,7 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     # ------------------------------------------------------------------ curriculum
     def _evaluate(self, n_episodes: int) -> float:
+        self._sync_normalization()
         success = float(self.evaluate_fn(self.model, self.eval_env, n_episodes, self.deterministic))
         if not 0.0 <= success <= 1.0:
             raise ValueError(f"evaluate_fn must return a success rate in [0, 1], got {success!r}")
@@ -367,36 +398,66 @@ class LookaheadCurriculumCallback(BaseCallback):
         self._record(success)
         if self.save_path is not None:
             latest = self.save_path / LATEST_MODEL_FILE
-            self.model.save(latest)
+            self._save_model(latest)
             self.latest_model_path = str(latest)
         self._save_state()
 
+    def _sync_normalization(self) -> None:
+        """Evaluate with the training ``VecNormalize`` statistics (as SB3's EvalCallback)."""
+        train_norm = _find_vec_normalize(self.training_env)
+        eval_norm = _find_vec_normalize(self.eval_env)
+        if train_norm is not None and eval_norm is not None and eval_norm is not train_norm:
+            eval_norm.obs_rms = copy.deepcopy(train_norm.obs_rms)
+            eval_norm.ret_rms = copy.deepcopy(train_norm.ret_rms)
+
+    def _save_model(self, path: Path) -> None:
+        """Save the model at ``path`` and, with VecNormalize, its statistics beside it."""
+        self.model.save(path)
+        norm = _find_vec_normalize(self.training_env)
+        if norm is not None:
+            norm.save(str(vecnormalize_path(path)))
+
     def _keep_mastered(self) -> None:
-        """Keep the model that mastered the current mastered level set (memory and file)."""
+        """Keep the model that mastered the current mastered level set (memory and file),
+        with its VecNormalize statistics when the training env normalises."""
         self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
+        norm = _find_vec_normalize(self.training_env)
+        self._mastered_norm = (
+            None if norm is None else (copy.deepcopy(norm.obs_rms), copy.deepcopy(norm.ret_rms))
+        )
         if self.save_path is not None:
             levels = self.schedule.mastered
             name = "_".join(f"{_file_part(kind)}-{level}" for kind, level in levels.items())
             path = self.save_path / f"mastered_{name}.zip"
-            self.model.save(path)
+            self._save_model(path)
             self.last_model_path = str(path)
 
     def restore_mastered(self) -> bool:
         """Put the parameters of the model that mastered :attr:`mastered` back in the model.
 
         Uses the in-memory copy kept at the last mastery, or, after a resume, the checkpoint
-        file recorded in the state. Only the policy's parameters are restored (not optimizer
-        state or replay buffers).
+        file recorded in the state. The policy's parameters are restored, and the training
+        env's ``VecNormalize`` statistics when it has them (not optimizer state or replay
+        buffers).
 
         :return: whether anything was restored (``False`` if nothing was mastered yet).
         """
+        norm = _find_vec_normalize(self.training_env)
         if self._mastered_params is not None:
             self.model.policy.load_state_dict(self._mastered_params)
         elif self.last_model_path is not None and Path(self.last_model_path).exists():
             self.model.set_parameters(self.last_model_path, exact_match=False)
             self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
+            stats = vecnormalize_path(self.last_model_path)
+            if norm is not None and stats.exists():
+                with open(stats, "rb") as file:
+                    saved = pickle.load(file)
+                self._mastered_norm = (saved.obs_rms, saved.ret_rms)
         else:
             return False
+        if norm is not None and self._mastered_norm is not None:
+            norm.obs_rms = copy.deepcopy(self._mastered_norm[0])
+            norm.ret_rms = copy.deepcopy(self._mastered_norm[1])
         return True
 
     def _set_levels(self, levels: Mapping[str, float], eval_only: bool = False) -> None:

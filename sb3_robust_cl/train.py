@@ -12,7 +12,9 @@ Run folder ``<log_folder>/<algo>/<env>_<N>/``::
     <env>/args.yml           the command's arguments
     <env>/vecnormalize.pkl   VecNormalize statistics, when ``normalize`` is on
     command.txt              the command line
-    curriculum/              checkpoints per mastered level set and curriculum_state.json
+    curriculum/              checkpoints per mastered level set (each with its
+                             <name>_vecnormalize.pkl when ``normalize`` is on), latest_model.zip
+                             and curriculum_state.json
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_cl_callbacks import LookaheadCurriculumCallback
+from sb3_cl_callbacks import LookaheadCurriculumCallback, vecnormalize_path
 from sb3_robust_cl.config import RunConfig, suggest
 from sb3_robust_cl.envs import make_vec_env
 from sb3_robust_cl.evaluate import evaluate_games
@@ -300,7 +302,9 @@ def _load_for_resume(
             f"nothing to resume in {str(run_dir)!r}: no {candidates[0].name} or curriculum/latest_model.zip"
         )
     newest = max(existing, key=os.path.getmtime)
-    stats = run_dir / config.env / "vecnormalize.pkl"
+    stats = vecnormalize_path(newest)  # the curriculum's checkpoint has its own statistics
+    if not stats.exists():
+        stats = run_dir / config.env / "vecnormalize.pkl"
     if config.normalize and stats.exists():
         env = VecNormalize.load(str(stats), env.venv if isinstance(env, VecNormalize) else env)
     model = algo_class.load(newest, env=env, device="cpu")

@@ -11,13 +11,14 @@ import pytest
 import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.logger import KVWriter, Logger
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecNormalize
 
 from sb3_cl_callbacks import (
     STATE_FILE,
     LookaheadCurriculumCallback,
     evaluate_success_rate,
     find_level_holders,
+    vecnormalize_path,
 )
 
 E = 16  # eval_freq in callback calls; n_envs is 1, so also in timesteps
@@ -190,6 +191,55 @@ def test_training_and_eval_envs_follow_the_schedule(algo, tmp_path):
     assert [d["curriculum/success_rate"] for d in logged] == [1.0, 1.0, 1.0, 0.0, 0.0]
     assert [d["curriculum/stage"] for d in logged] == [1, 2, 3, 3, 3]
     assert [d["step"] for d in logged] == [E, 2 * E, 3 * E, 4 * E, 5 * E]
+
+
+def test_vecnormalize_statistics_go_with_every_checkpoint_and_restore(tmp_path):
+    env = VecNormalize(make_venv("obs"), norm_reward=False)
+    eval_env = VecNormalize(make_venv("obs"), training=False, norm_reward=False)
+    evaluate = ScriptedEval(eval_env, obs=0.1)
+    counts = []  # (training, eval) statistics count at each evaluation
+
+    def evaluate_fn(model, venv, n, det):
+        counts.append((env.obs_rms.count, venv.obs_rms.count))
+        return evaluate(model, venv, n, det)
+
+    model = make_model(PPO, env)
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        n_eval_episodes=2,
+        patience=2,
+        evaluate_fn=evaluate_fn,
+        save_path=tmp_path,
+    )
+    model.learn(BUDGET, callback=callback)
+    assert callback.mastered == {"obs": 0.1}
+    # the eval env normalised with the training statistics at every evaluation
+    assert counts and all(a == b for a, b in counts), counts
+    for name in ("mastered_obs-0.0", "mastered_obs-0.1", "latest_model"):
+        assert vecnormalize_path(tmp_path / f"{name}.zip").is_file(), name
+    saved = VecNormalize.load(str(tmp_path / "mastered_obs-0.1_vecnormalize.pkl"), make_venv("obs"))
+    # training at 0.2 moved the statistics on; saturation put the mastered ones back
+    assert counts[-1][0] > saved.obs_rms.count
+    assert env.obs_rms.count == saved.obs_rms.count
+    np.testing.assert_array_equal(env.obs_rms.mean, saved.obs_rms.mean)
+
+    # after a resume the statistics come back from the checkpoint's file
+    fresh = VecNormalize(make_venv("obs"), norm_reward=False)
+    again = LookaheadCurriculumCallback(
+        make_venv("obs"),
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        n_eval_episodes=2,
+        patience=2,
+        evaluate_fn=evaluate_fn,
+        save_path=tmp_path,
+        resume=True,
+    )
+    again.init_callback(make_model(PPO, fresh))
+    assert again.restore_mastered()
+    assert fresh.obs_rms.count == saved.obs_rms.count
 
 
 @ALGOS
