@@ -197,8 +197,11 @@ class RunConfig:
 
 
 def default_config_path(algo: str) -> Path:
-    """``zoo_configs/<algo>.yml`` of this repository."""
-    return Path(__file__).resolve().parent.parent / "zoo_configs" / f"{algo}.yml"
+    """The shipped ``zoo_configs/<algo>.yml``: inside the installed package
+    (``sb3_robust_cl/zoo_configs``), or at the top of the source tree for an editable install."""
+    package = Path(__file__).resolve().parent
+    installed = package / "zoo_configs" / f"{algo}.yml"
+    return installed if installed.is_file() else package.parent / "zoo_configs" / f"{algo}.yml"
 
 
 def read_yaml_mapping(
