@@ -1,7 +1,7 @@
 """Build the shared-policy SB3 VecEnv of an MPE game, with noise wrappers on top.
 
 The chain, one line each (STYLE.md): mpe2 game (continuous interface, no clipping wrapper)
--> :class:`~sb3_robust_cl.success.EpisodeSuccess` -> :class:`~sb3_robust_cl.indicator.PadWithIndicator`
+as a :class:`~sb3_robust_cl.parallel_mpe.DirectParallelMPE` -> :class:`~sb3_robust_cl.success.EpisodeSuccess` -> :class:`~sb3_robust_cl.indicator.PadWithIndicator`
 (games with two roles, or ``agent_ids``) -> SuperSuit ``pettingzoo_env_to_vec_env_v1`` ->
 ``concat_vec_envs_v1`` -> :class:`~sb3_robust_cl.vec_env.MultiAgentVecEnv` -> ``VecMonitor``
 (noise-free episode returns) -> action, observation and reward noise.
@@ -15,12 +15,11 @@ from typing import Any
 
 import numpy as np
 import supersuit as ss
-from pettingzoo.utils.conversions import aec_to_parallel
-from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_robust_cl.games import GameSpec, get_game
 from sb3_robust_cl.indicator import PadWithIndicator
+from sb3_robust_cl.parallel_mpe import DirectParallelMPE
 from sb3_robust_cl.success import EpisodeSuccess, check_success_rule
 from sb3_robust_cl.vec_env import MultiAgentVecEnv
 from sb3_robust_cl.wrappers import NOISE_KINDS, NOISE_WRAPPERS
@@ -58,7 +57,7 @@ def _build_game(
     game_kwargs: Mapping[str, Any],
 ) -> Any:
     raw = spec.raw_env_fn()(max_cycles=max_cycles, continuous_actions=True, **game_kwargs)
-    game = aec_to_parallel(OrderEnforcingWrapper(raw))
+    game = DirectParallelMPE(raw)  # one world step per step: aec_to_parallel's result, faster
     return EpisodeSuccess(game, spec.goal_met, success_rule=success_rule, hold_steps=hold_steps)
 
 
