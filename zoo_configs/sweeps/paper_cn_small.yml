@@ -4,7 +4,7 @@
 # kind of noise alone, 3 seeds, the same budget for baseline and curriculum (SPEC.md section 4),
 # baseline levels where it stopped mastering at 1.5M (docs/curriculum_results.md).
 # What it measured, beside the paper: docs/results.md.
-# The paper's own grid (3 agents, 100 steps, 8-9 levels per kind, pairs): paper_cn.yml (~13.5 h).
+# The paper's own grid (3 agents, 100 steps, 8-9 levels per kind, pairs): paper_cn.yml (~23 h here).
 name: paper_cn_small
 algo: ppo
 games:
