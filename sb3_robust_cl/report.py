@@ -144,16 +144,16 @@ def _yes_no(flags: Sequence[bool]) -> tuple[str, bool]:
     return (f"{text} ({yes}/{len(flags)})" if len(flags) > 1 else text), passed
 
 
-def highest_mastered(group: Any, kind: str) -> dict[int, float]:
-    """Per seed, the highest level of ``kind`` mastered (0 when none was)."""
-    out: dict[int, float] = {}
+def highest_mastered(group: Any, kind: str) -> dict[int, float | None]:
+    """Per seed, the highest level of ``kind`` mastered (``None`` when none was, not even 0)."""
+    out: dict[int, float | None] = {}
     for seed, runs in group.groupby("seed"):
         if (runs["method"] == "baseline").all():
             levels = [r["levels"][kind] for _, r in runs.iterrows() if r["converged"]]
-            out[int(seed)] = max(levels, default=0.0)
         else:
             values = [(r["mastered"] or {}).get(kind) for _, r in runs.iterrows()]
-            out[int(seed)] = max((v for v in values if v is not None), default=0.0)
+            levels = [v for v in values if v is not None]
+        out[int(seed)] = max(levels, default=None)
     return out
 
 
@@ -307,7 +307,9 @@ class _Report:
         mastered_row = ["highest mastered per seed"]
         for label in labels:
             per_seed = highest_mastered(runs[runs["label"] == label], kind)
-            mastered_row.append(", ".join(_fmt(v) for v in per_seed.values()))
+            mastered_row.append(
+                ", ".join("none" if v is None else _fmt(v) for v in per_seed.values())
+            )
         rows.append(mastered_row)
         self.lines += [
             f"### {KIND_NAMES[kind]}",
@@ -335,8 +337,11 @@ class _Report:
             at = group[[math.isclose(r[kind], level, abs_tol=1e-9) for r in group["levels"]]]
             if at.empty:
                 return "", False
-            if kind == "reward":
-                return _yes_no(list(at["converged"]))
+            if kind == "reward":  # converged yes/no, and the noise-free success it rests on
+                text, passed = _yes_no(list(at["converged"]))
+                evals = [e for _, r in at.iterrows() for e in _evals_at(r, {}, ["fixed"])]
+                success, _ = _cell(evals, len(at))
+                return (f"{text}: {success}" if success else text), passed
             evals = [e for _, r in at.iterrows() for e in _evals_at(r, {kind: level}, ["fixed"])]
             text, p = _cell(evals, len(at))
             return text, bool(p >= threshold)
@@ -474,7 +479,8 @@ class _Report:
             group = runs[runs["kinds"] == kind]
             labels = sorted(group["label"].unique(), key=_label_order)
             for i, label in enumerate(labels):
-                values = list(highest_mastered(group[group["label"] == label], kind).values())
+                per_seed = highest_mastered(group[group["label"] == label], kind).values()
+                values = [0.0 if v is None else v for v in per_seed]  # none counts as 0
                 centre = point_estimate(values)
                 low, high = bootstrap_ci(values)
                 ax.bar(i, centre, color=f"C{i}")
@@ -497,6 +503,8 @@ class _Report:
             "### Highest mastered level",
             "",
             _table(["noise", "method", "level", "95% CI over seeds", "seeds"], rows),
+            "",
+            "A seed that mastered no level, not even 0, counts as 0 here.",
             "",
         ]
         self._save(fig, f"{game}_highest_mastered.png", "highest mastered level")

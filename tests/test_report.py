@@ -1,6 +1,7 @@
 """`report`: the paper's tables and PNG plots from the smoke sweep's results."""
 
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -42,7 +43,11 @@ def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
     assert "yes" in reward_table or "no" in reward_table  # reward: converged yes/no
     # the one noise-free baseline run (obs0) is level 0 of the reward table too
     zero = [line for line in reward_table.splitlines() if line.startswith("| 0 |")]
-    assert len(zero) == 1 and zero[0].split("|")[2].strip() in ("yes", "no", "**yes**"), zero
+    assert len(zero) == 1, reward_table
+    # converged yes/no with the noise-free success it rests on
+    assert re.fullmatch(
+        r"(\*\*)?(yes|no): \d\.\d\d \+- \d\.\d\d(\*\*)?", zero[0].split("|")[2].strip()
+    )
     assert " +- " in text.split("### observation mu")[1].split("###")[0]
     assert "**" in text  # the highest mastered level per method is bold
     assert "Paper (MADDPG-family learner): baseline 0.5, lookahead CL 1.1." in text
