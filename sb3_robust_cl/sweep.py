@@ -828,8 +828,9 @@ def _run_on_ray(
                     summary.failed_ids.append(run.run_id)
                 store.rebuild_csv()
                 state = "ok" if row["status"] == "ok" else f"FAILED ({row['error']})"
+                running = min(len(pending) + len(queue), limit)  # after the next submissions
                 console.print(
-                    f"[{done}/{len(todo)} done | {len(pending)} running | "
+                    f"[{done}/{len(todo)} done | {running} running | "
                     f"{summary.failed} failed] {run.run_id}: {state} in {row['wall_seconds']:.0f} s"
                 )
     finally:

@@ -47,8 +47,15 @@ def test_smoke_sweep_end_to_end_then_rerun_skips_everything(ray_address, tmp_pat
     sweep = load_sweep(SMOKE)
     ids = [run.run_id for run in sweep.runs]
     assert len(ids) == len(set(ids)) == 6
-    summary = run_sweep(sweep, tmp_path, console=Quiet())
+    console = Quiet()
+    summary = run_sweep(sweep, tmp_path, console=console)
     assert (summary.ok, summary.failed, summary.skipped) == (6, 0, 0)
+    # progress: done / running / failed; 2 CPUs keep 2 running until the queue is empty
+    progress = [line for line in console.lines if line.startswith("[")]
+    assert [p.split(" done")[0] for p in progress] == [f"[{i}/6" for i in range(1, 7)]
+    running = [int(p.split("| ")[1].split(" running")[0]) for p in progress]
+    assert running == [2, 2, 2, 2, 1, 0], progress
+    assert all("| 0 failed]" in p for p in progress)
 
     frame = load_results(tmp_path)
     assert sorted(frame["run_id"]) == sorted(ids)
