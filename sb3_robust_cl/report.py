@@ -216,7 +216,10 @@ class _Report:
             "baseline cells are runs trained at that level, curriculum cells are the curriculum's "
             "model (the checkpoint that mastered its levels) evaluated at that level. "
             "Reward noise never acts at evaluation: a reward level is *converged* when the "
-            "noise-free evaluation succeeds. Bold: the highest level each method masters.",
+            "noise-free evaluation succeeds. Bold: the highest level each method masters in "
+            "these evaluations. *Highest mastered per seed* (and the bar plot) is what each run "
+            "reached in its own terms: the highest fixed level whose evaluation succeeded, or "
+            "the highest level the curriculum declared mastered (its own, smaller evaluations).",
             "",
         ]
         budgets = ok.groupby("label")["budget"].agg(["min", "max"])
@@ -346,9 +349,8 @@ class _Report:
             text, p = _cell(evals, len(at))
             return text, bool(p >= threshold)
         if kind == "reward":
-            flags = [
-                ((r["mastered"] or {}).get("reward") or -1) >= level for _, r in group.iterrows()
-            ]
+            reached = [(r["mastered"] or {}).get("reward") for _, r in group.iterrows()]
+            flags = [value is not None and value >= level for value in reached]  # 0 is a level
             return _yes_no(flags)
         evals = []
         for _, r in group.iterrows():  # the grid evaluation, else the one at the mastered level
@@ -490,8 +492,8 @@ class _Report:
                     [
                         KIND_NAMES[kind],
                         label,
-                        f"{centre:g} ({stat})",
-                        f"[{low:g}, {high:g}]",
+                        f"{centre:.3g} ({stat})",
+                        f"[{low:.3g}, {high:.3g}]",
                         str(len(values)),
                     ]
                 )

@@ -91,6 +91,25 @@ def test_report_cli_and_failed_runs(smoke_results, tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and "not found" in err
 
 
+def test_a_curriculum_that_mastered_reward_0_counts_level_0(smoke_results, tmp_path):
+    root = tmp_path / "sweep"
+    shutil.copytree(smoke_results, root, ignore=shutil.ignore_patterns("runs"))
+    store = ResultsStore(root)
+    row = dict(store.read_row("simple_spread_v3-curriculum-reward-seed0"))
+    row["mastered"] = {"reward": 0.0}  # mastered the noise-free stage, saturated at reward 1
+    store.write_row(row)
+    store.rebuild_csv()
+    text = write_report(root, tmp_path / "out").read_text()
+    table = text.split("### reward epsilon")[1].split("###")[0]
+    cells = {
+        line.split("|")[1].strip(): line.split("|")[3].strip()
+        for line in table.splitlines()
+        if line.startswith("| ")
+    }
+    assert cells["0"] == "**yes**" and cells["5"] == "no", cells
+    assert cells["highest mastered per seed"] == "0"
+
+
 def test_bootstrap_and_aggregates_are_seeded_and_exact():
     assert iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(3.5)  # middle 50%: 2, 3, 4, 5
     assert point_estimate([1.0, 2.0, 6.0]) == pytest.approx(3.0)  # mean below 4 seeds
