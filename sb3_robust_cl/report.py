@@ -555,7 +555,9 @@ class _Report:
         added = False
         for (kinds, label), group in curriculum.groupby(["kinds", "label"]):
             names = kinds.split("+")
-            fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3), squeeze=False)
+            fig, axes = plt.subplots(
+                1, len(names), figsize=(max(5.5, 4.2 * len(names)), 3.4), squeeze=False
+            )
             drawn = False
             for _, r in group.sort_values("seed").iterrows():
                 history = _history(self.root / r["run_dir"])
@@ -574,7 +576,9 @@ class _Report:
                 ax.set_xlabel("agent-steps")
                 ax.set_ylabel(f"{kind} level")
                 ax.legend(fontsize="small")
-            fig.suptitle(f"{game}: curriculum level against timesteps, {kinds} ({label})")
+            fig.suptitle(
+                f"{game}: curriculum level against timesteps\n{kinds} ({label})", fontsize=10
+            )
             if not added:
                 self.lines += ["### Curriculum level against timesteps", ""]
                 added = True
