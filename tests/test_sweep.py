@@ -246,7 +246,7 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 87, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 21}
+    assert counts == {"paper_cn": 87, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 30}
     # budgets in agent-steps become patience in evaluations (eval_freq 50k)
     small = load_sweep(SWEEPS / "paper_cn_small.yml")
     curriculum = next(r for r in small.runs if r.method == "curriculum")
