@@ -122,7 +122,8 @@ def _own_attribute(obj: Any, name: str) -> Any:
 
 
 def find_level_holders(env: Any, kind: str) -> list[Any]:
-    """Objects in a VecEnv wrapper chain with ``noise_kind == kind`` and a ``std`` attribute.
+    """Objects in a VecEnv wrapper chain with ``noise_kind == kind`` and a ``std`` attribute
+    of their own (not reached through ``VecEnvWrapper``'s forwarding of attribute lookups).
 
     The chain is walked from ``env`` down through ``.venv`` while the object is a
     :class:`~stable_baselines3.common.vec_env.VecEnvWrapper`, like SB3's
