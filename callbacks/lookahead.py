@@ -22,7 +22,12 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    VecEnv,
+    VecEnvWrapper,
+    unwrap_vec_normalize,
+)
 
 from .schedule import CurriculumSchedule, KindSchedule
 
@@ -51,14 +56,6 @@ def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
     ``mastered_obs-0.2.zip`` -> ``mastered_obs-0.2_vecnormalize.pkl`` (same folder)."""
     path = Path(model_path)
     return path.with_name(f"{path.stem}_vecnormalize.pkl")
-
-
-def _find_vec_normalize(env: VecEnv | None) -> VecNormalize | None:
-    while env is not None:
-        if isinstance(env, VecNormalize):
-            return env
-        env = env.venv if isinstance(env, VecEnvWrapper) else None
-    return None
 
 
 def evaluate_success_rate(
@@ -405,8 +402,8 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     def _sync_normalization(self) -> None:
         """Evaluate with the training ``VecNormalize`` statistics (as SB3's EvalCallback)."""
-        train_norm = _find_vec_normalize(self.training_env)
-        eval_norm = _find_vec_normalize(self.eval_env)
+        train_norm = unwrap_vec_normalize(self.training_env)
+        eval_norm = unwrap_vec_normalize(self.eval_env)
         if train_norm is not None and eval_norm is not None and eval_norm is not train_norm:
             eval_norm.obs_rms = copy.deepcopy(train_norm.obs_rms)
             eval_norm.ret_rms = copy.deepcopy(train_norm.ret_rms)
@@ -414,7 +411,7 @@ class LookaheadCurriculumCallback(BaseCallback):
     def _save_model(self, path: Path) -> None:
         """Save the model at ``path`` and, with VecNormalize, its statistics beside it."""
         self.model.save(path)
-        norm = _find_vec_normalize(self.training_env)
+        norm = unwrap_vec_normalize(self.training_env)
         if norm is not None:
             norm.save(str(vecnormalize_path(path)))
 
@@ -422,7 +419,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         """Keep the model that mastered the current mastered level set (memory and file),
         with its VecNormalize statistics when the training env normalises."""
         self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
-        norm = _find_vec_normalize(self.training_env)
+        norm = unwrap_vec_normalize(self.training_env)
         self._mastered_norm = (
             None if norm is None else (copy.deepcopy(norm.obs_rms), copy.deepcopy(norm.ret_rms))
         )
@@ -443,7 +440,7 @@ class LookaheadCurriculumCallback(BaseCallback):
 
         :return: whether anything was restored (``False`` if nothing was mastered yet).
         """
-        norm = _find_vec_normalize(self.training_env)
+        norm = unwrap_vec_normalize(self.training_env)
         if self._mastered_params is not None:
             self.model.policy.load_state_dict(self._mastered_params)
         elif self.last_model_path is not None and Path(self.last_model_path).exists():

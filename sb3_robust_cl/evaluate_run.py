@@ -17,10 +17,9 @@ from typing import Any
 import yaml
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_cl_callbacks import vecnormalize_path
 from sb3_robust_cl.config import build_config
 from sb3_robust_cl.evaluate import evaluate_games
-from sb3_robust_cl.train import build_env
+from sb3_robust_cl.train import build_env, vecnormalize_stats_path
 
 __all__ = ["evaluate_run", "find_run"]
 
@@ -80,10 +79,7 @@ def evaluate_run(
     model_obj = config.algo_class.load(zip_path, device="cpu")
     kinds = [k for k in ("obs", "action") if k in levels] or ["obs"]
     grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
-    # a curriculum checkpoint has its own statistics beside it; others use the run's
-    stats_path = vecnormalize_path(zip_path)
-    if not stats_path.exists():
-        stats_path = run_dir / env / "vecnormalize.pkl"
+    stats_path = vecnormalize_stats_path(zip_path, run_dir, env)
     rows = []
     for combo in grid:
         noise = dict(zip(kinds, combo))

@@ -290,6 +290,13 @@ def train(
     return result
 
 
+def vecnormalize_stats_path(model_path: Path, run_dir: Path, env_id: str) -> Path:
+    """The VecNormalize statistics that go with ``model_path``: a curriculum checkpoint's own
+    (saved beside it), else the run's ``<env>/vecnormalize.pkl``."""
+    own = vecnormalize_path(model_path)
+    return own if own.exists() else run_dir / env_id / "vecnormalize.pkl"
+
+
 def _load_for_resume(
     run_dir: Path, config: RunConfig, env: VecEnv, algo_class: type
 ) -> tuple[Any, VecEnv]:
@@ -302,9 +309,7 @@ def _load_for_resume(
             f"nothing to resume in {str(run_dir)!r}: no {candidates[0].name} or curriculum/latest_model.zip"
         )
     newest = max(existing, key=os.path.getmtime)
-    stats = vecnormalize_path(newest)  # the curriculum's checkpoint has its own statistics
-    if not stats.exists():
-        stats = run_dir / config.env / "vecnormalize.pkl"
+    stats = vecnormalize_stats_path(newest, run_dir, config.env)
     if config.normalize and stats.exists():
         env = VecNormalize.load(str(stats), env.venv if isinstance(env, VecNormalize) else env)
     model = algo_class.load(newest, env=env, device="cpu")

@@ -203,16 +203,20 @@ def test_vecnormalize_statistics_go_with_every_checkpoint_and_restore(tmp_path):
         counts.append((env.obs_rms.count, venv.obs_rms.count))
         return evaluate(model, venv, n, det)
 
+    def curriculum(eval_env, **kwargs):  # the same curriculum for the run and its resume
+        return LookaheadCurriculumCallback(
+            eval_env,
+            {"obs": {"step": 0.1}},
+            eval_freq=E,
+            n_eval_episodes=2,
+            patience=2,
+            evaluate_fn=evaluate_fn,
+            save_path=tmp_path,
+            **kwargs,
+        )
+
     model = make_model(PPO, env)
-    callback = LookaheadCurriculumCallback(
-        eval_env,
-        {"obs": {"step": 0.1}},
-        eval_freq=E,
-        n_eval_episodes=2,
-        patience=2,
-        evaluate_fn=evaluate_fn,
-        save_path=tmp_path,
-    )
+    callback = curriculum(eval_env)
     model.learn(BUDGET, callback=callback)
     assert callback.mastered == {"obs": 0.1}
     # the eval env normalised with the training statistics at every evaluation
@@ -227,16 +231,7 @@ def test_vecnormalize_statistics_go_with_every_checkpoint_and_restore(tmp_path):
 
     # after a resume the statistics come back from the checkpoint's file
     fresh = VecNormalize(make_venv("obs"), norm_reward=False)
-    again = LookaheadCurriculumCallback(
-        make_venv("obs"),
-        {"obs": {"step": 0.1}},
-        eval_freq=E,
-        n_eval_episodes=2,
-        patience=2,
-        evaluate_fn=evaluate_fn,
-        save_path=tmp_path,
-        resume=True,
-    )
+    again = curriculum(make_venv("obs"), resume=True)
     again.init_callback(make_model(PPO, fresh))
     assert again.restore_mastered()
     assert fresh.obs_rms.count == saved.obs_rms.count
