@@ -1,6 +1,6 @@
 """Hand-written reference policies: success-rule sanity checks and evaluation baselines.
 
-They read the true world (``venv.worlds``), so they serve to calibrate the success rules
+They read the true world (``venv.world_state()``, either backend), so they serve to calibrate the success rules
 (a policy that solves the game must score high, one that stands still must score low), not
 as learners.
 """
@@ -40,10 +40,11 @@ def spread_assignment_actions(
     and steer to it, braking with a velocity lookahead (discrete actions)."""
     actions = np.zeros(venv.num_envs, dtype=np.int64)
     n_agents = venv.n_agents
-    for copy, world in enumerate(venv.worlds):
-        agents = np.array([a.state.p_pos for a in world.agents])
-        velocities = np.array([a.state.p_vel for a in world.agents])
-        landmarks = np.array([lm.state.p_pos for lm in world.landmarks])
+    state = venv.world_state()
+    for copy in range(state.n_copies):
+        agents = state.agent_pos[copy]
+        velocities = state.agent_vel[copy]
+        landmarks = state.landmark_pos[copy]
         best = min(
             permutations(range(len(landmarks)), n_agents),
             key=lambda p: np.linalg.norm(landmarks[list(p)] - agents, axis=1).sum(),

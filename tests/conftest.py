@@ -16,4 +16,4 @@ def spread():
 
 def positions(venv):
     """True positions of every agent of every copy, (copies, agents, 2)."""
-    return np.array([[a.state.p_pos.copy() for a in w.agents] for w in venv.worlds])
+    return venv.world_state().agent_pos

@@ -176,18 +176,20 @@ def test_later_resets_continue_the_seeded_streams(spread):
 def test_goal_distance_is_the_sum_of_entity_sizes(game, radius):
     venv = sb3_robust_cl.make_vec_env(game, 1, seed=0)
     venv.reset()
-    world = venv.worlds[0]
+    state = venv.world_state()
     spec = sb3_robust_cl.get_game(game)
-    good = [a for a in world.agents if not getattr(a, "adversary", False)]
-    targets = world.landmarks if game == "simple_spread_v3" else [good[0].goal_a]
+    good = np.flatnonzero(~state.is_adversary)
+    if game == "simple_spread_v3":
+        targets = state.landmark_pos[0]
+    else:
+        targets = state.landmark_pos[0, state.goal[:1]]
 
     def place(offset):
-        for agent in world.agents:
-            agent.state.p_pos = np.array([5.0, 5.0])  # far from everything
+        state.agent_pos[0] = 5.0  # far from everything
         for agent, target in zip(good, targets):
-            agent.state.p_pos = target.state.p_pos + np.array([offset, 0.0])
+            state.agent_pos[0, agent] = target + np.array([offset, 0.0])
 
     place(radius - 0.005)
-    assert spec.goal_met(world)
+    assert spec.goal_met(state).tolist() == [True]
     place(radius + 0.005)
-    assert not spec.goal_met(world)
+    assert spec.goal_met(state).tolist() == [False]

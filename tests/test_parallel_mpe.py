@@ -6,7 +6,7 @@ from pettingzoo.utils.conversions import aec_to_parallel
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from sb3_robust_cl.games import GAMES, get_game
-from sb3_robust_cl.parallel_mpe import DirectParallelMPE
+from sb3_robust_cl.games.parallel_mpe import DirectParallelMPE
 
 
 def assert_same(a, b, what):

@@ -1,9 +1,9 @@
-"""The three MPE games of the paper, their ids, aliases and per-game success conditions.
+"""The three MPE games of the paper: their ids, aliases, goal conditions and engines.
 
 Success is decided from the world's true state (never from noisy observations), with
 distances taken from the entity sizes: an agent "occupies" a landmark, or "reaches" a goal,
-when the two discs overlap, i.e. their centres are closer than the sum of their radii.
-``docs/success.md`` states and justifies each definition.
+when the two discs overlap, i.e. their centres are closer than the sum of their radii
+(:mod:`sb3_robust_cl.games.success`; ``docs/success.md`` states and justifies each one).
 """
 
 from __future__ import annotations
@@ -14,25 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
+from sb3_robust_cl.games.engine import ENGINES, BatchedMPE
+from sb3_robust_cl.games.success import GoalFn, good_agent_at_goal, spread_covered
 
 __all__ = ["GAMES", "GameSpec", "get_game", "resolve_game"]
-
-
-def _overlap(agent: Any, landmark: Any) -> bool:
-    distance = np.linalg.norm(agent.state.p_pos - landmark.state.p_pos)
-    return bool(distance < agent.size + landmark.size)
-
-
-def spread_goal_met(world: Any) -> bool:
-    """Cooperative navigation: every landmark is occupied by some agent (0.15 + 0.05 = 0.2)."""
-    return all(any(_overlap(agent, lm) for agent in world.agents) for lm in world.landmarks)
-
-
-def good_agent_at_goal(world: Any) -> bool:
-    """Keep-away and physical deception: some good agent overlaps its goal landmark
-    (``agent.goal_a``): 0.05 + 0.05 = 0.1 in keep-away, 0.15 + 0.08 = 0.23 in deception."""
-    return any(_overlap(agent, agent.goal_a) for agent in world.agents if not agent.adversary)
 
 
 @dataclass(frozen=True)
@@ -43,8 +28,13 @@ class GameSpec:
     module: str
     paper_name: str
     aliases: tuple[str, ...]
-    goal_met: Callable[[Any], bool]
+    goal_met: GoalFn
     default_noise_agents: str  # "all" or "good": the paper's setting
+
+    @property
+    def engine(self) -> type[BatchedMPE]:
+        """The batched engine of this game."""
+        return ENGINES[self.id]
 
     def raw_env_fn(self) -> Callable[..., Any]:
         """mpe2's ``raw_env`` constructor for this game (imported lazily)."""
@@ -62,7 +52,7 @@ GAMES: dict[str, GameSpec] = {
             module="mpe2.simple_spread_v3",
             paper_name="Cooperative Navigation",
             aliases=("cooperative_navigation", "cn", "simple_spread"),
-            goal_met=spread_goal_met,
+            goal_met=spread_covered,
             default_noise_agents="all",
         ),
         GameSpec(
