@@ -1,102 +1,167 @@
-"""Learning curve of shared-policy PPO on an MPE game: success by all three rules over time.
+"""Learning curve of shared-policy PPO with a shipped zoo entry: success over training.
 
-    python experiments/learning_curve.py --game simple_spread_v3 --total 3000000 --every 250000
-    python experiments/learning_curve.py --agents 2 --max-cycles 50 --total 1500000 --every 100000
+    python experiments/learning_curve.py --env simple_spread_v3 --seed 0 \\
+        --every 1000000 --episodes 1000 --out docs/results/learning/cn3_seed0
 
-Hyperparameters are those of ``zoo_configs/ppo.yml`` unless overridden; each evaluation runs
-100 game episodes (deterministic policy, separate seed) and prints agent-steps, wall seconds and
-the success rate under the ``any``, ``held`` and ``final`` rules.
+Trains the entry of ``zoo_configs/ppo.yml`` (``--hyperparams``/``--env-kwargs`` override it, in
+the CLI's ``key:value`` form) and, every ``--every`` agent-steps, saves a checkpoint (model +
+VecNormalize statistics) and evaluates it over ``--episodes`` game episodes (deterministic
+policy, evaluation seeds disjoint from training's: ``1_000_000 + 1000 * seed + k``), printing
+and appending to ``curve.jsonl``: agent-steps, wall seconds, training agent-steps/s, and the
+success rate under every rule. For cooperative navigation it also reports the earlier
+"covered" goal (an agent within 0.2 of every landmark, one agent may cover two) beside the
+one-to-one "occupied" goal the game now uses. Re-running with the same ``--out`` resumes from
+the last checkpoint.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecNormalize
 
-import sb3_robust_cl
+from sb3_robust_cl.config import load_config
+from sb3_robust_cl.games.success import SuccessTracker, spread_covered
+from sb3_robust_cl.results import atomic_write_text
+from sb3_robust_cl.train import build_env
 
 RULES = ("any", "held", "final")
 
 
-def success_by_rule(model, make_env, episodes: int = 100) -> dict[str, float]:
-    venv = make_env(20, 123)
-    obs = venv.reset()
+def evaluate(model, config, n_episodes: int, seed: int, train_env) -> dict[str, float]:
+    """Success by every rule (and the earlier navigation goal) over ``n_episodes`` episodes."""
+    n_copies = min(100, n_episodes)
+    venv = build_env(config, seed=seed, evaluation=True, n_envs=n_copies)
+    if isinstance(venv, VecNormalize):
+        venv.obs_rms = train_env.obs_rms
+    old = SuccessTracker(n_copies, "held", int(config.env_kwargs.get("hold_steps", 10)))
     verdicts: dict[str, list[bool]] = {rule: [] for rule in RULES}
-    while len(verdicts["any"]) < episodes:
+    old_verdicts: dict[str, list[bool]] = {rule: [] for rule in RULES}
+    returns: list[float] = []
+    obs = venv.reset()
+    n_agents = venv.n_agents
+    while len(verdicts["any"]) < n_episodes:
         actions, _ = model.predict(obs, deterministic=True)
         obs, _, dones, infos = venv.step(actions)
-        if dones.all():
-            for i in range(0, venv.num_envs, venv.n_agents):
+        if config.env == "simple_spread_v3":
+            old.update(spread_covered(venv.world_state()))
+        if dones.any():
+            for c in np.flatnonzero(dones[::n_agents]):
+                info = infos[c * n_agents]
                 for rule in RULES:
-                    verdicts[rule].append(infos[i][f"success_{rule}"])
-    return {rule: round(float(np.mean(v)), 3) for rule, v in verdicts.items()}
+                    verdicts[rule].append(bool(info[f"success_{rule}"]))
+                    old_verdicts[rule].append(old.verdicts(c)[f"success_{rule}"])
+                returns.append(float(info["episode"]["r"]))
+            old.reset(np.flatnonzero(dones[::n_agents]))
+    out = {rule: round(float(np.mean(v[:n_episodes])), 4) for rule, v in verdicts.items()}
+    out["return"] = round(float(np.mean(returns[:n_episodes])), 3)
+    if config.env == "simple_spread_v3":
+        for rule, v in old_verdicts.items():
+            out[f"covered_{rule}"] = round(float(np.mean(v[:n_episodes])), 4)
+    venv.close()
+    return out
 
 
-class PrintCurve(BaseCallback):
-    def __init__(self, make_env, every: int) -> None:
+class Checkpoints(BaseCallback):
+    def __init__(self, args, config, out: Path, start_wall: float) -> None:
         super().__init__()
-        self.make_env, self.every, self.next, self.start = make_env, every, every, time.time()
+        self.args, self.config, self.out = args, config, out
+        self.next = (args.resume_at // args.every + 1) * args.every
+        self.start_wall = start_wall
+        self.last_time, self.last_steps = time.time(), args.resume_at
+        self.k = args.resume_at // args.every
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self.next:
-            self.next += self.every
-            print(
-                self.num_timesteps,
-                round(time.time() - self.start),
-                success_by_rule(self.model, self.make_env),
-                flush=True,
-            )
+        if self.num_timesteps < self.next:
+            return True
+        self.next += self.args.every
+        now = time.time()
+        rate = (self.num_timesteps - self.last_steps) / max(now - self.last_time, 1e-9)
+        ckpt = self.out / "checkpoints" / f"{self.num_timesteps}"
+        ckpt.mkdir(parents=True, exist_ok=True)
+        self.model.save(ckpt / "model.zip")
+        env = self.model.get_env()
+        if isinstance(env, VecNormalize):
+            env.save(str(ckpt / "vecnormalize.pkl"))
+        self.k += 1
+        seed = 1_000_000 + 1000 * self.args.seed + self.k
+        row = {
+            "timesteps": self.num_timesteps,
+            "wall_s": round(self.args.wall_before + now - self.start_wall, 1),
+            "train_steps_per_s": round(rate),
+            **evaluate(self.model, self.config, self.args.episodes, seed, env),
+        }
+        print(json.dumps(row), flush=True)
+        with (self.out / "curve.jsonl").open("a") as handle:
+            handle.write(json.dumps(row) + "\n")
+        atomic_write_text(self.out / "latest.txt", str(ckpt) + "\n")
+        self.last_time, self.last_steps = time.time(), self.num_timesteps
         return True
+
+
+def _overrides(pairs: list[str]) -> dict:
+    import yaml
+
+    return {k: yaml.safe_load(v) for k, v in (p.split(":", 1) for p in pairs)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--game", default="simple_spread_v3")
-    parser.add_argument("--agents", type=int, default=None, help="N of cooperative navigation")
-    parser.add_argument("--max-cycles", type=int, default=100)
-    parser.add_argument("--no-agent-ids", action="store_true")
-    parser.add_argument("--copies", type=int, default=8)
-    parser.add_argument("--n-steps", type=int, default=128)
-    parser.add_argument("--batch-size", type=int, default=768)
-    parser.add_argument("--lr", type=float, default=7e-4)
-    parser.add_argument("--gamma", type=float, default=0.95)
-    parser.add_argument("--total", type=int, default=3_000_000)
-    parser.add_argument("--every", type=int, default=250_000)
+    parser.add_argument("--env", default="simple_spread_v3")
+    parser.add_argument("--config", default=None, help="zoo file (default: the shipped ppo.yml)")
+    parser.add_argument("--hyperparams", nargs="*", default=[], help="key:value overrides")
+    parser.add_argument("--env-kwargs", nargs="*", default=[], help="key:value game overrides")
+    parser.add_argument("-n", "--total", type=int, default=None, help="default: the entry's")
+    parser.add_argument("--every", type=int, default=1_000_000)
+    parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", required=True)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    game_kwargs = {"N": args.agents} if args.agents else {}
-
-    def make_env(n: int, seed: int):
-        return sb3_robust_cl.make_vec_env(
-            args.game,
-            n,
-            seed=seed,
-            agent_ids=not args.no_agent_ids,
-            max_cycles=args.max_cycles,
-            **game_kwargs,
-        )
-
-    print(vars(args), flush=True)
-    model = PPO(
-        "MlpPolicy",
-        make_env(args.copies, args.seed),
-        n_steps=args.n_steps,
-        batch_size=args.batch_size,
-        learning_rate=args.lr,
-        gamma=args.gamma,
-        n_epochs=10,
-        ent_coef=0.0,
-        policy_kwargs={"net_arch": [128, 128]},
-        seed=args.seed,
-        device="cpu",
+    config = load_config(
+        "ppo",
+        args.env,
+        args.config,
+        hyperparams=_overrides(args.hyperparams),
+        env_kwargs=_overrides(args.env_kwargs),
     )
-    model.learn(args.total, callback=PrintCurve(make_env, args.every))
+    total = args.total or config.n_timesteps
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env = build_env(config, seed=args.seed)
+    latest = out / "latest.txt"
+    args.resume_at, args.wall_before = 0, 0.0
+    if latest.exists():
+        ckpt = Path(latest.read_text().strip())
+        if (ckpt / "vecnormalize.pkl").exists():
+            env = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), env.venv)
+        model = config.algo_class.load(ckpt / "model.zip", env=env, device="cpu")
+        args.resume_at = model.num_timesteps
+        rows = [json.loads(line) for line in (out / "curve.jsonl").read_text().splitlines()]
+        args.wall_before = rows[-1]["wall_s"] if rows else 0.0
+        env.seed(args.seed + args.resume_at)
+        print(f"resuming from {ckpt} at {args.resume_at}", flush=True)
+    else:
+        model = config.algo_class(
+            config.policy, env, seed=args.seed, verbose=0, device="cpu", **config.algo_kwargs
+        )
+        atomic_write_text(
+            out / "setup.json",
+            json.dumps({"args": vars(args), "entry": config.raw, "total": total}, default=str),
+        )
+    print(json.dumps({"env": config.env, "seed": args.seed, "total": total}), flush=True)
+    if args.resume_at < total:
+        model.learn(
+            total - args.resume_at,
+            callback=Checkpoints(args, config, out, time.time()),
+            reset_num_timesteps=args.resume_at == 0,
+        )
 
 
 if __name__ == "__main__":

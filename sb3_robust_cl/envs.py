@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import supersuit as ss
+from gymnasium import spaces
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
@@ -294,6 +295,14 @@ def make_vec_env(
                 renderer=WorldRenderer(spec.raw_env_fn(), game_kwargs),
             )
     agent_names = list(venv.agent_names[: venv.n_agents])
+    if not venv.accepts_one_hot_actions and not isinstance(venv.action_space, spaces.Box):
+        # a user's game with discrete actions of its own: there is nothing to perturb
+        if levels["action"]:
+            raise ValueError(
+                f"action noise needs continuous (Box) actions or one of the MPE games; this "
+                f"game's actions are {venv.action_space}: remove action={levels['action']}"
+            )
+        noise_kinds = [k for k in noise_kinds if k != "action"]
     if monitor:
         venv = VecMonitor(venv)
 

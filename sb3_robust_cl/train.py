@@ -90,16 +90,16 @@ def build_env(
     """The training env of ``config`` (or its evaluation twin: no reward noise, no
     reward normalisation, frozen VecNormalize statistics)."""
     levels = dict(config.noise if noise is None else noise)
-    kinds = ("action", "obs") if evaluation else ("action", "obs", "reward")
     if evaluation:
-        levels.pop("reward", None)
+        # the same chain as training (SB3's sync_envs_normalization walks both in step),
+        # with the reward wrapper held at 0: reward noise plays no part at evaluation
+        levels["reward"] = 0.0
     venv = make_vec_env(
         config.env,
         n_envs or config.n_envs,
         seed=seed,
         noise=levels,
         noise_agents=config.noise_agents,
-        noise_kinds=kinds,
         truncate=config.truncate,
         **config.env_kwargs,
     )

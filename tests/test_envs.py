@@ -193,3 +193,97 @@ def test_goal_distance_is_the_sum_of_entity_sizes(game, radius):
     assert spec.goal_met(state).tolist() == [True]
     place(radius + 0.005)
     assert spec.goal_met(state).tolist() == [False]
+
+
+BACKENDS = ["batched", "pettingzoo"]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("game", list(GAME_SHAPES))
+def test_vec_env_contract_on_both_backends(game, backend):
+    n_agents, obs_dim = GAME_SHAPES[game]
+    venv = sb3_robust_cl.make_vec_env(game, 2, seed=0, max_cycles=6, backend=backend)
+    obs = venv.reset()
+    assert obs.shape == (2 * n_agents, obs_dim) and obs.dtype == np.float32
+    assert venv.get_attr("max_cycles") == [6] * venv.num_envs
+    venv.set_attr("max_cycles", 4)  # takes effect at once: this episode ends after 4 steps
+    rng = np.random.default_rng(0)
+    for step in range(1, 5):
+        _, rewards, dones, infos = venv.step(random_actions(venv, rng))
+        assert dones.all() == (step == 4)
+    assert rewards.dtype == np.float32
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True
+        assert info["terminal_observation"].shape == (obs_dim,)
+        assert {"is_success", "success_any", "success_held", "success_final"} <= set(info)
+        assert "episode" in info  # VecMonitor on top
+    for _ in range(4):
+        _, _, dones, _ = venv.step(random_actions(venv, rng))
+    assert dones.all()
+    assert venv.render("rgb_array").shape == (700, 700, 3)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_vecnormalize_and_framestack_on_top(backend):
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    venv = sb3_robust_cl.make_vec_env("simple_spread_v3", 2, seed=0, backend=backend)
+    stacked = VecFrameStack(VecNormalize(venv), n_stack=3)
+    obs = stacked.reset()
+    assert obs.shape == (6, 18 * 3)
+    for _ in range(5):
+        obs, _, _, _ = stacked.step(np.zeros(6, dtype=np.int64))
+    assert np.isfinite(obs).all()
+
+
+def test_unknown_backend_names_the_choices():
+    with pytest.raises(ValueError, match="unknown backend 'jax'.*batched, pettingzoo"):
+        sb3_robust_cl.make_vec_env("simple_spread_v3", 1, backend="jax")
+
+
+def test_batched_engine_refuses_kwargs_it_does_not_have():
+    with pytest.raises(ValueError, match=r"\['curriculum'\].*backend='pettingzoo'"):
+        sb3_robust_cl.make_vec_env("simple_spread_v3", 1, curriculum=True)
+    # mpe2 itself takes it
+    sb3_robust_cl.make_vec_env("simple_spread_v3", 1, backend="pettingzoo", curriculum=True)
+
+
+def test_a_game_the_engine_does_not_have_points_to_a_factory():
+    with pytest.raises(ValueError, match="unknown game 'simple_tag_v3'.*factory"):
+        sb3_robust_cl.make_vec_env("simple_tag_v3", 1, backend="batched")
+
+
+def test_a_users_own_pettingzoo_game_through_a_factory():
+    from mpe2 import simple_tag_v3
+    from stable_baselines3 import PPO
+
+    def tag():
+        return simple_tag_v3.parallel_env(max_cycles=5)
+
+    venv = sb3_robust_cl.make_vec_env(tag, 2, seed=3, noise={"obs": 0.1})
+    again = sb3_robust_cl.make_vec_env(tag, 2, seed=3, noise={"obs": 0.1})
+    n_agents = 4  # three adversaries, one good agent
+    assert venv.num_envs == 2 * n_agents
+    obs = venv.reset()
+    assert np.array_equal(obs, again.reset())
+    assert obs.shape == (8, 16 + 2)  # padded to the adversaries' 16, plus the role indicator
+    assert venv.obs_feature_mask[3].sum() == 14  # the good agent's own features
+    for _ in range(5):
+        actions = np.arange(8) % 5
+        obs, rewards, dones, infos = venv.step(actions)
+        obs2, rewards2, _, _ = again.step(actions)
+        assert np.array_equal(obs, obs2) and np.array_equal(rewards, rewards2)
+        assert all("true_reward" in info for info in infos)
+    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=16,
+        batch_size=32,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs={"net_arch": [8]},
+        device="cpu",
+    )
+    model.learn(64)
+    assert model.num_timesteps >= 64

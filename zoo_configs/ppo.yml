@@ -2,19 +2,19 @@
 # vocabulary. n_envs counts game copies: each copy adds one sub-env per agent, so
 # n_timesteps counts agent-steps, as SB3 does. Tuning notes and curves: docs/learning.md.
 
-simple_spread_v3:  # cooperative navigation
-  n_envs: 8
-  n_timesteps: !!float 3e6
+simple_spread_v3:  # cooperative navigation: the settings that master 3 agents (docs/learning.md)
+  n_envs: 64  # game copies, stepped at once by the batched engine
+  n_timesteps: !!float 15e6
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
-  n_steps: 128
-  batch_size: 768
+  n_steps: 64
+  batch_size: 6144  # half the rollout (64 copies x 3 agents x 64 steps): 2 minibatches
   n_epochs: 10
-  learning_rate: !!float 7e-4
+  learning_rate: lin_7e-4
   gamma: 0.95
   gae_lambda: 0.95
-  ent_coef: 0.0
-  normalize: false
+  ent_coef: 0.01
+  normalize: true
   env_kwargs:
     max_cycles: 100
     agent_ids: true

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sb3_robust_cl.games.engine import ENGINES, BatchedMPE
-from sb3_robust_cl.games.success import GoalFn, good_agent_at_goal, spread_covered
+from sb3_robust_cl.games.success import GoalFn, good_agent_at_goal, spread_occupied
 
 __all__ = ["GAMES", "GameSpec", "get_game", "resolve_game"]
 
@@ -52,7 +52,7 @@ GAMES: dict[str, GameSpec] = {
             module="mpe2.simple_spread_v3",
             paper_name="Cooperative Navigation",
             aliases=("cooperative_navigation", "cn", "simple_spread"),
-            goal_met=spread_covered,
+            goal_met=spread_occupied,
             default_noise_agents="all",
         ),
         GameSpec(
@@ -87,7 +87,10 @@ def resolve_game(name: str) -> str:
         return _ALIASES[key]
     close = difflib.get_close_matches(key, list(_ALIASES), n=1, cutoff=0.5)
     hint = f"did you mean {_ALIASES[close[0]]!r}? " if close else ""
-    raise ValueError(f"unknown game {name!r}: {hint}known games: {', '.join(GAMES)}")
+    raise ValueError(
+        f"unknown game {name!r}: {hint}known games: {', '.join(GAMES)}; for another "
+        "PettingZoo game pass a factory, make_vec_env(lambda: game.parallel_env(), n_envs)"
+    )
 
 
 def get_game(name: str) -> GameSpec:
