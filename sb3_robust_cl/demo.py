@@ -29,7 +29,13 @@ def run_demo(
         "simple_spread_v3",
         hyperparams={
             "n_timesteps": steps,
-            "batch_size": 512,  # 16 sub-envs x 128 steps = 4 minibatches
+            # the reduced game learns fastest with the earlier, smaller updates
+            "n_envs": 16,
+            "n_steps": 128,
+            "batch_size": 1024,  # 32 sub-envs x 128 steps = 4 minibatches
+            "learning_rate": 7e-4,
+            "ent_coef": 0.0,
+            "normalize": False,
             "curriculum": {
                 "kinds": {"obs": {"step": 0.1, "limit": 2.0}},
                 "threshold": 0.9,

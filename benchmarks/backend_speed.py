@@ -1,0 +1,173 @@
+"""The batched engine against the pettingzoo backend (mpe2 + SuperSuit), alternating in one
+process, printed as ratios (agent-steps/s; one torch thread).
+
+    python benchmarks/backend_speed.py env        # (a) env only, per game
+    python benchmarks/backend_speed.py ppo        # (b) PPO learn, shipped navigation entry
+    python benchmarks/backend_speed.py eval       # (c) a 1000-episode navigation evaluation
+    python benchmarks/backend_speed.py all
+
+(a) steps random discrete actions: batched at 8, 64 and 256 copies against pettingzoo at 8
+(target >= 30x at 64 copies on navigation). (b) trains the shipped ``ppo.yml`` navigation
+entry for a few rollouts on each backend and splits the time into the game (VecEnv steps),
+the policy's rollout work and PPO's update (target >= 6x). (c) evaluates an untrained policy
+of the entry's size over 1000 episodes with ``evaluate_games`` (target >= 20x).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+import sb3_robust_cl
+from sb3_robust_cl.config import load_config
+from sb3_robust_cl.evaluate import evaluate_games
+from sb3_robust_cl.train import build_env
+
+GAMES = ("simple_spread_v3", "simple_push_v3", "simple_adversary_v3")
+
+
+def env_speed(game: str, backend: str, copies: int, steps: int) -> float:
+    venv = sb3_robust_cl.make_vec_env(game, copies, seed=0, backend=backend)
+    actions = np.random.default_rng(0).integers(0, 5, (steps, venv.num_envs))
+    venv.reset()
+    start = time.perf_counter()
+    for row in actions:
+        venv.step(row)
+    return actions.size / (time.perf_counter() - start)
+
+
+def bench_env(rounds: int, steps: int) -> None:
+    setups = [("pettingzoo", 8), ("batched", 8), ("batched", 64), ("batched", 256)]
+    for game in GAMES:
+        speeds: dict[tuple[str, int], list[float]] = {s: [] for s in setups}
+        for r in range(rounds):
+            for setup in setups[:: 1 if r % 2 == 0 else -1]:
+                # the same number of game copy-steps per measurement, at least `steps` steps
+                n = max(steps, steps * 64 // setup[1]) if setup[0] == "batched" else steps
+                speeds[setup].append(env_speed(game, *setup, n))
+        base = np.median(speeds[("pettingzoo", 8)])
+        print(f"(a) {game}: pettingzoo x8 {base:,.0f} agent-steps/s")
+        for setup in setups[1:]:
+            median = np.median(speeds[setup])
+            print(f"    batched x{setup[1]:<4d} {median:>11,.0f} agent-steps/s  {median / base:6.1f}x")
+
+
+class _TimedSteps(VecEnvWrapper):
+    """Adds up the wall time spent inside the game's ``step``/``reset``."""
+
+    def __init__(self, venv: Any) -> None:
+        super().__init__(venv)
+        self.seconds = 0.0
+
+    def reset(self) -> Any:
+        start = time.perf_counter()
+        obs = self.venv.reset()
+        self.seconds += time.perf_counter() - start
+        return obs
+
+    def step_wait(self) -> Any:
+        start = time.perf_counter()
+        out = self.venv.step_wait()
+        self.seconds += time.perf_counter() - start
+        return out
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(actions)
+
+
+def ppo_speed(backend: str, rollouts: int) -> dict[str, float]:
+    """One PPO run of the shipped navigation entry: agent-steps/s and the time split."""
+    config = load_config("ppo", "simple_spread_v3", env_kwargs={"backend": backend})
+    env = build_env(config, seed=0)
+    timed = _TimedSteps(env.venv)  # the game and its noise wrappers, under VecNormalize
+    env.venv = timed
+    model = config.algo_class(
+        config.policy, env, seed=0, verbose=0, device="cpu", **config.algo_kwargs
+    )
+    update = [0.0]
+    train = model.train
+
+    def timed_train() -> None:
+        start = time.perf_counter()
+        train()
+        update[0] += time.perf_counter() - start
+
+    model.train = timed_train  # type: ignore[method-assign]
+    steps = rollouts * model.n_steps * env.num_envs
+    start = time.perf_counter()
+    model.learn(steps)
+    total = time.perf_counter() - start
+    game = timed.seconds
+    return {
+        "speed": model.num_timesteps / total,
+        "game": game / total,
+        "update": update[0] / total,
+        "policy": (total - game - update[0]) / total,
+    }
+
+
+def bench_ppo(rounds: int, rollouts: int) -> None:
+    runs: dict[str, list[dict[str, float]]] = {"pettingzoo": [], "batched": []}
+    for r in range(rounds):
+        for backend in list(runs)[:: 1 if r % 2 == 0 else -1]:
+            runs[backend].append(ppo_speed(backend, rollouts))
+    medians = {b: {k: float(np.median([x[k] for x in v])) for k in v[0]} for b, v in runs.items()}
+    print(f"(b) PPO learn, shipped simple_spread_v3 entry, {rollouts} rollouts per run")
+    for backend, m in medians.items():
+        print(
+            f"    {backend:10s} {m['speed']:>9,.0f} agent-steps/s   game {m['game']:5.1%}  "
+            f"rollout/policy {m['policy']:5.1%}  update {m['update']:5.1%}"
+        )
+    ratio = medians["batched"]["speed"] / medians["pettingzoo"]["speed"]
+    print(f"    ratio batched/pettingzoo: {ratio:.1f}x (target >= 6x)")
+
+
+def eval_seconds(backend: str, episodes: int, copies: int) -> float:
+    from stable_baselines3 import PPO
+
+    venv = sb3_robust_cl.make_vec_env(
+        "simple_spread_v3", copies, seed=0, agent_ids=True, backend=backend
+    )
+    model = PPO("MlpPolicy", venv, policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=0)
+    start = time.perf_counter()
+    stats = evaluate_games(model, venv, episodes)
+    assert stats.n_episodes == episodes
+    return time.perf_counter() - start
+
+
+def bench_eval(rounds: int, episodes: int) -> None:
+    setups = {"pettingzoo": 50, "batched": 100}
+    times: dict[str, list[float]] = {b: [] for b in setups}
+    for r in range(rounds):
+        for backend in list(setups)[:: 1 if r % 2 == 0 else -1]:
+            times[backend].append(eval_seconds(backend, episodes, setups[backend]))
+    pz, batched = np.median(times["pettingzoo"]), np.median(times["batched"])
+    print(f"(c) {episodes}-episode navigation evaluation (100-step episodes)")
+    print(f"    pettingzoo x50 copies {pz:7.2f} s")
+    print(f"    batched   x100 copies {batched:7.2f} s   ratio {pz / batched:.1f}x (target >= 20x)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("part", choices=["env", "ppo", "eval", "all"])
+    parser.add_argument("--rounds", type=int, default=4)
+    parser.add_argument("--steps", type=int, default=200, help="(a) steps per measurement")
+    parser.add_argument("--rollouts", type=int, default=3, help="(b) PPO rollouts per run")
+    parser.add_argument("--episodes", type=int, default=1000, help="(c)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if args.part in ("env", "all"):
+        bench_env(args.rounds, args.steps)
+    if args.part in ("ppo", "all"):
+        bench_ppo(max(2, args.rounds // 2), args.rollouts)
+    if args.part in ("eval", "all"):
+        bench_eval(max(2, args.rounds // 2), args.episodes)
+
+
+if __name__ == "__main__":
+    main()
