@@ -186,7 +186,8 @@ class LookaheadCurriculumCallback(BaseCallback):
     """Lookahead curriculum learning: raise difficulty levels as the model masters them.
 
     Every ``eval_freq`` calls the model is evaluated on ``eval_env`` at the current levels.
-    A success rate >= ``threshold`` masters the level set: the model is kept, SkipAhead
+    A success rate above ``threshold`` (and, with ``confirm_episodes``, a confirmation
+    evaluation above it too) masters the level set: the model is kept, SkipAhead
     probes (if enabled) evaluate it at higher levels without training, and then the next
     kind is raised by its step (round robin). ``patience`` evaluations below threshold
     saturate the kind being raised: its level goes back to the last mastered one and the
@@ -211,7 +212,7 @@ class LookaheadCurriculumCallback(BaseCallback):
     :param kinds: ordered mapping from kind name to its schedule, e.g.
         ``{"obs": {"step": 0.05, "limit": 2.0}, "action": {"step": 0.1}}``; keys are those of
         :class:`~sb3_cl_callbacks.schedule.KindSchedule` plus ``setter``.
-    :param threshold: success rate in (0, 1] that masters a level set.
+    :param threshold: success rate in (0, 1) that a level set's success must beat.
     :param eval_freq: evaluate every ``eval_freq`` callback calls (as in ``EvalCallback``;
         one call is one step of the whole VecEnv).
     :param n_eval_episodes: episodes per evaluation.
@@ -222,6 +223,13 @@ class LookaheadCurriculumCallback(BaseCallback):
         raised saturates; a kind may override it with ``"patience"``.
     :param stage0_patience: evaluations at stage 0 (no noise raised yet) without mastering
         before the curriculum gives up; ``None`` uses ``patience``.
+    :param confirm_episodes: with a number, a level counts as mastered (and a probe as
+        passed) only when a second evaluation of that many episodes (>= 500 recommended)
+        also beats ``threshold``: one lucky evaluation no longer masters a level. ``None``
+        masters on the first evaluation, as the paper does.
+    :param train_on: when every kind has saturated, keep training at the mastered levels
+        until ``learn``'s budget is spent (so a curriculum and a baseline use the same
+        agent-steps) instead of stopping.
     :param deterministic: whether evaluation uses deterministic actions.
     :param save_path: directory for mastered checkpoints, ``latest_model.zip`` and
         ``curriculum_state.json``; ``None`` saves nothing.
@@ -244,6 +252,8 @@ class LookaheadCurriculumCallback(BaseCallback):
         probe_episodes: int = 100,
         patience: int = 10,
         stage0_patience: int | None = None,
+        confirm_episodes: int | None = None,
+        train_on: bool = False,
         deterministic: bool = True,
         save_path: str | os.PathLike[str] | None = None,
         evaluate_fn: EvaluateFn | None = None,
@@ -255,6 +265,7 @@ class LookaheadCurriculumCallback(BaseCallback):
             ("eval_freq", eval_freq),
             ("n_eval_episodes", n_eval_episodes),
             ("probe_episodes", probe_episodes),
+            *([("confirm_episodes", confirm_episodes)] if confirm_episodes is not None else []),
         ):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"`{name}` must be an integer >= 1, got {value!r}")
@@ -271,6 +282,8 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.n_eval_episodes = n_eval_episodes
         self.skip_ahead = bool(skip_ahead)
         self.probe_episodes = probe_episodes
+        self.confirm_episodes = confirm_episodes
+        self.train_on = bool(train_on)
         self.deterministic = deterministic
         self.evaluate_fn: EvaluateFn = evaluate_fn or evaluate_success_rate
         self.save_path = None if save_path is None else Path(save_path)
@@ -291,7 +304,11 @@ class LookaheadCurriculumCallback(BaseCallback):
                 spec.skip_ahead = False
             specs[name] = spec
         self.schedule = CurriculumSchedule(
-            specs, threshold=threshold, patience=patience, stage0_patience=stage0_patience
+            specs,
+            threshold=threshold,
+            patience=patience,
+            stage0_patience=stage0_patience,
+            confirm=confirm_episodes is not None,
         )
 
         self.n_evaluations = 0
@@ -357,11 +374,11 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.schedule.done:
-            return False
+            return self.train_on
         if self.n_calls % self.eval_freq != 0:
             return True
         self._evaluate_and_update()
-        return not self.schedule.done
+        return self.train_on or not self.schedule.done
 
     # ------------------------------------------------------------------ curriculum
     def _evaluate(self, n_episodes: int) -> float:
@@ -378,6 +395,8 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.n_evaluations += 1
         start = len(schedule.history)
         outcome = schedule.report(success, timesteps)
+        if outcome == "confirm":
+            outcome = schedule.report_confirmation(self._confirm(), timesteps)
         self._print_events(start)
         if outcome == "mastered":
             self._keep_mastered()
@@ -386,6 +405,8 @@ class LookaheadCurriculumCallback(BaseCallback):
                 self._set_levels(probe, eval_only=True)
                 start = len(schedule.history)
                 schedule.report_probe(self._evaluate(self.probe_episodes), timesteps)
+                if schedule.confirming:
+                    schedule.report_confirmation(self._confirm(), timesteps)
                 self._print_events(start)
             if schedule.mastered != mastered_before:
                 self._keep_mastered()
@@ -399,6 +420,16 @@ class LookaheadCurriculumCallback(BaseCallback):
             self._save_model(latest)
             self.latest_model_path = str(latest)
         self._save_state()
+
+    def _confirm(self) -> float:
+        """The confirmation evaluation at the levels the schedule names (set on the eval env)."""
+        assert self.confirm_episodes is not None
+        levels = self.schedule.confirmation_levels
+        assert levels is not None
+        self._set_levels(levels, eval_only=True)
+        success = self._evaluate(self.confirm_episodes)
+        self.logger.record("curriculum/confirmation_success", success)
+        return success
 
     def _sync_normalization(self) -> None:
         """Evaluate with the training ``VecNormalize`` statistics (as SB3's EvalCallback)."""

@@ -27,8 +27,10 @@ __all__ = ["KindSchedule", "CurriculumSchedule", "EVENTS"]
 
 #: Names of the events recorded in :attr:`CurriculumSchedule.history`.
 EVENTS = (
-    "mastered",  # an evaluation at the current levels reached the threshold
-    "not_mastered",  # an evaluation fell below the threshold
+    "mastered",  # an evaluation at the current levels (and its confirmation) beat the threshold
+    "not_mastered",  # an evaluation did not beat the threshold
+    "confirming",  # an evaluation beat the threshold; a confirmation evaluation is due
+    "unconfirmed",  # the confirmation did not agree: not mastered (or the probe failed)
     "probe_passed",  # a SkipAhead probe passed; the probed level is now current and mastered
     "probe_failed",  # a SkipAhead probe failed; the kind stays at its last passing level
     "raised",  # one kind was raised by its step; training at the new levels starts
@@ -177,6 +179,12 @@ class CurriculumSchedule:
     :param stage0_patience: evaluations at stage 0 (every kind at its start level) without
         mastering before the whole curriculum gives up; ``None`` uses ``patience``. Learning
         the task at all usually takes far longer than re-mastering one raised level.
+    :param confirm: a success above the threshold (training evaluation or probe) only
+        counts once a second, independent evaluation (usually a larger one, see
+        :meth:`report_confirmation`) is also above it: one lucky evaluation no longer
+        masters a level.
+
+    Success must be strictly above ``threshold`` ("> 90%", as the paper says).
     """
 
     def __init__(
@@ -186,6 +194,7 @@ class CurriculumSchedule:
         threshold: float = 0.9,
         patience: int = 10,
         stage0_patience: int | None = None,
+        confirm: bool = False,
     ) -> None:
         if not isinstance(kinds, Mapping) or not kinds:
             raise ValueError(
@@ -196,12 +205,15 @@ class CurriculumSchedule:
         if (
             isinstance(threshold, bool)
             or not isinstance(threshold, (int, float))
-            or not 0 < threshold <= 1
+            or not 0 < threshold < 1
         ):
             raise ValueError(
-                f"`threshold` must be a success rate in (0, 1], got {threshold!r}; "
-                "the paper uses 0.9"
+                f"`threshold` must be a success rate in (0, 1) (success must beat it), got "
+                f"{threshold!r}; the paper uses 0.9"
             )
+        if not isinstance(confirm, bool):
+            raise ValueError(f"`confirm` must be True or False, got {confirm!r}")
+        self.confirm = confirm
         self.threshold = float(threshold)
         self.patience = _check_patience(patience, "`patience`")
         self.stage0_patience = (
@@ -222,6 +234,8 @@ class CurriculumSchedule:
         self._done = False
         self._probe_queue: list[int] = []  # kinds still to probe after the last mastery
         self._skip_ahead_jumps = 0
+        # ("train", None) or ("probe", kind index) while a confirmation is due
+        self._confirming: tuple[str, int | None] | None = None
         self.history: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ state, read-only
@@ -269,6 +283,19 @@ class CurriculumSchedule:
         return bool(self._probe_queue)
 
     @property
+    def confirming(self) -> bool:
+        """Whether a confirmation evaluation is due at :attr:`confirmation_levels`; report
+        it with :meth:`report_confirmation`."""
+        return self._confirming is not None
+
+    @property
+    def confirmation_levels(self) -> dict[str, float] | None:
+        """The levels the due confirmation evaluates, ``None`` if none is due."""
+        if self._confirming is None:
+            return None
+        return self._pending_levels(*self._confirming)
+
+    @property
     def evals_at_level(self) -> int:
         """Evaluations below threshold at the current level set."""
         return self._evals_at_level
@@ -284,16 +311,51 @@ class CurriculumSchedule:
 
         :param success: success rate in [0, 1].
         :param timesteps: the learner's timestep count, stored in the history.
-        :return: ``"mastered"``, ``"not_mastered"`` or ``"saturated"`` (restore the model
-            that mastered :attr:`mastered`).
+        :return: ``"mastered"``, ``"not_mastered"``, ``"saturated"`` (restore the model
+            that mastered :attr:`mastered`) or, with ``confirm``, ``"confirm"``: evaluate
+            again at the same levels and call :meth:`report_confirmation`.
         """
         if self._done:
             raise RuntimeError("the curriculum is done; no more evaluations are expected")
+        if self._confirming is not None:
+            raise RuntimeError("a confirmation is due; report it with report_confirmation()")
         if self._probe_queue:
             raise RuntimeError("SkipAhead probes are pending; report them with report_probe()")
         success = self._check_success(success)
+        if success > self.threshold and self.confirm:
+            self._confirming = ("train", None)
+            self._log("confirming", self.raising, success, timesteps)
+            return "confirm"
+        return self._settle(success, timesteps)
+
+    def report_confirmation(self, success: float, timesteps: int = 0) -> str:
+        """Report the confirmation evaluation at :attr:`confirmation_levels`.
+
+        :return: for a training evaluation, as :meth:`report` (``"mastered"``,
+            ``"not_mastered"`` or ``"saturated"``); for a probe, ``"probe_passed"`` or
+            ``"probe_failed"``.
+        """
+        if self._confirming is None:
+            raise RuntimeError("no confirmation is due; see report() and report_probe()")
+        success = self._check_success(success)
+        what, i = self._confirming
+        self._confirming = None
+        if success <= self.threshold:
+            name = self.raising if what == "train" else self._names[i]  # type: ignore[index]
+            self._log("unconfirmed", name, success, timesteps, levels=self._pending_levels(what, i))
+        if what == "probe":
+            return "probe_passed" if self._settle_probe(success, timesteps) else "probe_failed"
+        return self._settle(success, timesteps)
+
+    def _pending_levels(self, what: str, i: int | None) -> dict[str, float]:
+        levels = self.levels
+        if what == "probe" and i is not None:
+            levels[self._names[i]] = self.kinds[i].level(self._k[i] + 1)
+        return levels
+
+    def _settle(self, success: float, timesteps: int) -> str:
         kind = self.raising
-        if success >= self.threshold:
+        if success > self.threshold:
             self._mastered_k = list(self._k)
             self._log("mastered", kind, success, timesteps)
             if self._raising is None:
@@ -335,14 +397,26 @@ class CurriculumSchedule:
 
         :param success: success rate in [0, 1] of the probe evaluation.
         :param timesteps: the learner's timestep count, stored in the history.
-        :return: whether the probe passed (its levels are now current and mastered).
+        :return: whether the probe passed (its levels are now current and mastered); with
+            ``confirm``, a probe above the threshold returns False and :attr:`confirming`
+            is True: evaluate again and call :meth:`report_confirmation`.
         """
+        if self._confirming is not None:
+            raise RuntimeError("a confirmation is due; report it with report_confirmation()")
         if not self._probe_queue:
             raise RuntimeError("no SkipAhead probe is pending; see next_probe()")
         success = self._check_success(success)
+        if success > self.threshold and self.confirm:
+            i = self._probe_queue[0]
+            self._confirming = ("probe", i)
+            self._log("confirming", self._names[i], success, timesteps, levels=self.next_probe())
+            return False
+        return self._settle_probe(success, timesteps)
+
+    def _settle_probe(self, success: float, timesteps: int) -> bool:
         i = self._probe_queue[0]
         name = self._names[i]
-        if success >= self.threshold:
+        if success > self.threshold:
             self._k[i] += 1
             self._mastered_k[i] = self._k[i]
             self._skip_ahead_jumps += 1
@@ -353,7 +427,7 @@ class CurriculumSchedule:
             levels[name] = self.kinds[i].level(self._k[i] + 1)
             self._log("probe_failed", name, success, timesteps, levels=levels)
         self._advance(timesteps)
-        return success >= self.threshold
+        return success > self.threshold
 
     # ------------------------------------------------------------------ internals
     def _patience_now(self) -> int:
@@ -428,6 +502,7 @@ class CurriculumSchedule:
                 "threshold": self.threshold,
                 "patience": self.patience,
                 "stage0_patience": self.stage0_patience,
+                "confirm": self.confirm,
             },
             "state": {
                 "k": list(self._k),
@@ -440,6 +515,7 @@ class CurriculumSchedule:
                 "done": self._done,
                 "probe_queue": list(self._probe_queue),
                 "skip_ahead_jumps": self._skip_ahead_jumps,
+                "confirming": None if self._confirming is None else list(self._confirming),
                 "history": copy.deepcopy(self.history),
             },
         }
@@ -455,6 +531,7 @@ class CurriculumSchedule:
                 threshold=config["threshold"],
                 patience=config["patience"],
                 stage0_patience=config.get("stage0_patience"),
+                confirm=bool(config.get("confirm", False)),
             )
             n = len(schedule.kinds)
             for key in ("k", "mastered_k", "saturated"):
@@ -470,6 +547,8 @@ class CurriculumSchedule:
             schedule._done = bool(state["done"])
             schedule._probe_queue = [int(i) for i in state["probe_queue"]]
             schedule._skip_ahead_jumps = int(state["skip_ahead_jumps"])
+            pending = state.get("confirming")
+            schedule._confirming = None if pending is None else (str(pending[0]), pending[1])
             schedule.history = copy.deepcopy(list(state["history"]))
         except (KeyError, TypeError) as error:
             raise ValueError(f"not a saved {cls.__name__} (see to_dict()): {error!r}") from error

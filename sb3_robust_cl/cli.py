@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="obs=0,0.25,0.5 action=0.1 (grid)",
     )
     evaluate.add_argument("--seed", type=int, default=0)
-    evaluate.add_argument("--n-envs", type=int, default=50, help="game copies stepped at once")
+    evaluate.add_argument("--n-envs", type=int, default=200, help="game copies stepped at once")
     group = evaluate.add_mutually_exclusive_group()
     group.add_argument("--deterministic", dest="deterministic", action="store_true", default=True)
     group.add_argument("--stochastic", dest="deterministic", action="store_false")

@@ -60,7 +60,7 @@ def evaluate_run(
     *,
     n_episodes: int = 1000,
     seed: int = 0,
-    n_envs: int = 50,
+    n_envs: int = 200,
     deterministic: bool = True,
     success_rule: str | None = None,
     env_kwargs: Mapping[str, Any] | None = None,

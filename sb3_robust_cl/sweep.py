@@ -515,7 +515,7 @@ def _evaluations(
         levels,
         n_episodes=episodes,
         seed=0,
-        n_envs=min(50, episodes),
+        n_envs=min(200, episodes),
         output=output,
         print_table=False,
     )

@@ -53,6 +53,8 @@ CURRICULUM_KEYS = (
     "probe_episodes",
     "patience",
     "stage0_patience",
+    "confirm_episodes",
+    "train_on",
     "deterministic",
 )
 
@@ -244,6 +246,12 @@ def train(
                 if curriculum.get("stage0_patience") is None
                 else int(curriculum["stage0_patience"])
             ),
+            confirm_episodes=(
+                None
+                if curriculum.get("confirm_episodes") is None
+                else int(curriculum["confirm_episodes"])
+            ),
+            train_on=bool(curriculum.get("train_on", False)),
             deterministic=bool(curriculum.get("deterministic", True)),
             save_path=run_dir / "curriculum",
             evaluate_fn=lambda m, venv, n, det: (

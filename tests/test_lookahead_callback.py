@@ -452,3 +452,69 @@ def test_resume_with_a_different_curriculum_is_refused(tmp_path):
         LookaheadCurriculumCallback(
             eval_env, {"obs": {"step": 0.2}}, save_path=tmp_path, resume=True
         )
+
+
+class SequenceEval:
+    """evaluate_fn: returns scripted success rates in order and records the episode counts."""
+
+    def __init__(self, rates):
+        self.rates = list(rates)
+        self.episodes: list[int] = []
+
+    def __call__(self, model, eval_env, n_episodes, deterministic):
+        self.episodes.append(n_episodes)
+        return self.rates.pop(0) if self.rates else 0.0
+
+
+def test_confirmation_evaluations_use_their_own_episode_count():
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = SequenceEval([0.95, 0.80, 0.95, 0.97, 0.0])
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        n_eval_episodes=20,
+        confirm_episodes=500,
+        patience=1,
+        stage0_patience=3,
+        evaluate_fn=evaluate,
+    )
+    make_model(PPO, env).learn(BUDGET, callback=callback)
+    # lucky 0.95 (20 episodes) rejected by 500 episodes; then 0.95 confirmed by 0.97
+    assert evaluate.episodes == [20, 500, 20, 500, 20]
+    events = [e["event"] for e in callback.history]
+    assert events[:6] == [
+        "confirming",
+        "unconfirmed",
+        "not_mastered",
+        "confirming",
+        "mastered",
+        "raised",
+    ]
+    assert callback.mastered == {"obs": 0.0} and callback.done
+
+
+@pytest.mark.parametrize("train_on", [False, True])
+def test_train_on_spends_the_whole_budget_at_the_mastered_levels(train_on):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    budget = 40 * E
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        patience=1,
+        train_on=train_on,
+        evaluate_fn=ScriptedEval(eval_env, obs=0.1),
+    )
+    model = make_model(PPO, env)
+    model.learn(budget, callback=callback)
+    assert callback.done and callback.mastered == {"obs": 0.1}
+    train_holder = holder(env, "obs")
+    if train_on:
+        assert model.num_timesteps >= budget
+        done_at = callback.history[-1]["timesteps"]
+        assert done_at < budget / 4  # the curriculum ended early, training went on
+        assert train_holder.std == 0.1  # ... at the mastered level
+        assert set(train_holder.seen[done_at + 1 :]) == {0.1}
+    else:
+        assert model.num_timesteps < budget / 4

@@ -313,11 +313,66 @@ def test_stage0_patience_gives_learning_the_task_longer_than_a_raised_level():
     ]
 
 
-def test_threshold_is_inclusive():
+def test_success_must_beat_the_threshold():
     s = CurriculumSchedule({"obs": {"step": 0.1}}, threshold=0.9, patience=1)
-    assert s.report(0.9) == "mastered"
-    assert s.report_probe(0.8999) is False
-    assert s.report(0.8999) == "saturated"
+    assert s.report(0.9) == "saturated"  # exactly 0.9 is not "> 90%"
+    s = CurriculumSchedule({"obs": {"step": 0.1}}, threshold=0.9, patience=1)
+    assert s.report(0.9001) == "mastered"
+    assert s.report_probe(0.9) is False
+
+
+def test_a_lucky_evaluation_is_rejected_by_its_confirmation():
+    s = CurriculumSchedule({"obs": {"step": 0.1, "skip_ahead": False}}, patience=2, confirm=True)
+    assert s.report(0.95, timesteps=10) == "confirm"
+    assert s.confirming and s.confirmation_levels == {"obs": 0.0}
+    with pytest.raises(RuntimeError, match="confirmation is due"):
+        s.report(0.95)
+    assert s.report_confirmation(0.85, timesteps=10) == "not_mastered"
+    assert s.mastered == {"obs": None} and not s.confirming
+    assert s.report(0.93, timesteps=20) == "confirm"
+    assert s.report_confirmation(0.91, timesteps=20) == "mastered"
+    assert s.mastered == {"obs": 0.0} and s.levels == {"obs": 0.1}
+    assert [(e["event"], e["success"]) for e in s.history] == [
+        ("confirming", 0.95),
+        ("unconfirmed", 0.85),
+        ("not_mastered", 0.85),
+        ("confirming", 0.93),
+        ("mastered", 0.91),
+        ("raised", None),
+    ]
+    # the rejection counted toward patience: one more failure at obs 0.1 would not saturate
+    # stage 0, it is a new level; two unconfirmed evaluations there saturate it
+    assert s.report(0.95) == "confirm" and s.report_confirmation(0.5) == "not_mastered"
+    assert s.report(0.95) == "confirm" and s.report_confirmation(0.5) == "saturated"
+    assert s.mastered == {"obs": 0.0} and s.done
+
+
+def test_a_probe_rejected_by_its_confirmation_steps_back():
+    s = CurriculumSchedule({"obs": {"step": 0.1, "limit": 1.0}}, confirm=True)
+    assert s.report(0.99) == "confirm" and s.report_confirmation(0.97) == "mastered"
+    assert s.next_probe() == {"obs": 0.1}
+    assert s.report_probe(0.96) is False and s.confirming
+    assert s.confirmation_levels == {"obs": 0.1}
+    assert s.report_confirmation(0.95) == "probe_passed"
+    assert s.mastered == {"obs": 0.1} and s.next_probe() == {"obs": 0.2}
+    assert s.report_probe(0.92) is False
+    assert s.report_confirmation(0.88) == "probe_failed"  # 0.2 looked mastered; it is not
+    assert s.mastered == {"obs": 0.1} and s.levels == {"obs": 0.2} and s.next_probe() is None
+    assert [e["event"] for e in s.history][-4:] == [
+        "confirming",
+        "unconfirmed",
+        "probe_failed",
+        "raised",
+    ]
+    again = CurriculumSchedule.from_dict(s.to_dict())
+    assert again.confirm and again.to_dict() == s.to_dict()
+
+
+def test_a_pending_confirmation_survives_a_save():
+    s = CurriculumSchedule({"obs": {"step": 0.1}}, confirm=True)
+    assert s.report(0.95) == "confirm"
+    again = CurriculumSchedule.from_dict(s.to_dict())
+    assert again.confirming and again.report_confirmation(0.96) == "mastered"
 
 
 def test_float_steps_are_exact():
