@@ -27,44 +27,45 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_robust_cl.config import load_config
-from sb3_robust_cl.games.success import SuccessTracker, spread_covered
+from sb3_robust_cl.games.success import spread_covered
 from sb3_robust_cl.results import atomic_write_text
 from sb3_robust_cl.train import build_env
 
 RULES = ("any", "held", "final")
 
 
-def evaluate(model, config, n_episodes: int, seed: int, train_env) -> dict[str, float]:
-    """Success by every rule (and the earlier navigation goal) over ``n_episodes`` episodes."""
-    n_copies = min(100, n_episodes)
-    venv = build_env(config, seed=seed, evaluation=True, n_envs=n_copies)
+def _success(model, config, n_episodes: int, seed: int, train_env, goal=None) -> dict:
+    """Success by every rule over ``n_episodes`` episodes; ``goal`` replaces the game's."""
+    venv = build_env(config, seed=seed, evaluation=True, n_envs=min(200, n_episodes))
     if isinstance(venv, VecNormalize):
         venv.obs_rms = train_env.obs_rms
-    old = SuccessTracker(n_copies, "held", int(config.env_kwargs.get("hold_steps", 10)))
+    if goal is not None:
+        venv.unwrapped._goal_met = goal
+    n_agents = venv.n_agents
     verdicts: dict[str, list[bool]] = {rule: [] for rule in RULES}
-    old_verdicts: dict[str, list[bool]] = {rule: [] for rule in RULES}
     returns: list[float] = []
     obs = venv.reset()
-    n_agents = venv.n_agents
     while len(verdicts["any"]) < n_episodes:
         actions, _ = model.predict(obs, deterministic=True)
         obs, _, dones, infos = venv.step(actions)
-        if config.env == "simple_spread_v3":
-            old.update(spread_covered(venv.world_state()))
-        if dones.any():
-            for c in np.flatnonzero(dones[::n_agents]):
-                info = infos[c * n_agents]
-                for rule in RULES:
-                    verdicts[rule].append(bool(info[f"success_{rule}"]))
-                    old_verdicts[rule].append(old.verdicts(c)[f"success_{rule}"])
-                returns.append(float(info["episode"]["r"]))
-            old.reset(np.flatnonzero(dones[::n_agents]))
+        for c in np.flatnonzero(dones[::n_agents]):
+            info = infos[c * n_agents]
+            for rule in RULES:
+                verdicts[rule].append(bool(info[f"success_{rule}"]))
+            returns.append(float(info["episode"]["r"]))
+    venv.close()
     out = {rule: round(float(np.mean(v[:n_episodes])), 4) for rule, v in verdicts.items()}
     out["return"] = round(float(np.mean(returns[:n_episodes])), 3)
+    return out
+
+
+def evaluate(model, config, n_episodes: int, seed: int, train_env) -> dict[str, float]:
+    """Success by every rule; for navigation also under the earlier "covered" goal, on the
+    same episodes (same seed, deterministic policy)."""
+    out = _success(model, config, n_episodes, seed, train_env)
     if config.env == "simple_spread_v3":
-        for rule, v in old_verdicts.items():
-            out[f"covered_{rule}"] = round(float(np.mean(v[:n_episodes])), 4)
-    venv.close()
+        covered = _success(model, config, n_episodes, seed, train_env, goal=spread_covered)
+        out.update({f"covered_{rule}": covered[rule] for rule in RULES})
     return out
 
 
@@ -105,6 +106,25 @@ class Checkpoints(BaseCallback):
         return True
 
 
+def reevaluate(args, config, out: Path) -> None:
+    """Evaluate every checkpoint of ``out`` again into ``curve_reevaluated.jsonl``."""
+    rows = {
+        r["timesteps"]: r for r in map(json.loads, (out / "curve.jsonl").read_text().splitlines())
+    }
+    lines = []
+    for k, ckpt in enumerate(sorted((out / "checkpoints").iterdir(), key=lambda p: int(p.name))):
+        env = build_env(config, seed=args.seed)
+        if (ckpt / "vecnormalize.pkl").exists():
+            env = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), env.venv)
+        model = config.algo_class.load(ckpt / "model.zip", env=env, device="cpu")
+        seed = 1_000_000 + 1000 * args.seed + k + 1
+        row = {**rows.get(int(ckpt.name), {"timesteps": int(ckpt.name)})}
+        row.update(evaluate(model, config, args.episodes, seed, env))
+        print(json.dumps(row), flush=True)
+        lines.append(json.dumps(row))
+    atomic_write_text(out / "curve_reevaluated.jsonl", "\n".join(lines) + "\n")
+
+
 def _overrides(pairs: list[str]) -> dict:
     import yaml
 
@@ -122,6 +142,11 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", required=True)
+    parser.add_argument(
+        "--reevaluate",
+        action="store_true",
+        help="evaluate the saved checkpoints again, no training",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     config = load_config(
@@ -133,6 +158,9 @@ def main() -> None:
     )
     total = args.total or config.n_timesteps
     out = Path(args.out)
+    if args.reevaluate:
+        reevaluate(args, config, out)
+        return
     out.mkdir(parents=True, exist_ok=True)
     env = build_env(config, seed=args.seed)
     latest = out / "latest.txt"

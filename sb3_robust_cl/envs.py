@@ -47,21 +47,40 @@ BACKENDS = ("batched", "pettingzoo")
 _STACK_ORDER = ("action", "obs", "reward")
 
 
-def parse_noise(noise: Mapping[str, float] | None) -> dict[str, float]:
-    """Validate a ``{kind: std}`` mapping; unknown kinds or bad levels raise ``ValueError``."""
-    levels = {kind: 0.0 for kind in NOISE_KINDS}
+Level = float | tuple[float, float]
+
+
+def _level(kind: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"noise level for {kind!r} must be a number >= 0, got {value!r}") from None
+    if not math.isfinite(number) or number < 0:
+        raise ValueError(f"noise level for {kind!r} must be a finite number >= 0, got {value!r}")
+    return number
+
+
+def parse_noise(noise: Mapping[str, Any] | None) -> dict[str, Level]:
+    """Validate a ``{kind: level}`` mapping; unknown kinds or bad levels raise ``ValueError``.
+
+    A level is a number (sigma), or a range ``[low, high]`` for domain randomisation: each
+    game copy then draws its level uniformly from the range at every episode start.
+    """
+    levels: dict[str, Level] = {kind: 0.0 for kind in NOISE_KINDS}
     for kind, std in (noise or {}).items():
         if kind not in NOISE_KINDS:
             raise ValueError(f"unknown noise kind {kind!r}: use one of {', '.join(NOISE_KINDS)}")
-        try:
-            value = float(std)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"noise level for {kind!r} must be a number >= 0, got {std!r}"
-            ) from None
-        if not math.isfinite(value) or value < 0:
-            raise ValueError(f"noise level for {kind!r} must be a finite number >= 0, got {std!r}")
-        levels[kind] = value
+        if isinstance(std, (list, tuple)):
+            if len(std) != 2:
+                raise ValueError(
+                    f"a noise range for {kind!r} must be [low, high], got {list(std)!r}"
+                )
+            low, high = _level(kind, std[0]), _level(kind, std[1])
+            if low > high:
+                raise ValueError(f"noise range for {kind!r} needs low <= high, got {list(std)!r}")
+            levels[kind] = (low, high)
+        else:
+            levels[kind] = _level(kind, std)
     return levels
 
 
@@ -212,7 +231,8 @@ def make_vec_env(
         bit-identical to mpe2) or ``"pettingzoo"`` (mpe2 itself through SuperSuit).
     :param seed: seeds the game copies and each noise wrapper's own stream.
     :param noise: ``{"obs": mu, "action": nu, "reward": epsilon}``; a wrapper of each kind is
-        stacked even at level 0, so a curriculum can raise it later.
+        stacked even at level 0, so a curriculum can raise it later. A level may be a range
+        ``(low, high)``: domain randomisation, a level per copy drawn at each episode start.
     :param noise_agents: who is perturbed: see :func:`noise_agent_mask`.
     :param noise_kinds: the kinds to stack wrappers for (an evaluation env leaves out
         ``"reward"``, which plays no part at evaluation); a level for a kind left out is an error.

@@ -49,7 +49,11 @@ class NoiseLoggerCallback(BaseCallback):
 
     def _on_rollout_end(self) -> None:
         for wrapper in find_noise_wrappers(self.training_env):
-            self.logger.record(f"noise/{wrapper.noise_kind}", wrapper.std)
+            level = wrapper.std
+            if isinstance(level, tuple):  # a range: its top, and its bottom beside it
+                self.logger.record(f"noise/{wrapper.noise_kind}_low", level[0])
+                level = level[1]
+            self.logger.record(f"noise/{wrapper.noise_kind}", level)
         if self._returns:
             self.logger.record("rollout/true_return_mean", float(np.mean(self._returns)))
 

@@ -40,6 +40,8 @@ COLUMNS = (
     "kinds",
     "levels",
     "mastered",
+    "confirmed_at",
+    "init_run",
     "skip_ahead",
     "seed",
     "budget",
@@ -58,7 +60,7 @@ COLUMNS = (
     "spec",
 )
 #: Columns whose CSV text is JSON (mappings and lists).
-JSON_COLUMNS = ("levels", "mastered", "evaluations", "spec")
+JSON_COLUMNS = ("levels", "mastered", "confirmed_at", "evaluations", "spec")
 CSV_NAME = "results.csv"
 ROWS_DIR = "rows"
 

@@ -39,7 +39,10 @@ from sb3_robust_cl.train import CURRICULUM_STEPS
 __all__ = ["KINDS", "METHODS", "RunSpec", "Sweep", "execute_run", "load_sweep", "run_sweep"]
 
 KINDS = ("obs", "action", "reward")
-METHODS = ("baseline", "curriculum")
+METHODS = ("baseline", "curriculum", "randomisation", "baseline_scratch")
+#: Final evaluations are seeded ``FINAL_EVAL_SEED + seed``: disjoint from every training seed
+#: (``seed``) and curriculum-evaluation seed (``seed + 10_000``) of a sweep's runs.
+FINAL_EVAL_SEED = 1_000_000
 #: The paper's curriculum steps *(code)*.
 DEFAULT_STEPS = CURRICULUM_STEPS
 SWEEP_KEYS = (
@@ -55,9 +58,12 @@ SWEEP_KEYS = (
     "env_kwargs",
     "hyperparams",
     "methods",
+    "pretrain",
 )
 GAME_KEYS = ("budget", "env_kwargs", "hyperparams")
 BASELINE_KEYS = ("budget", "levels", "pairs")
+RANDOMISATION_KEYS = ("budget", "levels")
+PRETRAIN_KEYS = ("budget",)
 CURRICULUM_KEYS = (
     "budget",
     "kinds",
@@ -72,6 +78,8 @@ CURRICULUM_KEYS = (
     "stage0_budget",
     "deterministic",
     "eval_levels",
+    "confirm_episodes",
+    "train_on",
 )
 #: Hyperparameters the sweep sets itself, per run.
 RESERVED_HYPERPARAMS = {
@@ -92,7 +100,8 @@ class RunSpec:
     kinds: tuple[str, ...]
     seed: int
     budget: int
-    levels: dict[str, float] = field(default_factory=dict)  # baseline: the fixed levels
+    # baseline: the fixed levels; randomisation: [low, high] ranges
+    levels: dict[str, Any] = field(default_factory=dict)
     skip_ahead: bool | None = None  # curriculum only; None when every kind is reward
     algo: str = "ppo"
     conf_file: str | None = None
@@ -103,6 +112,7 @@ class RunSpec:
     eval_episodes: int = 100
     grid_episodes: int = 100
     threshold: float = 0.9
+    init_run: str | None = None  # the run (a shared noise-free model) this one starts from
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -279,16 +289,33 @@ def parse_sweep(
                 f"unknown method {method!r}: {suggest(method, METHODS)}use {' or '.join(METHODS)}"
             )
     baseline = _mapping(methods.get("baseline"), "methods.baseline")
+    scratch = _mapping(methods.get("baseline_scratch"), "methods.baseline_scratch")
     curriculum = _mapping(methods.get("curriculum"), "methods.curriculum")
+    randomisation = _mapping(methods.get("randomisation"), "methods.randomisation")
     _check_keys(baseline, BASELINE_KEYS, "methods.baseline")
+    _check_keys(scratch, BASELINE_KEYS, "methods.baseline_scratch")
     _check_keys(curriculum, CURRICULUM_KEYS, "methods.curriculum")
-    if "baseline" in methods and not (baseline.get("levels") or baseline.get("pairs")):
-        raise ValueError("`methods.baseline` has no levels: give levels: {obs: [0.0, 0.1]}")
+    _check_keys(randomisation, RANDOMISATION_KEYS, "methods.randomisation")
+    for name, block in (("baseline", baseline), ("baseline_scratch", scratch)):
+        if name in methods and not (block.get("levels") or block.get("pairs")):
+            raise ValueError(f"`methods.{name}` has no levels: give levels: {{obs: [0.0, 0.1]}}")
+    if "randomisation" in methods and not randomisation.get("levels"):
+        raise ValueError(
+            "`methods.randomisation` has no levels: give levels: {obs: [0.5]} "
+            "(each run trains with levels drawn from [0, L])"
+        )
+    pretrain = _mapping(data.get("pretrain"), "pretrain")
+    _check_keys(pretrain, PRETRAIN_KEYS, "pretrain")
+    if data.get("pretrain") is not None and "budget" not in pretrain:
+        raise ValueError("`pretrain` needs a budget: agent-steps of the shared noise-free model")
     if "curriculum" in methods and not curriculum.get("kinds"):
         raise ValueError("`methods.curriculum` has no kinds: give kinds: [obs, [obs, action]]")
 
     base_levels = _levels_by_kind(baseline.get("levels"), "methods.baseline.levels")
     pairs = _pairs(baseline.get("pairs"))
+    scratch_levels = _levels_by_kind(scratch.get("levels"), "methods.baseline_scratch.levels")
+    scratch_pairs = _pairs(scratch.get("pairs"))
+    dr_levels = _levels_by_kind(randomisation.get("levels"), "methods.randomisation.levels")
     cl = _curriculum_block(curriculum, base_levels) if "curriculum" in methods else None
 
     common = dict(
@@ -313,9 +340,30 @@ def parse_sweep(
                 where = "budget" if "budget" not in method else f"methods.{name}.budget"
                 return _count(value, where)
 
-            if "baseline" in methods:
-                grid = [{k: v} for k, levels in base_levels.items() for v in levels]
-                for pair in pairs:
+            init_run = None
+            if pretrain:
+                init_run = f"{game}-pretrain-seed{seed}"
+                runs.append(
+                    RunSpec(
+                        run_id=init_run,
+                        game=game,
+                        method="pretrain",
+                        kinds=(),
+                        seed=seed,
+                        budget=_count(pretrain["budget"], "pretrain.budget"),
+                        hyperparams=hp,
+                        env_kwargs=kw,
+                        **common,
+                    )
+                )
+            for method, block, levels_by_kind, level_pairs, start in (
+                ("baseline", baseline, base_levels, pairs, init_run),
+                ("baseline_scratch", scratch, scratch_levels, scratch_pairs, None),
+            ):
+                if method not in methods:
+                    continue
+                grid = [{k: v} for k, levels in levels_by_kind.items() for v in levels]
+                for pair in level_pairs:
                     (k1, l1), (k2, l2) = pair.items()
                     grid += [{k1: a, k2: b} for a in l1 for b in l2]
                 # Every kind at 0 is the same noise-free training: run it once (the report
@@ -326,18 +374,42 @@ def parse_sweep(
                     tag = "-".join(f"{k}{_fmt(v)}" for k, v in levels.items())
                     runs.append(
                         RunSpec(
-                            run_id=f"{game}-baseline-{tag}-seed{seed}",
+                            run_id=f"{game}-{method}-{tag}-seed{seed}",
                             game=game,
-                            method="baseline",
+                            method=method,
                             kinds=tuple(levels),
                             seed=seed,
-                            budget=budget(baseline, "baseline"),
+                            budget=budget(block, method),
                             levels=dict(levels),
                             hyperparams=hp,
                             env_kwargs=kw,
+                            init_run=start,
                             **common,
                         )
                     )
+            if "randomisation" in methods:
+                for kind, tops in dr_levels.items():
+                    for top in tops:
+                        runs.append(
+                            RunSpec(
+                                run_id=f"{game}-randomisation-{kind}0-{_fmt(top)}-seed{seed}",
+                                game=game,
+                                method="randomisation",
+                                kinds=(kind,),
+                                seed=seed,
+                                budget=budget(randomisation, "randomisation"),
+                                levels={kind: [0.0, top]},
+                                hyperparams=hp,
+                                env_kwargs=kw,
+                                eval_levels=(
+                                    {kind: base_levels.get(kind) or [top]}
+                                    if kind != "reward"
+                                    else {}
+                                ),
+                                init_run=init_run,
+                                **common,
+                            )
+                        )
             if cl is not None:
                 for kinds in cl["kinds"]:
                     evaluable = [k for k in kinds if k != "reward"]
@@ -367,6 +439,7 @@ def parse_sweep(
                                     for k in evaluable
                                     if k in cl["eval_levels"]
                                 },
+                                init_run=init_run,
                                 **common,
                             )
                         )
@@ -446,6 +519,12 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
             out[key] = _count(block[key], f"methods.curriculum.{key}")
     if "deterministic" in block:
         out["deterministic"] = _bools(block["deterministic"], "methods.curriculum.deterministic")[0]
+    if "confirm_episodes" in block:
+        out["confirm_episodes"] = _count(
+            block["confirm_episodes"], "methods.curriculum.confirm_episodes"
+        )
+    # in a sweep the curriculum trains on at its levels once done: the same budget as the rest
+    out["train_on"] = _bools(block.get("train_on", True), "methods.curriculum.train_on")[0]
     if "level_budget" in block:
         if "patience" in block:
             raise ValueError(
@@ -483,7 +562,8 @@ def build_run_config(run: RunSpec) -> Any:
     hyper["env_kwargs"] = {**(raw.get("env_kwargs") or {}), **run.env_kwargs}
     noise = dict(raw.get("noise") or {})
     for kind in KINDS:
-        noise[kind] = float(run.levels.get(kind, 0.0))
+        level = run.levels.get(kind, 0.0)
+        noise[kind] = [float(x) for x in level] if isinstance(level, list) else float(level)
     hyper["noise"] = noise
     if run.method == "curriculum":
         entry = dict(raw.get("curriculum") or {})
@@ -506,7 +586,12 @@ def build_run_config(run: RunSpec) -> Any:
 
 
 def _evaluations(
-    model: Path, levels: Mapping[str, Sequence[float]], episodes: int, output: Path, role: str
+    model: Path,
+    levels: Mapping[str, Sequence[float]],
+    episodes: int,
+    output: Path,
+    role: str,
+    seed: int,
 ) -> list[dict[str, Any]]:
     from sb3_robust_cl.evaluate_run import evaluate_run
 
@@ -514,7 +599,7 @@ def _evaluations(
         model,
         levels,
         n_episodes=episodes,
-        seed=0,
+        seed=FINAL_EVAL_SEED + seed,
         n_envs=min(200, episodes),
         output=output,
         print_table=False,
@@ -543,6 +628,30 @@ def _mastered_model(run_dir: Path, result: Any) -> Path:
     return Path(result.model_path)
 
 
+def _init_model(run: RunSpec, root: Path) -> Path | None:
+    """The model ``run`` starts from: its pretrain run's, which must have finished."""
+    if run.init_run is None:
+        return None
+    row = ResultsStore(root).read_row(run.init_run)
+    if row is None or row.get("status") != "ok":
+        raise RuntimeError(f"the shared noise-free model {run.init_run} has not finished")
+    return root / row["model"]
+
+
+def _confirmed_at(run_dir: Path) -> dict[str, dict[str, int]]:
+    """Per kind, the agent-steps at which each level was first confirmed mastered."""
+    state = run_dir / "curriculum" / "curriculum_state.json"
+    if not state.is_file():
+        return {}
+    history = json.loads(state.read_text())["schedule"]["state"]["history"]
+    out: dict[str, dict[str, int]] = {}
+    for event in history:
+        if event["event"] in ("mastered", "probe_passed"):
+            for kind, level in event["levels"].items():
+                out.setdefault(kind, {}).setdefault(_fmt(level), int(event["timesteps"]))
+    return out
+
+
 def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, Any]:
     from sb3_robust_cl.train import train
 
@@ -556,6 +665,7 @@ def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, A
         eval_freq=0,
         curriculum_kinds=list(run.kinds) if curriculum else None,
         skip_ahead=run.skip_ahead if curriculum else None,
+        init_model=_init_model(run, root),
         args={"sweep_run": run.to_dict()},
         verbose=0,
     )
@@ -563,30 +673,46 @@ def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, A
         raise RuntimeError("training was interrupted")
     run_dir = Path(result.run_dir)
     mastered = None
+    confirmed_at: dict[str, dict[str, int]] = {}
     if curriculum:
         mastered = {k: result.mastered.get(k) for k in run.kinds} if result.mastered else {}
-        model = _mastered_model(run_dir, result)
+        # trained on at its levels once done: the final model is the one with the budget spent
+        train_on = bool((run.curriculum or {}).get("train_on"))
+        model = Path(result.model_path) if train_on else _mastered_model(run_dir, result)
         point = {k: float(mastered.get(k) or 0.0) for k in run.kinds if k != "reward"}
         role = "mastered"
+        confirmed_at = _confirmed_at(run_dir)
+    elif run.method == "randomisation":
+        model = Path(result.model_path)
+        point = {k: float(v[1]) for k, v in run.levels.items() if k != "reward"}
+        role = "randomised"
     else:
         model = Path(result.model_path)
         point = {k: v for k, v in run.levels.items() if k != "reward"}
         role = "fixed"
     evals = _evaluations(
-        model, {k: [v] for k, v in point.items()}, run.eval_episodes, run_dir / "eval", role
+        model,
+        {k: [v] for k, v in point.items()},
+        run.eval_episodes,
+        run_dir / "eval",
+        role,
+        run.seed,
     )
-    if curriculum and run.eval_levels:
+    if run.method in ("curriculum", "randomisation") and run.eval_levels:
         episodes = run.eval_episodes if len(run.eval_levels) == 1 else run.grid_episodes
-        evals += _evaluations(model, run.eval_levels, episodes, run_dir / "eval_grid", "grid")
+        evals += _evaluations(
+            model, run.eval_levels, episodes, run_dir / "eval_grid", "grid", run.seed
+        )
     main = evals[0]
     tb = run_root / "tb"
     return {
         "mastered": mastered,
+        "confirmed_at": confirmed_at,
         "timesteps": int(result.model.num_timesteps),
         "success_mean": main["success_mean"],
         "success_std": main["success_std"],
         "return_mean": main["return_mean"],
-        "converged": bool(main["success_mean"] >= run.threshold),
+        "converged": bool(main["success_mean"] > run.threshold),
         "evaluations": evals,
         "run_dir": str(run_dir.relative_to(root)),
         "model": str(model.relative_to(root)),
@@ -601,8 +727,10 @@ def base_row(run: RunSpec) -> dict[str, Any]:
         "game": run.game,
         "method": run.method,
         "kinds": "+".join(run.kinds),
-        "levels": dict(run.levels) if run.method == "baseline" else None,
+        "levels": dict(run.levels) if run.method != "curriculum" else None,
         "mastered": None,
+        "confirmed_at": {},
+        "init_run": run.init_run,
         "skip_ahead": run.skip_ahead,
         "seed": run.seed,
         "budget": run.budget,
@@ -779,6 +907,25 @@ def _warn_changed(store: ResultsStore, finished: Sequence[RunSpec], console: Any
         )
 
 
+def _next_ready(
+    queue: deque[RunSpec], pending: Mapping[Any, tuple[RunSpec, float]], store: ResultsStore
+) -> RunSpec | None:
+    """Take the first queued run that can start: one whose shared model has finished."""
+    running = {run.run_id for run, _ in pending.values()}
+    queued = {run.run_id for run in queue}
+    for run in list(queue):
+        if run.init_run is None:
+            queue.remove(run)
+            return run
+        row = store.read_row(run.init_run)
+        if row is not None and row.get("status") == "ok":
+            queue.remove(run)
+            return run
+        if run.init_run not in running and run.init_run not in queued:
+            continue  # its shared model failed: left for the caller to record
+    return None
+
+
 def _run_on_ray(
     todo: Sequence[RunSpec],
     root: Path,
@@ -804,9 +951,18 @@ def _run_on_ray(
         pending: dict[Any, tuple[RunSpec, float]] = {}
         done = 0
         while queue or pending:
-            while queue and len(pending) < limit:
-                run = queue.popleft()
+            while len(pending) < limit:
+                run = _next_ready(queue, pending, store)
+                if run is None:
+                    break
                 pending[task.remote(run, str(root))] = (run, time.perf_counter())
+            if not pending:  # only runs whose shared model failed are left
+                for run in queue:
+                    row = {**base_row(run), "error": f"its shared model {run.init_run} failed"}
+                    store.write_row(row)
+                    summary.failed += 1
+                    summary.failed_ids.append(run.run_id)
+                break
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 run, t0 = pending.pop(ref)

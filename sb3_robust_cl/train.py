@@ -168,6 +168,7 @@ def train(
     curriculum_kinds: Sequence[str] | None = None,
     skip_ahead: bool | None = None,
     resume: str | Path | None = None,
+    init_model: str | Path | None = None,
     args: Mapping[str, Any] | None = None,
     verbose: int = 1,
 ) -> TrainResult:
@@ -178,6 +179,9 @@ def train(
     :param final_eval_episodes: game episodes of a last evaluation after training (0: none).
     :param curriculum_kinds: run the lookahead curriculum over these kinds.
     :param resume: a run folder to continue (same folder, same curriculum state).
+    :param init_model: a model zip of this project's own (e.g. a shared noise-free model) whose
+        weights the new model starts from, with the VecNormalize statistics saved beside it;
+        the optimiser, schedules and budget are this run's own.
     """
     import torch
 
@@ -216,6 +220,8 @@ def train(
             tensorboard_log=str(tb_dir) if tb_dir else None,
             **config.algo_kwargs,
         )
+        if init_model is not None:
+            _start_from(model, env, Path(init_model), config.env)
 
     n_sub_envs = env.num_envs
     callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
@@ -303,6 +309,22 @@ def vecnormalize_stats_path(model_path: Path, run_dir: Path, env_id: str) -> Pat
     (saved beside it), else the run's ``<env>/vecnormalize.pkl``."""
     own = vecnormalize_path(model_path)
     return own if own.exists() else run_dir / env_id / "vecnormalize.pkl"
+
+
+def _start_from(model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str) -> None:
+    """Put ``init_model``'s weights in ``model`` and its VecNormalize statistics in ``env``."""
+    if not init_model.is_file():
+        raise ValueError(f"no model to start from at {str(init_model)!r}")
+    model.set_parameters(str(init_model), exact_match=True, device="cpu")
+    if isinstance(env, VecNormalize):
+        stats = vecnormalize_stats_path(init_model, init_model.parent, env_id)
+        if not stats.is_file():
+            raise ValueError(
+                f"{str(init_model)!r} has no VecNormalize statistics beside it ({stats.name}); "
+                "a normalised run cannot start from it"
+            )
+        saved = VecNormalize.load(str(stats), env.venv)
+        env.obs_rms, env.ret_rms = saved.obs_rms, saved.ret_rms
 
 
 def _load_for_resume(

@@ -255,3 +255,81 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
     assert build_run_config(curriculum).raw["env_kwargs"]["N"] == 2
     assert main(["sweep", str(SMOKE), "-f", "/nonexistent/x", "--dry-run"]) == 0
     assert capsys.readouterr().out.count("todo ") == 6
+
+
+SHARED_START = {
+    "name": "shared_start",
+    "games": ["simple_spread_v3"],
+    "seeds": [0],
+    "budget": 200,
+    "threshold": 0.02,
+    "eval_episodes": 20,
+    "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
+    "hyperparams": {
+        "n_envs": 2,
+        "policy_kwargs": "dict(net_arch=[8])",
+        "n_steps": 16,
+        "batch_size": 32,
+        "n_epochs": 1,
+    },
+    "pretrain": {"budget": 300},
+    "methods": {
+        "baseline": {"levels": {"obs": [0.2]}},
+        "baseline_scratch": {"levels": {"obs": [0.2]}},
+        "randomisation": {"levels": {"obs": [0.3]}},
+        "curriculum": {
+            "kinds": ["obs"],
+            "limits": {"obs": 0.1},
+            "steps": {"obs": 0.1},
+            "eval_freq": 64,
+            "n_eval_episodes": 10,
+            "confirm_episodes": 20,
+            "patience": 1,
+            "deterministic": False,
+            "skip_ahead": False,
+        },
+    },
+}
+
+
+def test_runs_of_a_seed_start_from_its_shared_noise_free_model(ray_address, tmp_path):
+    sweep = parse_sweep(SHARED_START)
+    by_id = {run.run_id: run for run in sweep.runs}
+    pre = "simple_spread_v3-pretrain-seed0"
+    assert by_id[pre].method == "pretrain" and by_id[pre].budget == 300
+    starts = {run.run_id: run.init_run for run in sweep.runs}
+    assert starts == {
+        pre: None,
+        "simple_spread_v3-baseline-obs0.2-seed0": pre,
+        "simple_spread_v3-baseline_scratch-obs0.2-seed0": None,
+        "simple_spread_v3-randomisation-obs0-0.3-seed0": pre,
+        "simple_spread_v3-curriculum-obs-noskip-seed0": pre,
+    }
+    dr = by_id["simple_spread_v3-randomisation-obs0-0.3-seed0"]
+    assert dr.levels == {"obs": [0.0, 0.3]} and dr.eval_levels == {"obs": [0.2]}
+    config = build_run_config(dr)
+    assert config.noise["obs"] == (0.0, 0.3)
+
+    console = Quiet()
+    summary = run_sweep(sweep, tmp_path, console=console)
+    assert (summary.ok, summary.failed) == (5, 0)
+    progress = [line for line in console.lines if line.startswith("[")]
+    # the scratch baseline may run beside the shared model; nothing that starts from it may
+    assert {p.split("] ")[1].split(":")[0] for p in progress[:2]} <= {
+        pre,
+        "simple_spread_v3-baseline_scratch-obs0.2-seed0",
+    }
+    frame = load_results(tmp_path).set_index("run_id")
+    for run_id, init in starts.items():
+        assert (frame.loc[run_id, "init_run"] or None) == init
+    # the budget of a continuing run is its own, on top of nothing (a fresh schedule)
+    assert frame.loc["simple_spread_v3-baseline-obs0.2-seed0", "timesteps"] >= 200
+    dr_row = frame.loc["simple_spread_v3-randomisation-obs0-0.3-seed0"]
+    assert [e["role"] for e in dr_row["evaluations"]] == ["randomised", "grid"]
+    assert dr_row["evaluations"][1]["noise_obs"] == 0.2
+    cl = frame.loc["simple_spread_v3-curriculum-obs-noskip-seed0"]
+    assert cl["timesteps"] >= 200  # trained on to the budget once the curriculum was done
+    assert set(cl["confirmed_at"]) <= {"obs"}
+    # final evaluations are seeded apart from training: evaluate_run got 1_000_000 + seed
+    args = yaml.safe_load((tmp_path / cl["run_dir"] / "eval" / "evaluation.json").read_text())
+    assert args["seed"] == 1_000_000

@@ -193,3 +193,51 @@ def test_names_need_agent_names_and_discrete_needs_one_hot():
         VecActionNoise(plain, 0.1)
     noisy = VecObservationNoise(plain, 0.1, seed=0)  # generic VecEnvs work
     assert noisy.reset().shape == (1, 4)
+
+
+def test_a_level_range_draws_one_level_per_copy_at_episode_starts_only():
+    from scipy import stats
+
+    n_copies, length = 200, 4
+    venv = sb3_robust_cl.make_vec_env(
+        "simple_spread_v3", n_copies, seed=0, max_cycles=length, noise={"obs": (0.0, 0.5)}
+    )
+    clean = sb3_robust_cl.make_vec_env("simple_spread_v3", n_copies, seed=0, max_cycles=length)
+    (wrapper,) = find_noise_wrappers(venv, "obs")
+    assert wrapper.std == (0.0, 0.5)
+    noisy_obs, clean_obs = venv.reset(), clean.reset()
+    drawn = [wrapper.copy_levels.copy()]
+    deviations = [noisy_obs - clean_obs]
+    for step in range(1, 3 * length + 1):
+        actions = np.zeros(venv.num_envs, dtype=np.int64)
+        noisy_obs, _, dones, _ = venv.step(actions)
+        clean_obs, _, _, _ = clean.step(actions)
+        if step % length:  # no episode ended: every copy keeps its level
+            assert not dones.any() and np.array_equal(wrapper.copy_levels, drawn[-1])
+            deviations.append(noisy_obs - clean_obs)
+        else:
+            assert dones.all() and not np.array_equal(wrapper.copy_levels, drawn[-1])
+            drawn.append(wrapper.copy_levels.copy())
+    levels = np.concatenate(drawn)  # 4 episodes x 200 copies
+    assert stats.kstest(levels, stats.uniform(0.0, 0.5).cdf).pvalue > 0.01
+    # the noise of a copy's rows follows that copy's level: std 0.8796 x level
+    first = np.array(deviations[: length - 1])  # the first episode's steps before its end
+    features = wrapper.feature_mask
+    per_copy = [
+        first[:, c * 3 : (c + 1) * 3][:, features[c * 3 : (c + 1) * 3]].std()
+        for c in range(n_copies)
+    ]
+    ratio = np.array(per_copy)[drawn[0] > 0.05] / drawn[0][drawn[0] > 0.05]
+    assert abs(np.median(ratio) - 0.8796) < 0.05
+    assert np.corrcoef(per_copy, drawn[0])[0, 1] > 0.95
+
+
+@pytest.mark.parametrize(
+    "level, match",
+    [((0.5, 0.1), "low <= high"), ((0.1, 0.2, 0.3), r"\(low, high\)"), ((-0.1, 0.2), "low")],
+)
+def test_bad_level_ranges(level, match):
+    venv = sb3_robust_cl.make_vec_env("simple_spread_v3", 1, seed=0)
+    (wrapper,) = find_noise_wrappers(venv, "obs")
+    with pytest.raises(ValueError, match=match):
+        wrapper.std = level

@@ -47,7 +47,7 @@ class VecActionNoise(VecNoiseWrapper):
             raise ValueError(f"action noise needs Discrete or flat Box actions, got {space}")
 
     def step_async(self, actions: np.ndarray) -> None:
-        if self.std == 0:
+        if not self.active:
             self.venv.step_async(actions)
             return
         if self._one_hot is not None:
@@ -55,5 +55,5 @@ class VecActionNoise(VecNoiseWrapper):
         else:
             vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
         rows = self._rows
-        vectors[rows] += self.sample((len(rows), vectors.shape[1])).astype(np.float32)
+        vectors[rows] += self.sample((len(rows), vectors.shape[1]), rows).astype(np.float32)
         self.venv.step_async(vectors)

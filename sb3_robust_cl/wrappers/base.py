@@ -1,5 +1,10 @@
 """What the three noise wrappers share: a level ``std`` that can change while training runs,
-a truncation bound, the sub-envs (agents) they perturb, and a seeded generator."""
+a truncation bound, the sub-envs (agents) they perturb, and a seeded generator.
+
+A level is a number, or a range ``(low, high)`` for domain randomisation: then each game copy
+draws its own level uniformly from the range at every episode start (the agents of a copy
+share it), from a generator of its own, so the noise streams stay those of the seed.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +25,8 @@ class VecNoiseWrapper(VecEnvWrapper):
     """Base of the truncated-normal noise wrappers.
 
     :param venv: the vectorised env to perturb.
-    :param std: noise level (sigma, absolute units); read and set it while training runs.
+    :param std: noise level (sigma, absolute units), or a range ``(low, high)`` from which each
+        game copy draws its level at every episode start; read and set it while training runs.
     :param truncate: samples beyond ``truncate * std`` are redrawn.
     :param mask: which sub-envs are perturbed: None (all), a sequence of agent names (needs a
         venv with ``agent_names``, as built by ``make_vec_env``), or a bool array of shape
@@ -41,29 +47,68 @@ class VecNoiseWrapper(VecEnvWrapper):
         seed: int | None = None,
     ) -> None:
         super().__init__(venv)
+        self.copy_index = np.asarray(getattr(venv, "copy_index", np.arange(self.num_envs)))
+        self.n_copies = int(self.copy_index.max()) + 1
+        self.rng = self._make_rng(seed)
+        self.level_rng = self._make_rng(seed, 1)
         self.std = std
         self.truncate = check_truncate(truncate)
         self.agent_mask = self._resolve_mask(mask)
         self._rows = np.flatnonzero(self.agent_mask)
-        self.rng = self._make_rng(seed)
 
     @property
-    def std(self) -> float:
-        """The current noise level (sigma); 0 is an exact pass-through."""
-        return self._std
+    def std(self) -> float | tuple[float, float]:
+        """The current noise level (sigma), or the ``(low, high)`` range copies draw from; 0
+        is an exact pass-through."""
+        return self._std if self._range is None else self._range
 
     @std.setter
-    def std(self, value: float) -> None:
-        self._std = check_std(value)
+    def std(self, value: float | Sequence[float]) -> None:
+        if isinstance(value, (list, tuple, np.ndarray)):
+            if len(value) != 2:
+                raise ValueError(
+                    f"a level range must be (low, high), got {value!r}; or give one number"
+                )
+            low, high = check_std(value[0], "low"), check_std(value[1], "high")
+            if low > high:
+                raise ValueError(f"a level range needs low <= high, got ({low:g}, {high:g})")
+            self._range: tuple[float, float] | None = (low, high)
+            self._std = high
+            self.copy_levels = np.zeros(self.n_copies)
+            self.redraw_levels(np.arange(self.n_copies))
+        else:
+            self._range = None
+            self._std = check_std(value)
 
-    def _make_rng(self, seed: int | None) -> np.random.Generator:
+    @property
+    def active(self) -> bool:
+        """Whether this wrapper changes anything (a level above 0, or a range)."""
+        return self._range is not None or self._std != 0
+
+    def redraw_levels(self, copies: np.ndarray) -> None:
+        """With a range: draw a fresh level for each of ``copies`` (an episode starts there)."""
+        if self._range is not None and len(copies):
+            self.copy_levels[copies] = self.level_rng.uniform(*self._range, len(copies))
+
+    def _redraw_ended(self, dones: np.ndarray) -> None:
+        """Redraw the level of every copy whose episode just ended."""
+        if self._range is not None and np.any(dones):
+            ended = np.zeros(self.n_copies, dtype=bool)
+            ended[self.copy_index[np.asarray(dones, dtype=bool)]] = True
+            self.redraw_levels(np.flatnonzero(ended))
+
+    def _make_rng(self, seed: int | None, stream: int = 0) -> np.random.Generator:
         if seed is None:
             return np.random.default_rng()
-        return np.random.default_rng([int(seed), self._seed_offset])
+        key = [int(seed), self._seed_offset] + ([stream] if stream else [])
+        return np.random.default_rng(key)
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Reseed this wrapper's noise (a stream of its own, derived from ``seed``) and the venv."""
         self.rng = self._make_rng(seed)
+        self.level_rng = self._make_rng(seed, 1)
+        if self._range is not None:
+            self.redraw_levels(np.arange(self.n_copies))
         return self.venv.seed(seed)
 
     def _resolve_mask(self, mask: Sequence[str] | np.ndarray | None) -> np.ndarray:
@@ -95,19 +140,30 @@ class VecNoiseWrapper(VecEnvWrapper):
             )
         return np.isin(np.asarray(names), array)
 
-    def sample(self, shape: tuple[int, ...]) -> np.ndarray:
-        """Noise of ``shape`` at the current level."""
-        return truncated_normal(self.rng, shape, self._std, self.truncate)
+    def sample(self, shape: tuple[int, ...], rows: np.ndarray | None = None) -> np.ndarray:
+        """Noise of ``shape`` at the current level; with a range, ``rows[i]`` (the sub-env of
+        the sample's first index ``i``) sets each sample's level."""
+        if self._range is None:
+            return truncated_normal(self.rng, shape, self._std, self.truncate)
+        if rows is None:
+            raise ValueError("sampling under a level range needs the sub-env of each sample")
+        scale = self.copy_levels[self.copy_index[rows]]
+        z = truncated_normal(self.rng, shape, 1.0, self.truncate)
+        return z * scale.reshape(scale.shape + (1,) * (z.ndim - 1))
 
     def reset(self) -> Any:
+        self.redraw_levels(np.arange(self.n_copies))
         return self.venv.reset()
 
     def step_wait(self) -> Any:
-        return self.venv.step_wait()
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._redraw_ended(dones)
+        return obs, rewards, dones, infos
 
     def __repr__(self) -> str:
+        level = self._std if self._range is None else self._range
         return (
-            f"{type(self).__name__}(std={self._std}, truncate={self.truncate}, "
+            f"{type(self).__name__}(std={level}, truncate={self.truncate}, "
             f"agents={int(self.agent_mask.sum())}/{self.num_envs})"
         )
 

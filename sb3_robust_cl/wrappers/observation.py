@@ -49,26 +49,29 @@ class VecObservationNoise(VecNoiseWrapper):
 
     def _perturb(self, obs: np.ndarray) -> np.ndarray:
         noisy = np.array(obs, copy=True)
-        noisy[self._where] += self.sample((self._count,)).astype(noisy.dtype)
+        noisy[self._where] += self.sample((self._count,), self._where[0]).astype(noisy.dtype)
         return noisy
 
     def _perturb_row(self, row: int, obs: np.ndarray) -> np.ndarray:
         columns = self.feature_mask[row]
         noisy = np.array(obs, copy=True)
-        noisy[columns] += self.sample((int(columns.sum()),)).astype(noisy.dtype)
+        count = int(columns.sum())
+        noisy[columns] += self.sample((count,), np.full(count, row)).astype(noisy.dtype)
         return noisy
 
     def reset(self) -> np.ndarray:
+        self.redraw_levels(np.arange(self.n_copies))
         obs = self.venv.reset()
-        return obs if self.std == 0 else self._perturb(obs)
+        return self._perturb(obs) if self.active else obs
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
-        if self.std == 0:
+        if not self.active:
             return obs, rewards, dones, infos
-        for i in np.flatnonzero(dones):
+        for i in np.flatnonzero(dones):  # the ending episode's last view, at its own level
             if "terminal_observation" in infos[i] and self.agent_mask[i]:
                 infos[i]["terminal_observation"] = self._perturb_row(
                     i, infos[i]["terminal_observation"]
                 )
+        self._redraw_ended(dones)  # the new episode's first view, at its new level
         return self._perturb(obs), rewards, dones, infos

@@ -29,10 +29,11 @@ class VecRewardNoise(VecNoiseWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
-        if self.std == 0:
+        if not self.active:
             return obs, rewards, dones, infos
         for info, reward in zip(infos, rewards):
             info.setdefault("true_reward", float(reward))
         noisy = np.array(rewards, dtype=np.float32, copy=True)
-        noisy[self._rows] += self.sample((len(self._rows),)).astype(np.float32)
+        noisy[self._rows] += self.sample((len(self._rows),), self._rows).astype(np.float32)
+        self._redraw_ended(dones)  # this reward is the ending episode's, at its own level
         return obs, noisy, dones, infos
