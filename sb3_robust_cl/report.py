@@ -91,10 +91,30 @@ def pooled(evals: Sequence[dict[str, Any]]) -> tuple[float, float, int]:
 
 
 # --------------------------------------------------------------------------- helpers
+#: Roles of a run's evaluations that tell how its final model does at a level: a baseline's
+#: at its own level ("fixed"), the others' at their levels and on the grid.
+FINAL_ROLES = {
+    "baseline": ("fixed",),
+    "baseline_scratch": ("fixed",),
+    "curriculum": ("grid", "mastered"),
+    "randomisation": ("grid", "randomised"),
+}
+
+
 def method_label(row: Any) -> str:
-    if row["method"] == "baseline":
+    method = row["method"]
+    if method == "baseline":
         return "baseline"
+    if method == "baseline_scratch":
+        return "baseline (from scratch)"
+    if method == "randomisation":
+        return "domain randomisation"
     return "curriculum + SkipAhead" if row["skip_ahead"] is True else "curriculum"
+
+
+def is_fixed_level(method: str) -> bool:
+    """Baselines train at one fixed level per run."""
+    return method in ("baseline", "baseline_scratch")
 
 
 def _fmt(level: float) -> str:
@@ -127,12 +147,19 @@ def _evals_at(row: Any, kind_levels: dict[str, float], roles: Sequence[str]) -> 
     ]
 
 
-def _cell(evals: Sequence[dict[str, Any]], n_seeds: int) -> tuple[str, float]:
+def _cell(evals: Sequence[dict[str, Any]]) -> tuple[str, float]:
+    """``mean +- std`` over the pooled episodes, with ``n`` = the seeds that evaluated there
+    (each evaluation carries its run's ``seed``)."""
     p, sd, _ = pooled(evals)
     if math.isnan(p):
         return "", math.nan
+    n_seeds = len({e.get("seed") for e in evals})
     seeds = f" (n={n_seeds})" if n_seeds > 1 else ""
     return f"{p:.2f} +- {sd:.2f}{seeds}", p
+
+
+def _with_seed(row: Any, evals: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{**e, "seed": int(row["seed"])} for e in evals]
 
 
 def _yes_no(flags: Sequence[bool]) -> tuple[str, bool]:
@@ -144,17 +171,60 @@ def _yes_no(flags: Sequence[bool]) -> tuple[str, bool]:
     return (f"{text} ({yes}/{len(flags)})" if len(flags) > 1 else text), passed
 
 
-def highest_mastered(group: Any, kind: str) -> dict[int, float | None]:
-    """Per seed, the highest level of ``kind`` mastered (``None`` when none was, not even 0)."""
+def highest_mastered(group: Any, kind: str, threshold: float = 0.9) -> dict[int, float | None]:
+    """Per seed, the highest level of ``kind`` whose final evaluation beats ``threshold``
+    (``None`` when none did, not even 0): a baseline's at its own level; a curriculum's or
+    randomised model's at each level it was evaluated at. Reward noise does not act at
+    evaluation: a reward level counts when the run trained there (a baseline at that level,
+    a curriculum that reached it) and its noise-free final evaluation succeeds."""
     out: dict[int, float | None] = {}
     for seed, runs in group.groupby("seed"):
-        if (runs["method"] == "baseline").all():
-            levels = [r["levels"][kind] for _, r in runs.iterrows() if r["converged"]]
-        else:
-            values = [(r["mastered"] or {}).get(kind) for _, r in runs.iterrows()]
-            levels = [v for v in values if v is not None]
+        levels: list[float] = []
+        for _, r in runs.iterrows():
+            method = r["method"]
+            if is_fixed_level(method) or kind == "reward":
+                if not r["converged"]:
+                    continue
+                if is_fixed_level(method):
+                    levels.append(float((r["levels"] or {}).get(kind, 0.0)))
+                elif method == "curriculum":
+                    reached = (r["mastered"] or {}).get(kind)
+                    if reached is not None:
+                        levels.append(float(reached))
+                elif method == "randomisation":
+                    levels.append(float((r["levels"] or {}).get(kind, [0, 0])[1]))
+                continue
+            for e in r["evaluations"] or []:
+                other = [k for k in ("obs", "action") if k != kind]
+                if (
+                    e.get("role") in FINAL_ROLES[method]
+                    and all(e[f"noise_{k}"] == 0 for k in other)
+                    and float(e["success_mean"]) > threshold
+                ):
+                    levels.append(float(e[f"noise_{kind}"]))
         out[int(seed)] = max(levels, default=None)
     return out
+
+
+def declared_masteries(group: Any, kind: str) -> dict[int, float | None]:
+    """Per seed, the level the curriculum itself declared mastered (its own evaluations)."""
+    return {
+        int(r["seed"]): (r["mastered"] or {}).get(kind)
+        for _, r in group.sort_values("seed").iterrows()
+    }
+
+
+def masteries_that_hold(runs: Any) -> tuple[int, int]:
+    """Of the curriculum's declared masteries (one per run and evaluable kind), how many its
+    final evaluation at the declared levels confirms (success above the threshold)."""
+    held = total = 0
+    for _, r in runs[runs["method"] == "curriculum"].iterrows():
+        mastered = r["mastered"] or {}
+        if not mastered or all(v is None for v in mastered.values()):
+            continue
+        total += 1
+        held += bool(r["converged"])
+    return held, total
 
 
 def share_noise_free(runs: Any) -> Any:
@@ -163,7 +233,7 @@ def share_noise_free(runs: Any) -> Any:
     import pandas as pd
 
     def noise_free(row: Any) -> bool:
-        return row["method"] == "baseline" and not any((row["levels"] or {}).values())
+        return is_fixed_level(row["method"]) and not any((row["levels"] or {}).values())
 
     shared = [r for _, r in runs.iterrows() if noise_free(r)]
     if not shared:
@@ -195,7 +265,9 @@ class _Report:
         self.root, self.out = root, out
         frame = load_results(root)
         self.all = frame
-        self.ok = frame[frame["status"] == "ok"].copy()
+        ok = frame[frame["status"] == "ok"]
+        self.pretrain = ok[ok["method"] == "pretrain"]
+        self.ok = ok[ok["method"] != "pretrain"].copy()
         self.ok["label"] = [method_label(r) for _, r in self.ok.iterrows()]
         self.lines: list[str] = []
         self.plots: list[str] = []
@@ -209,19 +281,48 @@ class _Report:
             "",
             f"Results: `{self.root}`. Runs: {len(frame)} ({len(ok)} ok, "
             f"{len(frame) - len(ok)} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
-            f" Mastered: success >= {self._threshold():g}. Wall time of all runs: "
+            f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
             f"{_duration(frame['wall_seconds'].sum())} (summed over runs).",
             "",
-            "Success is mean +- std over the evaluation episodes of all seeds together; "
-            "baseline cells are runs trained at that level, curriculum cells are the curriculum's "
-            "model (the checkpoint that mastered its levels) evaluated at that level. "
-            "Reward noise never acts at evaluation: a reward level is *converged* when the "
-            "noise-free evaluation succeeds. Bold: the highest level each method masters in "
-            "these evaluations. *Highest mastered per seed* (and the bar plot) is what each run "
-            "reached in its own terms: the highest fixed level whose evaluation succeeded, or "
-            "the highest level the curriculum declared mastered (its own, smaller evaluations).",
+            "Success is mean +- std over the final-evaluation episodes of all seeds together "
+            "(n: the seeds that have the cell); baseline cells are runs trained at that level, "
+            "curriculum and domain-randomisation cells are that method's final model evaluated "
+            "at that level. Final evaluations are seeded apart from every training and "
+            "curriculum-evaluation seed. Reward noise never acts at evaluation: a reward level "
+            "is *converged* when the noise-free evaluation succeeds. *Mastered* means one "
+            "thing in every table: the final evaluation beats the threshold (bold: the highest "
+            "such level per method; *highest mastered per seed* and the bar plot likewise). "
+            "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
+            "is the separate *declared* row.",
             "",
         ]
+        if len(self.pretrain):
+            shared = ", ".join(
+                f"seed {int(r['seed'])} {r['success_mean']:.3f} ({int(r['timesteps']):,} agent-steps)"
+                for _, r in self.pretrain.sort_values("seed").iterrows()
+            )
+            self.lines += [
+                "The runs of a seed (except *baseline (from scratch)*) continue from one shared "
+                f"noise-free model trained for that seed; its final success: {shared}.",
+                "",
+            ]
+        held, total = masteries_that_hold(ok)
+        if total:
+            self.lines += [
+                f"Declared masteries that hold in the final evaluation: {held} of {total} "
+                f"({held / total:.0%}).",
+                "",
+            ]
+        steps = ok.groupby("label")["timesteps"].agg(["mean", "min", "max"])
+        if len(steps):
+            self.lines += [
+                "Agent-steps used per run: "
+                + "; ".join(
+                    f"{label} {_range(r['min'], r['max'])}" for label, r in steps.iterrows()
+                )
+                + ".",
+                "",
+            ]
         budgets = ok.groupby("label")["budget"].agg(["min", "max"])
         if len(budgets):
             self.lines.append(
@@ -276,17 +377,19 @@ class _Report:
         labels = sorted(runs["label"].unique(), key=_label_order)
         levels = set()
         for _, row in runs.iterrows():
-            if row["method"] == "baseline":
+            if is_fixed_level(row["method"]):
                 levels.add(round(row["levels"][kind], 10))
             elif kind == "reward":
                 mastered = (row["mastered"] or {}).get("reward")
+                if row["method"] == "randomisation":
+                    mastered = row["levels"]["reward"][1]
                 if mastered is not None:
                     levels.add(round(mastered, 10))
             else:
                 levels.update(
                     round(e[f"noise_{kind}"], 10)
                     for e in row["evaluations"] or []
-                    if e.get("role") in ("grid", "mastered")
+                    if e.get("role") in FINAL_ROLES[row["method"]]
                 )
         levels = sorted(levels)
         cells: dict[str, list[tuple[str, bool]]] = {}
@@ -308,12 +411,20 @@ class _Report:
                 row.append(_bold(text, mastered and best[label] == level) if text else "")
             rows.append(row)
         mastered_row = ["highest mastered per seed"]
+        declared_row = ["declared by the curriculum per seed"]
         for label in labels:
-            per_seed = highest_mastered(runs[runs["label"] == label], kind)
+            group = runs[runs["label"] == label]
+            per_seed = highest_mastered(group, kind, threshold)
             mastered_row.append(
                 ", ".join("none" if v is None else _fmt(v) for v in per_seed.values())
             )
+            declared = declared_masteries(group, kind) if label.startswith("curriculum") else {}
+            declared_row.append(
+                ", ".join("none" if v is None else _fmt(v) for v in declared.values())
+            )
         rows.append(mastered_row)
+        if any(label.startswith("curriculum") for label in labels):
+            rows.append(declared_row)
         self.lines += [
             f"### {KIND_NAMES[kind]}",
             "",
@@ -336,29 +447,46 @@ class _Report:
     def _level_cell(self, group: Any, kind: str, level: float, threshold: float) -> tuple:
         if group.empty:
             return "", False
-        if group["method"].iloc[0] == "baseline":
+        method = group["method"].iloc[0]
+        if is_fixed_level(method):
             at = group[[math.isclose(r[kind], level, abs_tol=1e-9) for r in group["levels"]]]
             if at.empty:
                 return "", False
             if kind == "reward":  # converged yes/no, and the noise-free success it rests on
                 text, passed = _yes_no(list(at["converged"]))
-                evals = [e for _, r in at.iterrows() for e in _evals_at(r, {}, ["fixed"])]
-                success, _ = _cell(evals, len(at))
+                evals = [
+                    e for _, r in at.iterrows() for e in _with_seed(r, _evals_at(r, {}, ["fixed"]))
+                ]
+                success, _ = _cell(evals)
                 return (f"{text}: {success}" if success else text), passed
-            evals = [e for _, r in at.iterrows() for e in _evals_at(r, {kind: level}, ["fixed"])]
-            text, p = _cell(evals, len(at))
-            return text, bool(p >= threshold)
-        if kind == "reward":
-            reached = [(r["mastered"] or {}).get("reward") for _, r in group.iterrows()]
-            flags = [value is not None and value >= level for value in reached]  # 0 is a level
+            evals = [
+                e
+                for _, r in at.iterrows()
+                for e in _with_seed(r, _evals_at(r, {kind: level}, ["fixed"]))
+            ]
+            text, p = _cell(evals)
+            return text, bool(p > threshold)
+        if kind == "reward":  # reached that reward level, and the final evaluation succeeds
+            flags = []
+            for _, r in group.iterrows():
+                if method == "randomisation":
+                    reached = r["levels"]["reward"][1]
+                else:
+                    reached = (r["mastered"] or {}).get("reward")
+                if reached is not None and reached >= level:  # 0 is a level
+                    flags.append(bool(r["converged"]))
+                else:
+                    flags.append(False)
             return _yes_no(flags)
         evals = []
-        for _, r in group.iterrows():  # the grid evaluation, else the one at the mastered level
-            evals += _evals_at(r, {kind: level}, ["grid"]) or _evals_at(
-                r, {kind: level}, ["mastered"]
+        grid_role, point_role = FINAL_ROLES[method]
+        for _, r in group.iterrows():  # the grid evaluation, else the one at its own level
+            at = _evals_at(r, {kind: level}, [grid_role]) or _evals_at(
+                r, {kind: level}, [point_role]
             )
-        text, p = _cell(evals, len(group))
-        return text, bool(p >= threshold)
+            evals += _with_seed(r, at)
+        text, p = _cell(evals)
+        return text, bool(p > threshold)
 
     # ------------------------------------------------------------------ pairs
     def _pair(self, game: str, kinds: str, runs: Any) -> None:
@@ -397,7 +525,7 @@ class _Report:
         if set(names) == {"obs", "action"}:
             for label in sorted(runs["label"].unique(), key=_label_order):
                 group = runs[runs["label"] == label]
-                role = ["fixed"] if label == "baseline" else ["grid"]
+                role = ["fixed"] if label.startswith("baseline") else ["grid"]
                 grid: dict[tuple[float, float], list[dict]] = {}
                 for _, r in group.iterrows():
                     for e in r["evaluations"] or []:
@@ -442,10 +570,10 @@ class _Report:
             for j, a in enumerate(action):
                 p, _, _ = pooled(grid.get((o, a), []))
                 values[i, j] = p
-                row.append("" if math.isnan(p) else _bold(f"{p:.2f}", p >= threshold))
+                row.append("" if math.isnan(p) else _bold(f"{p:.2f}", p > threshold))
             rows.append(row)
         self.lines += [
-            f"(obs, action) success grid, {label} ({n_seeds} seed(s); bold: >= {threshold:g}):",
+            f"(obs, action) success grid, {label} ({n_seeds} seed(s); bold: > {threshold:g}):",
             "",
             _table(["obs \\ action", *map(_fmt, action)], rows),
             "",
@@ -481,7 +609,9 @@ class _Report:
             group = runs[runs["kinds"] == kind]
             labels = sorted(group["label"].unique(), key=_label_order)
             for i, label in enumerate(labels):
-                per_seed = highest_mastered(group[group["label"] == label], kind).values()
+                per_seed = highest_mastered(
+                    group[group["label"] == label], kind, self._threshold()
+                ).values()
                 values = [0.0 if v is None else v for v in per_seed]  # none counts as 0
                 centre = point_estimate(values)
                 low, high = bootstrap_ci(values)
@@ -516,7 +646,7 @@ class _Report:
         fig, ax = plt.subplots(figsize=(5, 3.4))
         for i, label in enumerate(labels):
             group = runs[runs["label"] == label]
-            role = "fixed" if label == "baseline" else "grid"
+            role = "fixed" if label.startswith("baseline") else "grid"
             by_level: dict[float, list[float]] = {}
             for _, r in group.iterrows():
                 for e in r["evaluations"] or []:
@@ -603,7 +733,7 @@ class _Report:
                 if curve.empty:
                     continue
                 name = r["label"]
-                if r["method"] == "baseline":
+                if is_fixed_level(r["method"]):
                     name += " " + ", ".join(f"{k}={_fmt(v)}" for k, v in r["levels"].items())
                 first = name not in legend
                 color = legend.setdefault(name, len(legend))
@@ -643,7 +773,7 @@ class _Report:
 
 
 def _label_order(label: str) -> tuple[int, str]:
-    return (0 if label == "baseline" else 1, label)
+    return (0 if label.startswith("baseline") else 1, label)
 
 
 def _range(low: Any, high: Any) -> str:

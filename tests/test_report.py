@@ -125,3 +125,87 @@ def test_bootstrap_and_aggregates_are_seeded_and_exact():
         [{"success_mean": 1.0, "episodes": 30}, {"success_mean": 0.5, "episodes": 10}]
     )
     assert (p, n) == (pytest.approx(0.875), 40) and sd == pytest.approx(np.sqrt(0.875 * 0.125))
+
+
+def _row(run_id, method, seed, *, levels=None, mastered=None, evals=(), converged=None):
+    evaluations = [
+        {
+            "role": role,
+            "noise_obs": obs,
+            "noise_action": 0.0,
+            "success_mean": p,
+            "success_std": 0.0,
+            "return_mean": 0.0,
+            "episodes": 1000,
+        }
+        for role, obs, p in evals
+    ]
+    main_p = evaluations[0]["success_mean"]
+    return {
+        "run_id": run_id,
+        "game": "simple_spread_v3",
+        "method": method,
+        "kinds": "obs",
+        "levels": levels,
+        "mastered": mastered,
+        "skip_ahead": method == "curriculum",
+        "seed": seed,
+        "budget": 1000,
+        "timesteps": 1000,
+        "wall_seconds": 1.0,
+        "threshold": 0.9,
+        "success_mean": main_p,
+        "success_std": 0.0,
+        "return_mean": 0.0,
+        "converged": main_p > 0.9 if converged is None else converged,
+        "evaluations": evaluations,
+        "status": "ok",
+        "error": "",
+        "run_dir": "",
+        "tensorboard_dir": "",
+        "spec": {},
+    }
+
+
+def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_masters(tmp_path):
+    store = ResultsStore(tmp_path)
+    rows = [
+        _row("b0-s0", "baseline", 0, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.96)]),
+        _row("b0-s1", "baseline", 1, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.94)]),
+        _row("b2-s0", "baseline", 0, levels={"obs": 0.2}, evals=[("fixed", 0.2, 0.92)]),
+        _row("b4-s0", "baseline", 0, levels={"obs": 0.4}, evals=[("fixed", 0.4, 0.90)]),
+        # declared 0.4 and 0.2; the final evaluation holds 0.4 for seed 0 only
+        _row(
+            "c-s0",
+            "curriculum",
+            0,
+            mastered={"obs": 0.4},
+            evals=[("mastered", 0.4, 0.93), ("grid", 0.0, 0.97), ("grid", 0.2, 0.95)],
+        ),
+        _row(
+            "c-s1",
+            "curriculum",
+            1,
+            mastered={"obs": 0.2},
+            evals=[("mastered", 0.2, 0.85), ("grid", 0.0, 0.99), ("grid", 0.2, 0.85)],
+        ),
+    ]
+    for row in rows:
+        store.write_row(row)
+    store.rebuild_csv()
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    table = text.split("### observation mu")[1].split("###")[0]
+    cells = {
+        line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:4]]
+        for line in table.splitlines()
+        if line.startswith("| ") and not line.startswith("| obs level")
+    }
+    # level 0: two seeds each; 0.2: one baseline seed (no n), two curriculum seeds pooled
+    assert cells["0"] == ["0.95 +- 0.22 (n=2)", "0.98 +- 0.14 (n=2)"]
+    assert cells["0.2"] == ["**0.92 +- 0.27**", "0.90 +- 0.30 (n=2)"]
+    # 0.90 is not above the threshold: not mastered, not bold; the curriculum's 0.4 is one
+    # seed's 0.93 (its grid has no 0.4, so its own-level evaluation fills the cell)
+    assert cells["0.4"] == ["0.90 +- 0.30", "**0.93 +- 0.26**"]
+    assert cells["highest mastered per seed"] == ["0.2, 0", "0.4, 0"]
+    assert cells["declared by the curriculum per seed"] == ["", "0.4, 0.2"]
+    assert "Declared masteries that hold in the final evaluation: 1 of 2 (50%)." in text
