@@ -5,9 +5,34 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_robust_cl
 from sb3_robust_cl import VecActionNoise, VecObservationNoise, VecRewardNoise, find_noise_wrappers
+from sb3_robust_cl.noise import truncated_normal_std
 from sb3_robust_cl.scripted import random_actions
 
 KINDS = {"obs": VecObservationNoise, "action": VecActionNoise, "reward": VecRewardNoise}
+SPREAD = truncated_normal_std(2.0)  # std of the noise over its level at 2 sigma: 0.8796
+
+
+def assert_noise_std(samples, level, rel=0.05):
+    """``samples`` are truncated-normal noise of ``level``: std 0.8796 level, bounds 2 level."""
+    samples = np.asarray(samples, dtype=np.float64).ravel()
+    assert np.abs(samples).max() <= 2 * level + 1e-5
+    assert samples.std() == pytest.approx(SPREAD * level, rel=rel)
+    assert abs(samples.mean()) < 0.05 * level
+
+
+def spread_rewards(state, local_ratio=0.5):
+    """Cooperative navigation's reward recomputed from the true state, (copies, agents):
+    minus the sum over landmarks of the nearest agent's distance, shared, and -1 per agent
+    touching this one, mixed by ``local_ratio`` (mpe2's simple_spread)."""
+    to_landmarks = np.linalg.norm(
+        state.agent_pos[:, :, None] - state.landmark_pos[:, None], axis=-1
+    )
+    shared = -to_landmarks.min(axis=1).sum(axis=1)
+    between = np.linalg.norm(state.agent_pos[:, :, None] - state.agent_pos[:, None], axis=-1)
+    touching = between < state.agent_size[:, None] + state.agent_size[None, :]
+    n = state.agent_pos.shape[1]
+    touching[:, np.arange(n), np.arange(n)] = False
+    return shared[:, None] * (1 - local_ratio) - touching.sum(axis=2) * local_ratio
 
 
 def rollout(venv, steps=20, seed=0):
@@ -44,14 +69,23 @@ def test_observation_noise_never_touches_the_true_state(spread):
     clean_obs, _, _ = rollout(spread(2, seed=3))
     assert np.array_equal(clean_pos, noisy_pos)
     assert np.array_equal(clean_rew, noisy_rew)
-    diff = noisy_obs - clean_obs
-    assert np.abs(diff).max() <= 2.0 + 1e-5 and np.abs(diff).max() > 0.5
+    assert_noise_std(noisy_obs - clean_obs, 1.0)  # every column is the game's own here
 
 
 def test_action_noise_changes_what_the_game_executes_not_the_reward_rule(spread):
-    clean_obs, _, clean_pos = rollout(spread(2, seed=3))
-    _, _, noisy_pos = rollout(spread(2, seed=3, noise={"action": 1.0}))
+    _, _, clean_pos = rollout(spread(2, seed=3))
+    venv = spread(2, seed=3, noise={"action": 1.0})
+    _, rewards, noisy_pos = rollout(venv)
     assert not np.allclose(clean_pos, noisy_pos)
+    # the reward is the game's own rule on the true state the noisy actions led to
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        _, rew, _, infos = venv.step(rng.integers(0, 5, venv.num_envs))
+        expected = spread_rewards(venv.world_state()).ravel()
+        assert rew == pytest.approx(expected, abs=1e-5)
+        assert [i["true_reward"] for i in infos] == pytest.approx(expected.tolist(), abs=1e-5)
+    assert rewards.std() > 0
 
 
 def test_reward_noise_changes_only_the_learners_reward(spread):
@@ -81,9 +115,12 @@ def test_level_change_takes_effect_on_the_next_step(spread):
     noisy, _, _, _ = venv.step(a)
     assert np.array_equal(clean, noisy)
     obs_noise.std = 0.5
-    clean, _, _, _ = base.step(a)
-    noisy, _, _, _ = venv.step(a)
-    assert 0 < np.abs(noisy - clean).max() <= 1.0 + 1e-5
+    diffs = []
+    for _ in range(20):
+        clean, _, _, _ = base.step(a)
+        noisy, _, _, _ = venv.step(a)
+        diffs.append(noisy - clean)
+    assert_noise_std(diffs, 0.5)
     obs_noise.std = 0.0
     clean, _, _, _ = base.step(a)
     noisy, _, _, _ = venv.step(a)
@@ -141,6 +178,60 @@ def test_default_noise_agents_follow_the_paper():
         assert {n for n, m in zip(venv.agent_names, wrapper.agent_mask) if m} == perturbed
 
 
+NOISE_AGENTS = {  # game -> choice -> the agents perturbed
+    "simple_spread_v3": {
+        "all": {"agent_0", "agent_1", "agent_2"},
+        "good": {"agent_0", "agent_1", "agent_2"},
+        "adversary": set(),
+        "agent_1": {"agent_1"},
+    },
+    "simple_push_v3": {
+        "all": {"adversary_0", "agent_0"},
+        "good": {"agent_0"},
+        "adversary": {"adversary_0"},
+        "agent_0": {"agent_0"},
+    },
+    "simple_adversary_v3": {
+        "all": {"adversary_0", "agent_0", "agent_1"},
+        "good": {"agent_0", "agent_1"},
+        "adversary": {"adversary_0"},
+        "adversary_0": {"adversary_0"},
+    },
+}
+
+
+@pytest.mark.parametrize(
+    "game, choice", [(g, c) for g, choices in NOISE_AGENTS.items() for c in choices]
+)
+def test_noise_agents_choose_who_is_perturbed(game, choice):
+    def build(noise):
+        return sb3_robust_cl.make_vec_env(game, 2, seed=4, noise=noise, noise_agents=choice)
+
+    noise = {"obs": 0.5, "action": 0.5, "reward": 2.0}
+    venv = build(noise)
+    perturbed = NOISE_AGENTS[game][choice]
+    for wrapper in find_noise_wrappers(venv):
+        assert {n for n, m in zip(venv.agent_names, wrapper.agent_mask) if m} == perturbed
+    # observation and reward noise leave the world alone: a clean twin has the true values
+    clean, noisy = build(None), build({"obs": 0.5, "reward": 2.0})
+    clean_obs, noisy_obs = clean.reset(), noisy.reset()
+    rows = np.isin(venv.agent_names, list(perturbed))
+    assert np.array_equal(clean_obs[~rows], noisy_obs[~rows])
+    if rows.any():
+        assert not np.allclose(clean_obs[rows], noisy_obs[rows])
+    actions = np.zeros(venv.num_envs, dtype=int)
+    _, clean_rew, _, _ = clean.step(actions)
+    _, noisy_rew, _, _ = noisy.step(actions)
+    assert np.array_equal(clean_rew[~rows], noisy_rew[~rows])
+    assert (clean_rew[rows] != noisy_rew[rows]).all()
+    executed = record_executed(venv)
+    venv.reset()
+    venv.step(actions)
+    one_hot = np.eye(5, dtype=np.float32)[actions]
+    assert np.array_equal(executed[-1][~rows], one_hot[~rows])
+    assert (executed[-1][rows] != one_hot[rows]).any(axis=1).all()
+
+
 def test_seeding_through_sb3_reseeds_the_noise(spread):
     a = spread(2, noise={"obs": 0.5, "reward": 1.0})
     b = spread(2, noise={"obs": 0.5, "reward": 1.0})
@@ -149,13 +240,62 @@ def test_seeding_through_sb3_reseeds_the_noise(spread):
         assert np.array_equal(x, y)
 
 
-def test_large_action_noise_prints_no_clipping_warnings(spread, recwarn, capsys):
-    venv = spread(2, seed=0, noise={"action": 3.0})
+def record_executed(venv):
+    """The action rows the wrapper below ``venv``'s action noise receives, step by step."""
+    below = find_noise_wrappers(venv, "action")[0].venv
+    executed, step_async = [], below.step_async
+    below.step_async = lambda actions: (executed.append(np.array(actions)), step_async(actions))
+    return executed
+
+
+@pytest.mark.parametrize("backend", ["batched", "pettingzoo"])
+def test_large_action_noise_is_executed_unclipped_without_warnings(recwarn, capsys, backend):
+    # one agent per copy (no contacts): from rest, one step gives the velocity
+    # 0.5 * (a[2] - a[1], a[4] - a[3]), so a clipped component would show as a smaller speed
+    venv = sb3_robust_cl.make_vec_env(
+        "simple_spread_v3", 200, seed=0, N=1, noise={"action": 3.0}, backend=backend
+    )
+    executed = record_executed(venv)
     venv.reset()
+    venv.step(random_actions(venv, np.random.default_rng(0)))
+    rows = executed[-1]
+    assert (rows > 1).any() and (rows < 0).any()  # out of [0, 1]
+    force = np.stack([rows[:, 2] - rows[:, 1], rows[:, 4] - rows[:, 3]], axis=1)
+    assert venv.world_state().agent_vel[:, 0] == pytest.approx(0.5 * force, abs=1e-5)
+    assert np.abs(force).max() > 2.0
     for _ in range(20):
         venv.step(random_actions(venv, np.random.default_rng(0)))
     assert not [w for w in recwarn if "clip" in str(w.message).lower()]
     assert "clip" not in capsys.readouterr().err.lower()
+
+
+def test_continuous_actions_get_action_noise_on_the_policys_vector(spread):
+    venv = spread(200, seed=0, N=1, continuous_actions=True, noise={"action": 0.4})
+    assert venv.action_space.shape == (5,)
+    executed = record_executed(venv)
+    venv.reset()
+    actions = np.random.default_rng(1).uniform(0, 1, (venv.num_envs, 5)).astype(np.float32)
+    venv.step(actions)
+    rows = executed[-1]
+    assert_noise_std(rows - actions, 0.4)
+    # the game moves by what was executed (one agent, from rest: 0.5 * force)
+    force = np.stack([rows[:, 2] - rows[:, 1], rows[:, 4] - rows[:, 3]], axis=1)
+    assert venv.world_state().agent_vel[:, 0] == pytest.approx(0.5 * force, abs=1e-5)
+    # PPO acts on the continuous, noisy game (SB3 clips its actions to [0, 1] first)
+    from stable_baselines3 import PPO
+
+    model = PPO(
+        "MlpPolicy",
+        spread(4, seed=0, continuous_actions=True, noise={"action": 0.4}),
+        n_steps=8,
+        batch_size=48,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs={"net_arch": [8]},
+        device="cpu",
+    )
+    model.learn(400)
+    assert model.num_timesteps >= 400
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
