@@ -94,11 +94,73 @@ def run_episodes(venv, policy, episodes):
     return {rule: float(np.mean(v)) for rule, v in verdicts.items()}
 
 
-def test_scripted_policy_succeeds_and_standing_still_fails(spread):
+def test_scripted_policy_succeeds_and_standing_still_or_random_fails(spread):
+    rng = np.random.default_rng(0)
     solved = run_episodes(spread(10, seed=3), spread_assignment_actions, 2)
     still = run_episodes(spread(10, seed=3), still_actions, 2)
+    random = run_episodes(spread(10, seed=3), lambda venv: random_actions(venv, rng), 2)
     assert min(solved.values()) >= 0.9, solved
     assert max(still.values()) == 0.0, still
+    assert max(random.values()) == 0.0, random
+
+
+@pytest.mark.parametrize("backend", ["batched", "pettingzoo"])
+def test_reaching_the_goal_then_leaving_it_is_any_and_held_but_not_final(backend):
+    """The scripted policy holds the landmarks for 30+ steps, then every agent drives off."""
+    verdicts = {}
+    for rule in ("any", "held", "final"):
+        venv = sb3_robust_cl.make_vec_env(
+            "simple_spread_v3", 6, seed=5, max_cycles=60, success_rule=rule, backend=backend
+        )
+        venv.reset()
+        spec = sb3_robust_cl.get_game("simple_spread_v3")
+        for step in range(60):
+            leave = step >= 45
+            actions = (
+                np.ones(venv.num_envs, dtype=int) if leave else spread_assignment_actions(venv)
+            )
+            _, _, dones, infos = venv.step(actions)
+            if step == 44:
+                assert spec.goal_met(venv.world_state()).all()  # all held the goal here
+            if step == 58:
+                assert not spec.goal_met(venv.world_state()).any()  # and all left it
+        assert dones.all()
+        verdicts[rule] = {info["is_success"] for info in infos}
+        for info in infos:
+            assert (info["success_any"], info["success_held"], info["success_final"]) == (
+                True,
+                True,
+                False,
+            )
+    assert verdicts == {"any": {True}, "held": {True}, "final": {False}}
+
+
+# met at each step -> (any, held, final) with hold_steps=3
+TRACKED = [
+    ("FFFF", (False, False, False)),
+    ("FTFF", (True, False, False)),  # passed through
+    ("TTFTT", (True, False, True)),  # met at the end, never 3 in a row
+    ("FTTTF", (True, True, False)),  # held, then left
+    ("TTTTT", (True, True, True)),
+    ("TTFTTTF", (True, True, False)),  # the run that counts is the second
+]
+
+
+@pytest.mark.parametrize("steps, expected", TRACKED)
+def test_success_tracker_rules_on_a_scripted_goal_sequence(steps, expected):
+    from sb3_robust_cl.games.success import SuccessTracker
+
+    tracker = SuccessTracker(2, success_rule="final", hold_steps=3)
+    for step in steps:
+        tracker.update(np.array([step == "T", False]))
+    verdicts = tracker.verdicts(0)
+    assert (verdicts["success_any"], verdicts["success_held"], verdicts["success_final"]) == (
+        expected
+    )
+    assert verdicts["is_success"] == expected[2]
+    assert not any(v for k, v in tracker.verdicts(1).items())  # the other copy never met it
+    tracker.reset([0])
+    assert not any(tracker.verdicts(0).values())
 
 
 @pytest.mark.parametrize("rule", ["any", "held", "final"])
