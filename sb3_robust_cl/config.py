@@ -25,6 +25,7 @@ import yaml
 
 from sb3_robust_cl.envs import make_vec_env, parse_noise
 from sb3_robust_cl.games import get_game
+from sb3_robust_cl.noise import check_truncate
 from sb3_robust_cl.safe_eval import literal
 
 __all__ = [
@@ -246,7 +247,8 @@ def _noise_block(block: Any) -> tuple[dict[str, float], float, Any]:
                 f"unknown key {key!r} in `noise`: {suggest(key, NOISE_KEYS)}use {', '.join(NOISE_KEYS)}"
             )
     levels = parse_noise({k: block[k] for k in ("obs", "action", "reward") if k in block})
-    return levels, float(block.get("truncate", 2.0)), block.get("agents", "default")
+    truncate = check_truncate(block.get("truncate", 2.0))  # at the door, before a run folder
+    return levels, truncate, block.get("agents", "default")
 
 
 def _schedules(kwargs: dict[str, Any]) -> None:

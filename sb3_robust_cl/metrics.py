@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
+from sb3_cl_callbacks import vecnormalize_path
 from sb3_robust_cl.evaluate import evaluate_games, good_agent_rows
 from sb3_robust_cl.wrappers import find_noise_wrappers
 
@@ -60,7 +61,9 @@ class GameEvalCallback(BaseCallback):
     Logs ``eval/success_rate``, ``eval/success_std``, ``eval/mean_reward`` (true return) and
     ``eval/mean_ep_length``; appends to ``log_path/evaluations.npz`` (EvalCallback's layout,
     with ``successes``) and ``evaluations.csv``; with ``save_best``, saves ``best_model.zip`` on a
-    new best success (off under a curriculum: successes at different levels do not compare).
+    new best success (off under a curriculum: successes at different levels do not compare),
+    with the training env's ``VecNormalize`` statistics beside it
+    (``best_model_vecnormalize.pkl``) when it normalises.
     """
 
     def __init__(
@@ -146,4 +149,8 @@ class GameEvalCallback(BaseCallback):
             writer.writerow(record)
         if self.save_best and record["success_mean"] > self.best_success:
             self.best_success = record["success_mean"]
-            self.model.save(self.log_path / "best_model.zip")
+            best = self.log_path / "best_model.zip"
+            self.model.save(best)
+            norm = unwrap_vec_normalize(self.training_env)
+            if norm is not None:
+                norm.save(str(vecnormalize_path(best)))

@@ -2,10 +2,16 @@ import json
 
 import numpy as np
 import pytest
+from stable_baselines3 import A2C, PPO
+from stable_baselines3.common.vec_env import unwrap_vec_normalize
 from tbparse import SummaryReader
 
+import sb3_robust_cl.evaluate_run as evaluate_run
+from sb3_robust_cl import find_noise_wrappers
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config import load_config
+from sb3_robust_cl.scripted import spread_assignment_actions
+from sb3_robust_cl.train import build_env
 
 TINY = """
 {game}:
@@ -91,27 +97,95 @@ def test_train_writes_rl_zoo_layout_and_tensorboard_tags(tmp_path, tiny_conf, ga
     assert scalars[scalars.tag == "noise/reward"].value.iloc[-1] == pytest.approx(1.0)
 
 
-def test_second_run_gets_the_next_id_and_normalize_saves_statistics(tmp_path, tiny_conf):
+def test_second_run_gets_the_next_id(tmp_path, tiny_conf):
     logs = tmp_path / "logs"
-    args = [
-        "train",
-        "--env",
-        "cn",
-        "-conf",
-        str(tiny_conf()),
-        "-f",
-        str(logs),
-        "--eval-freq",
-        "-1",
-        "--verbose",
-        "0",
-        "--hyperparams",
-        "normalize:True",
-        "n_timesteps:96",
-    ]
+    args = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs)]
+    args += ["--eval-freq", "-1", "--verbose", "0", "-n", "96"]
     assert main(args) == 0 and main(args) == 0
-    run = run_dir_of(logs, "ppo", "simple_spread_v3", 2)
-    assert (run / "simple_spread_v3" / "vecnormalize.pkl").is_file()
+    assert sorted(p.name for p in (logs / "ppo").iterdir()) == [
+        "simple_spread_v3_1",
+        "simple_spread_v3_2",
+    ]
+
+
+NORMALIZE_CONF = """
+simple_spread_v3:
+  n_envs: 4
+  n_timesteps: 1600
+  policy_kwargs: "dict(net_arch=[8])"
+  n_steps: 25
+  batch_size: 50
+  n_epochs: 1
+  normalize: true
+  env_kwargs: {N: 1, max_cycles: 10, success_rule: any}
+  curriculum:
+    kinds: {obs: {step: 0.1, limit: 0.3}}
+    threshold: 0.05
+    eval_freq: 200
+    n_eval_episodes: 20
+    probe_episodes: 20
+    patience: 2
+"""
+
+
+def statistics_of(path):
+    import pickle
+
+    with open(path, "rb") as handle:
+        return pickle.load(handle).obs_rms.mean
+
+
+def record_evaluated_envs(monkeypatch):
+    """The envs ``evaluate`` runs on: each one's noise levels and observation statistics."""
+    seen, evaluate_games = [], evaluate_run.evaluate_games
+
+    def record(model, venv, n_episodes, **kwargs):
+        norm = unwrap_vec_normalize(venv)
+        seen.append(
+            {
+                "levels": {w.noise_kind: w.std for w in find_noise_wrappers(venv)},
+                "obs_mean": None if norm is None else norm.obs_rms.mean.copy(),
+                "training": None if norm is None else norm.training,
+            }
+        )
+        return evaluate_games(model, venv, n_episodes, **kwargs)
+
+    monkeypatch.setattr(evaluate_run, "evaluate_games", record)
+    return seen
+
+
+@pytest.mark.parametrize("curriculum", [False, True])
+def test_normalize_with_evaluations_then_evaluate_uses_the_models_own_statistics(
+    tmp_path, monkeypatch, curriculum
+):
+    """Statistics are saved beside every model (final, best, curriculum checkpoints) and
+    `evaluate` loads the ones that go with the model it evaluates."""
+    conf = tmp_path / "norm.yml"
+    conf.write_text(NORMALIZE_CONF)
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--seed", "0"]
+    args += ["--eval-freq", "400", "--eval-episodes", "4", "--verbose", "0"]
+    assert main(args + (["--curriculum", "obs"] if curriculum else [])) == 0
+    run = run_dir_of(logs, "ppo", "simple_spread_v3")
+    final = run / "simple_spread_v3" / "vecnormalize.pkl"
+    assert np.load(run / "evaluations.npz")["timesteps"].size >= 2  # evaluations ran
+    models = {run / "simple_spread_v3.zip": final}
+    if curriculum:
+        assert not (run / "best_model.zip").exists()  # successes at other levels do not compare
+        first = sorted((run / "curriculum").glob("mastered_obs-*.zip"))[0]  # level 0
+        models[first] = run / "curriculum" / f"{first.stem}_vecnormalize.pkl"
+        models[run / "curriculum" / "latest_model.zip"] = (
+            run / "curriculum" / "latest_model_vecnormalize.pkl"
+        )
+    else:
+        models[run / "best_model.zip"] = run / "best_model_vecnormalize.pkl"
+    means = [statistics_of(stats) for stats in models.values()]
+    assert not np.allclose(means[0], means[1])  # the checks below can tell them apart
+    seen = record_evaluated_envs(monkeypatch)
+    for model, stats in models.items():
+        assert main(["evaluate", str(model), "--n-episodes", "2", "-o", str(tmp_path / "e")]) == 0
+        assert seen[-1]["obs_mean"] == pytest.approx(statistics_of(stats)), model.name
+        assert seen[-1]["training"] is False
 
 
 def test_evaluate_table_csv_json_and_whole_episodes(tmp_path, tiny_conf, capsys):
@@ -156,9 +230,7 @@ def test_evaluate_table_csv_json_and_whole_episodes(tmp_path, tiny_conf, capsys)
         assert column in out
     rows = json.loads((run / "evaluation.json").read_text())["rows"]
     assert [(r["noise_obs"], r["noise_action"]) for r in rows] == [(0.0, 0.2), (0.5, 0.2)]
-    for row in rows:
-        assert row["episodes"] == 7
-        assert row["success_mean"] * 7 == pytest.approx(round(row["success_mean"] * 7))
+    assert [r["episodes"] for r in rows] == [7, 7]
     assert (run / "evaluation.csv").read_text().startswith("noise_obs,noise_action,success_mean")
     # a .zip inside its run folder works too
     assert (
@@ -177,6 +249,49 @@ def test_evaluate_table_csv_json_and_whole_episodes(tmp_path, tiny_conf, capsys)
     assert (tmp_path / "e" / "evaluation.json").is_file()
 
 
+class ScriptedModel:
+    """Stands in for a loaded model: the scripted assignment policy, which reads the true
+    world of the env being evaluated (the latest one ``build_env`` made)."""
+
+    venv = None
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return spread_assignment_actions(self.venv), state
+
+
+def test_evaluate_applies_every_noise_level_and_counts_a_succeeding_policy(
+    tmp_path, tiny_conf, monkeypatch
+):
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "-n", "64"]
+    assert main(args + ["--eval-freq", "-1", "--verbose", "0"]) == 0
+    run = run_dir_of(logs, "ppo", "simple_spread_v3")
+    scripted, build_env = ScriptedModel(), evaluate_run.build_env
+
+    def build(*args, **kwargs):
+        scripted.venv = build_env(*args, **kwargs)
+        return scripted.venv
+
+    monkeypatch.setattr(evaluate_run, "build_env", build)
+    monkeypatch.setattr(PPO, "load", lambda *args, **kwargs: scripted)
+    seen = record_evaluated_envs(monkeypatch)
+    noise = ["--noise", "obs=0,0.5", "action=0,3"]
+    longer = ["--env-kwargs", "max_cycles:50"]  # time to hold the landmarks for 10 steps
+    code = main(["evaluate", str(run), "--n-episodes", "7", "--n-envs", "3", *noise, *longer])
+    assert code == 0
+    # every row was evaluated at its own levels; reward noise stays at 0
+    grid = [(0.0, 0.0), (0.0, 3.0), (0.5, 0.0), (0.5, 3.0)]
+    assert [s["levels"] for s in seen] == [{"reward": 0.0, "obs": o, "action": a} for o, a in grid]
+    rows = json.loads((run / "evaluation.json").read_text())["rows"]
+    assert [(r["noise_obs"], r["noise_action"]) for r in rows] == grid
+    success = {(r["noise_obs"], r["noise_action"]): r["success_mean"] * 7 for r in rows}
+    assert all(count == pytest.approx(round(count)) for count in success.values())  # whole episodes
+    # the scripted policy reads the true world: observation noise does not touch it, a large
+    # action noise throws it off the landmarks
+    assert success[(0.0, 0.0)] == success[(0.5, 0.0)] == 7
+    assert success[(0.0, 3.0)] <= 1 and success[(0.5, 3.0)] <= 1
+
+
 def test_zoo_entry_means_what_rl_zoo_means(tmp_path, tiny_conf):
     rl_utils = pytest.importorskip("rl_zoo3.utils")
     config = load_config("ppo", "simple_spread_v3", tiny_conf())
@@ -188,6 +303,52 @@ def test_zoo_entry_means_what_rl_zoo_means(tmp_path, tiny_conf):
         for progress in (1.0, 0.5, 0.1, 0.0):
             assert ours(progress) == pytest.approx(theirs(progress))
     assert config.n_envs == 2 and config.n_timesteps == 256 and config.noise["reward"] == 1.0
+
+
+def test_noise_truncate_and_agents_from_yaml_reach_every_wrapper(tmp_path):
+    path = tmp_path / "noise.yml"
+    path.write_text(
+        "simple_push_v3:\n  noise: {obs: 0.4, action: 0.4, reward: 1.0, truncate: 0.5, "
+        "agents: adversary}\n"
+    )
+    config = load_config("ppo", "simple_push_v3", path)
+    assert (config.truncate, config.noise_agents) == (0.5, "adversary")
+    venv = build_env(config, seed=0)
+    wrappers = find_noise_wrappers(venv)
+    assert sorted(w.noise_kind for w in wrappers) == ["action", "obs", "reward"]
+    for wrapper in wrappers:
+        assert wrapper.truncate == 0.5
+        assert {n for n, m in zip(venv.agent_names, wrapper.agent_mask) if m} == {"adversary_0"}
+    # the observation noise is bounded by 0.5 sigma: 0.2 here (2 sigma would be 0.8)
+    noisy, clean = (
+        build_env(config, seed=0, noise={"obs": 0.4}),
+        build_env(config, seed=0, noise={}),
+    )
+    draws = [noisy.reset() - clean.reset()]
+    for _ in range(30):
+        actions = np.zeros(noisy.num_envs, dtype=int)
+        draws.append(noisy.step(actions)[0] - clean.step(actions)[0])
+    draws = np.array(draws)
+    assert 0.19 < np.abs(draws).max() <= 0.2 + 1e-6
+    assert not draws[:, 1::2].any()  # the good agents are not perturbed
+
+
+@pytest.mark.parametrize("game", ["simple_spread_v3", "simple_push_v3", "simple_adversary_v3"])
+def test_shipped_a2c_entries_train(tmp_path, game):
+    """zoo_configs/a2c.yml: every entry is valid for A2C and trains (here on a tiny budget)."""
+    config = load_config("a2c", game)
+    assert config.algo_class is A2C and config.algo_kwargs["n_steps"] == 8
+    assert set(config.curriculum["kinds"]) == {"obs", "action", "reward"}
+    logs = tmp_path / "logs"
+    small = ["n_envs:1", "policy_kwargs:dict(net_arch=[8])"]
+    code = main(
+        ["train", "--algo", "a2c", "--env", game, "-f", str(logs), "-n", "64", "--seed", "0"]
+        + ["--hyperparams", *small, "--eval-freq", "32", "--eval-episodes", "1", "--verbose", "0"]
+    )
+    assert code == 0
+    run = run_dir_of(logs, "a2c", game)
+    assert A2C.load(run / f"{game}.zip").num_timesteps >= 64
+    assert np.load(run / "evaluations.npz")["timesteps"].size >= 1
 
 
 def test_rl_zoo_vec_env_wrapper_and_callback_format(tmp_path):
@@ -232,6 +393,7 @@ BAD_CONF = {
         "simple_spread_v3:\n  env_kwargs: {max_cycle: 5}\n",
         "did you mean 'max_cycles'",
     ),
+    "zero truncate": ("simple_spread_v3:\n  noise: {truncate: 0}\n", "`truncate` must be"),
 }
 
 
@@ -245,6 +407,7 @@ def test_bad_config_files_exit_2_with_one_line(tmp_path, capsys, case):
     )
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err and "Traceback" not in err
+    assert not (tmp_path / "ppo").exists()  # refused before a run folder was made
 
 
 @pytest.mark.parametrize(
