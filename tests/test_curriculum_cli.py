@@ -84,14 +84,37 @@ def test_curriculum_drives_real_training_envs(tmp_path, capsys):
     run = logs / "ppo" / "simple_spread_v3_1"
     state = state_of(run)
     history = state["schedule"]["state"]["history"]
-    assert history[0]["event"] in ("mastered", "not_mastered")
+    # seed 0: the first evaluation (200 agent-steps) masters the noise-free level
+    first = history[0]
+    assert (first["event"], first["kind"], first["levels"], first["timesteps"]) == (
+        "mastered",
+        None,
+        {"obs": 0.0, "action": 0.0},
+        200,
+    )
+    assert first["success"] >= 0.05
     checkpoints = sorted(p.name for p in (run / "curriculum").glob("mastered_obs-*_action-*.zip"))
     assert checkpoints, "a checkpoint per mastered level set"
-    # the training env really saw the raised levels: TensorBoard's noise/<kind> follows them
+
+    def training_levels(step):
+        """The levels the schedule had set by ``step`` (a failed probe's are not trained at)."""
+        levels = {"obs": 0.0, "action": 0.0}
+        for event in history:
+            if event["timesteps"] <= step and event["event"] != "probe_failed":
+                levels = event["levels"]
+        return levels
+
+    # the training env really ran at the schedule's levels: TensorBoard's noise/<kind>, logged
+    # at every rollout end, follows them
     scalars = SummaryReader(str(tmp_path / "tb" / "simple_spread_v3")).scalars
+    for kind in ("obs", "action"):
+        logged = scalars[scalars.tag == f"noise/{kind}"]
+        assert len(logged) >= 3
+        for step, value in zip(logged.step, logged.value):
+            assert value == pytest.approx(training_levels(step)[kind]), (kind, step)
     seen_obs = set(scalars[scalars.tag == "noise/obs"].value.round(6))
     raised = {round(e["levels"]["obs"], 6) for e in history if e["event"] == "raised"}
-    assert raised and raised & seen_obs
+    assert raised and raised <= seen_obs  # every obs level a raise set was trained at
     assert max(seen_obs) <= 0.3 + 1e-9  # the limit holds
     assert {"curriculum/level/obs", "curriculum/success_rate", "curriculum/stage"} <= set(
         scalars.tag
