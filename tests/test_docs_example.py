@@ -32,7 +32,10 @@ def test_single_agent_example_masters_observation_noise(tmp_path, capsys):
     callback = main(["--timesteps", "8192", "--save-path", str(tmp_path)])
     out = capsys.readouterr().out
 
-    assert callback.mastered["obs"] is not None
+    mastered = callback.mastered["obs"]
+    assert mastered is not None and mastered >= 0.2  # seed 0: 0.35 (a level above 0 at all)
+    passed = [e for e in callback.history if e["event"] in ("mastered", "probe_passed")]
+    assert mastered == max(e["levels"]["obs"] for e in passed)
     assert f"mastered: {callback.mastered}" in out
     assert callback.model.num_timesteps <= 8192
     state = json.loads((tmp_path / "curriculum_state.json").read_text())
