@@ -13,6 +13,7 @@ import yaml
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.results import ResultsStore, load_results
 from sb3_robust_cl.sweep import (
+    base_row,
     build_run_config,
     check_configs,
     load_sweep,
@@ -255,3 +256,67 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
     assert build_run_config(curriculum).raw["env_kwargs"]["N"] == 2
     assert main(["sweep", str(SMOKE), "-f", "/nonexistent/x", "--dry-run"]) == 0
     assert capsys.readouterr().out.count("todo ") == 6
+
+
+def finished_rows(sweep, root, changed=()):
+    """Rows with status ok for every run of ``sweep`` (no Ray needed to skip them); the runs
+    in ``changed`` are recorded with another budget."""
+    store = ResultsStore(root)
+    for run in sweep.runs:
+        row = {**base_row(run), "status": "ok"}
+        if run.run_id in changed:
+            row["spec"] = {**row["spec"], "budget": run.budget + 1}
+        store.write_row(row)
+
+
+HOLD_LOCK = """
+import fcntl, sys, time
+handle = open(sys.argv[1], "w")
+fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+print("locked", flush=True)
+time.sleep(600)
+"""
+
+
+def test_one_driver_per_folder_and_the_lock_dies_with_its_process(tmp_path, capsys):
+    sweep = load_sweep(SMOKE)
+    finished_rows(sweep, tmp_path)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(tmp_path / ".sweep.lock")],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        assert main(["sweep", str(SMOKE), "-f", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert f"another sweep is running on {str(tmp_path)!r}" in err
+        assert len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "sweep.yml").exists()  # refused before touching the folder
+    finally:
+        holder.kill()  # SIGKILL: no clean-up, the kernel drops the lock
+        holder.wait()
+        holder.stdout.close()
+    assert main(["sweep", str(SMOKE), "-f", str(tmp_path)]) == 0  # every run finished: no Ray
+    assert (tmp_path / "sweep.yml").read_text() == SMOKE.read_text()
+
+
+def test_finished_runs_with_other_settings_are_kept_with_a_warning(tmp_path):
+    sweep = load_sweep(SMOKE)
+    changed = sweep.runs[2].run_id
+    finished_rows(sweep, tmp_path, changed=[changed])
+    before = ResultsStore(tmp_path).read_row(changed)
+    console = Quiet()
+    summary = run_sweep(sweep, tmp_path, console=console)
+    assert (summary.skipped, summary.ok, summary.failed) == (6, 0, 0)
+    warnings = [line for line in console.lines if line.startswith("warning:")]
+    assert warnings == [
+        f"warning: 1 finished run(s) were made with other settings (e.g. {changed}); they are "
+        "kept. Delete rows/<run_id>.json to redo one."
+    ]
+    assert ResultsStore(tmp_path).read_row(changed) == before  # kept as it was
+    # the same settings: no warning
+    finished_rows(sweep, tmp_path)
+    console = Quiet()
+    run_sweep(sweep, tmp_path, console=console)
+    assert not [line for line in console.lines if line.startswith("warning:")]

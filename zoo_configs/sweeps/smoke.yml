@@ -1,4 +1,4 @@
-# A tiny sweep that exercises every part of `sweep` and `report` in about a minute on 2 cores:
+# A tiny sweep that exercises every part of `sweep` and `report` in ~20 s on 2 cores (docs/sweeps.md):
 # baseline at 2 levels of two kinds, the curriculum over one kind, reward, and a pair, 1 seed.
 # Budgets are a few hundred agent-steps, so nothing is learnt: the numbers mean nothing.
 name: smoke
