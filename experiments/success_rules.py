@@ -1,6 +1,6 @@
 """Success rates of reference policies under the three success rules, per game.
 
-    python experiments/success_rules.py [--episodes 200] [--obs-noise 0 0.3]
+    python experiments/success_rules.py [--episodes 200] [--action-noise 0 0.5 1.0 2.0]
 
 Counts one verdict per game episode (the first agent of each copy carries the copy's verdict).
 """
