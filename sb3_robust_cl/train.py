@@ -6,7 +6,8 @@ build the training and evaluation envs, build the model, attach callbacks, learn
 Run folder ``<log_folder>/<algo>/<env>_<N>/``::
 
     <env>.zip                final (or interrupted) model
-    best_model.zip           best evaluation success
+    best_model.zip           best evaluation success (not under a curriculum), with
+                             best_model_vecnormalize.pkl when ``normalize`` is on
     evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
     <env>/config.yml         the entry as used (hyperparameters after overrides)
     <env>/args.yml           the command's arguments
