@@ -96,6 +96,13 @@ def _mpe_game(
     return EpisodeSuccess(game, spec.goal_met, success_rule=success_rule, hold_steps=hold_steps)
 
 
+def _constant_columns(spec: GameSpec, game_kwargs: Mapping[str, Any]) -> list[list[int]]:
+    """The game's constant observation columns, as its engine knows them (same layout)."""
+    engine_cls = spec.engine
+    known = {k: v for k, v in game_kwargs.items() if k in engine_cls.supported_kwargs}
+    return engine_cls(1, 1, **known).constant_columns
+
+
 def _indicator(agent_ids: bool, own_dims: Sequence[int]) -> str:
     if agent_ids:
         return "agent"
@@ -122,7 +129,10 @@ def _batched_vec_env(
         )
     engine = engine_cls(n_envs, max_cycles, **game_kwargs)
     layout = ObservationLayout(
-        engine.agent_names, engine.own_dims, _indicator(agent_ids, engine.own_dims)
+        engine.agent_names,
+        engine.own_dims,
+        _indicator(agent_ids, engine.own_dims),
+        engine.constant_columns,
     )
     return BatchedMPEVecEnv(
         engine,
@@ -144,11 +154,12 @@ def _pettingzoo_vec_env(
     game_id: str,
     mpe: bool,
     renderer: WorldRenderer | None,
+    constant_columns: list[list[int]] | None = None,
 ) -> SharedPolicyVecEnv:
     agent_names = list(par.possible_agents)
     own_dims = [par.observation_space(a).shape[0] for a in agent_names]
     by = _indicator(agent_ids, own_dims)
-    layout = observation_layout(par, by)
+    layout = observation_layout(par, by, constant_columns)
     if by != "none":
         par = PadWithIndicator(par, by=by)
     vec = ss.pettingzoo_env_to_vec_env_v1(par)
@@ -313,6 +324,7 @@ def make_vec_env(
                 game_id=spec.id,
                 mpe=True,
                 renderer=WorldRenderer(spec.raw_env_fn(), game_kwargs),
+                constant_columns=_constant_columns(spec, game_kwargs),
             )
     agent_names = list(venv.agent_names[: venv.n_agents])
     if not venv.accepts_one_hot_actions and not isinstance(venv.action_space, spaces.Box):

@@ -445,6 +445,8 @@ def parse_sweep(
                         )
     if not runs:
         raise ValueError("the grid is empty: no runs to make")
+    # the long from-scratch baselines last: the side-by-side methods of each seed finish first
+    runs.sort(key=lambda run: run.method == "baseline_scratch")
     name = str(data.get("name") or default_name)
     return Sweep(name=name, path=None, runs=runs)
 

@@ -45,7 +45,9 @@ def test_role_indicator_and_padding_in_keep_away():
     assert venv.agent_names == ["adversary_0", "agent_0"]
     assert obs[0, 8:19].tolist() == [0.0] * 11  # adversary: 8 features then padding
     assert obs[0, 19:].tolist() == [1.0, 0.0] and obs[1, 19:].tolist() == [0.0, 1.0]
-    assert venv.obs_feature_mask[0].sum() == 8 and venv.obs_feature_mask[1].sum() == 19
+    assert venv.obs_feature_mask[0].sum() == 8
+    # the good agent's 19 features, less the 6 landmark-colour columns (the same in every state)
+    assert venv.obs_feature_mask[1].sum() == 13 and not venv.obs_feature_mask[1, 11:17].any()
 
 
 @pytest.mark.parametrize("alias", ["cooperative_navigation", "Keep-Away", "pd", "simple_spread"])

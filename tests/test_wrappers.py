@@ -69,7 +69,10 @@ def test_observation_noise_never_touches_the_true_state(spread):
     clean_obs, _, _ = rollout(spread(2, seed=3))
     assert np.array_equal(clean_pos, noisy_pos)
     assert np.array_equal(clean_rew, noisy_rew)
-    assert_noise_std(noisy_obs - clean_obs, 1.0)  # every column is the game's own here
+    state = spread(2).obs_feature_mask  # the state columns: not the 4 silent comm slots
+    deviations = noisy_obs - clean_obs
+    assert_noise_std(deviations[:, state], 1.0)
+    assert not deviations[:, ~state].any()  # the always-zero comm slots stay exactly 0
 
 
 def test_action_noise_changes_what_the_game_executes_not_the_reward_rule(spread):
@@ -119,7 +122,7 @@ def test_level_change_takes_effect_on_the_next_step(spread):
     for _ in range(20):
         clean, _, _, _ = base.step(a)
         noisy, _, _, _ = venv.step(a)
-        diffs.append(noisy - clean)
+        diffs.append((noisy - clean)[venv.obs_feature_mask])
     assert_noise_std(diffs, 0.5)
     obs_noise.std = 0.0
     clean, _, _, _ = base.step(a)

@@ -38,12 +38,12 @@ simple_spread_v3:  # cooperative navigation: the settings that master 3 agents (
     patience: 10
 
 simple_push_v3:  # keep-away
-  n_envs: 8
+  n_envs: 32  # game copies, stepped at once by the batched engine
   n_timesteps: !!float 3e6
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
-  n_steps: 128
-  batch_size: 512
+  n_steps: 64
+  batch_size: 1024  # 32 copies x 2 agents x 64 steps = 4 minibatches
   n_epochs: 10
   learning_rate: !!float 7e-4
   gamma: 0.95
@@ -63,12 +63,12 @@ simple_push_v3:  # keep-away
     patience: 10
 
 simple_adversary_v3:  # physical deception
-  n_envs: 8
+  n_envs: 32  # game copies, stepped at once by the batched engine
   n_timesteps: !!float 3e6
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
-  n_steps: 128
-  batch_size: 768
+  n_steps: 64
+  batch_size: 1536  # 32 copies x 3 agents x 64 steps = 4 minibatches
   n_epochs: 10
   learning_rate: !!float 7e-4
   gamma: 0.95

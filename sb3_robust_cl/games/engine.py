@@ -50,6 +50,10 @@ class BatchedMPE:
     render_mode: ClassVar[str] = "rgb_array"
 
     agent_names: list[str]
+    #: per agent, the own-observation columns that hold the same value in every state (the
+    #: silent agents' communication slots, keep-away's landmark colours): not state, so no
+    #: observation noise (which ``VecNormalize`` would blow up on a zero-variance column)
+    constant_columns: list[list[int]]
     agent_size: np.ndarray
     landmark_size: np.ndarray
     is_adversary: np.ndarray
@@ -210,6 +214,8 @@ class BatchedSpread(BatchedMPE):
         self.local_ratio = local_ratio
         self.terminate_on_success = terminate_on_success
         self.own_dims = [4 + 2 * N + 4 * (N - 1)] * N
+        comm = list(range(4 + 2 * N + 2 * (N - 1), self.own_dims[0]))
+        self.constant_columns = [comm for _ in range(N)]
         super().__init__(n_copies, max_cycles)
 
     def _rewards(self) -> np.ndarray:
@@ -254,6 +260,7 @@ class BatchedPush(BatchedMPE):
         self.landmark_size = np.full(2, 0.05)
         self.is_adversary = np.array([True, False])
         self.own_dims = [8, 19]
+        self.constant_columns = [[], list(range(11, 17))]  # the good agent sees landmark colours
         # mpe2's colours, computed the way reset_world computes them
         colors = []
         for i in range(2):
@@ -306,6 +313,7 @@ class BatchedAdversary(BatchedMPE):
         self.landmark_size = np.full(N, 0.08)
         self.is_adversary = np.array([True] + [False] * N)
         self.own_dims = [4 * N] + [2 + 4 * N] * N
+        self.constant_columns = [[] for _ in range(N + 1)]
         super().__init__(n_copies, max_cycles)
 
     def _rewards(self) -> np.ndarray:

@@ -26,9 +26,17 @@ class ObservationLayout:
     :param own_dims: each agent's own observation size.
     :param by: ``"role"`` (adversary / good agent, as SuperSuit's ``type_only``), ``"agent"``
         (one column per agent), or ``"none"`` (padding only).
+    :param constant_columns: per agent, own columns that are the same in every state; they
+        are left out of ``feature_mask`` (noise never touches them).
     """
 
-    def __init__(self, agent_names: list[str], own_dims: list[int], by: str = "role") -> None:
+    def __init__(
+        self,
+        agent_names: list[str],
+        own_dims: list[int],
+        by: str = "role",
+        constant_columns: list[list[int]] | None = None,
+    ) -> None:
         if by not in INDICATORS:
             raise ValueError(f"`by` must be one of {INDICATORS}, got {by!r}")
         self.own_dims = [int(d) for d in own_dims]
@@ -50,12 +58,17 @@ class ObservationLayout:
         self.feature_mask = np.zeros((len(agent_names), self.size), dtype=bool)
         for row, dim in enumerate(self.own_dims):
             self.feature_mask[row, :dim] = True
+            if constant_columns is not None:
+                self.feature_mask[row, constant_columns[row]] = False
 
 
-def observation_layout(par_env: Any, by: str) -> ObservationLayout:
+def observation_layout(
+    par_env: Any, by: str, constant_columns: list[list[int]] | None = None
+) -> ObservationLayout:
     """The :class:`ObservationLayout` of a PettingZoo parallel game."""
     agents = list(par_env.possible_agents)
-    return ObservationLayout(agents, [par_env.observation_space(a).shape[0] for a in agents], by)
+    dims = [par_env.observation_space(a).shape[0] for a in agents]
+    return ObservationLayout(agents, dims, by, constant_columns)
 
 
 class PadWithIndicator(BaseParallelWrapper):
