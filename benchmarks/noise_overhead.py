@@ -1,7 +1,12 @@
-"""Agent-steps per second of make_vec_env("simple_spread_v3", 8) with all three kinds of noise
+"""Agent-steps per second of make_vec_env("simple_spread_v3", N) with all three kinds of noise
 on, against the same without noise, alternating in one run; prints the ratio.
 
-    python benchmarks/noise_overhead.py [--rounds 10] [--steps 300]
+    python benchmarks/noise_overhead.py [--rounds 10] [--steps 300] [--n-envs 64] [--backend batched]
+    python benchmarks/noise_overhead.py --ppo [--rounds 4]   # PPO learn, shipped entry
+
+On the batched engine the game is so fast that drawing the noise (about 12 ns per normal
+sample, ~3,800 samples a step at 64 copies) is a large share of env-only stepping; ``--ppo``
+measures what it costs where it matters, in training with the shipped navigation entry.
 """
 
 from __future__ import annotations
@@ -24,13 +29,46 @@ def agent_steps_per_second(venv, actions: np.ndarray, steps: int) -> float:
     return steps * venv.num_envs / (time.perf_counter() - start)
 
 
+def ppo_speed(noise: dict, steps: int) -> float:
+    import torch
+
+    from sb3_robust_cl.config import load_config
+    from sb3_robust_cl.train import build_env
+
+    torch.set_num_threads(1)
+    config = load_config("ppo", "simple_spread_v3", hyperparams={"noise": noise})
+    env = build_env(config, seed=0)
+    model = config.algo_class(
+        config.policy, env, seed=0, verbose=0, device="cpu", **config.algo_kwargs
+    )
+    start = time.perf_counter()
+    model.learn(steps)
+    return model.num_timesteps / (time.perf_counter() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=10)
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--n-envs", type=int, default=64, help="game copies (the shipped entry's)")
+    parser.add_argument("--backend", default="batched", choices=["batched", "pettingzoo"])
+    parser.add_argument("--ppo", action="store_true", help="PPO learn instead of env stepping")
+    parser.add_argument("--ppo-steps", type=int, default=36_864)
     args = parser.parse_args()
-    clean = sb3_robust_cl.make_vec_env("simple_spread_v3", 8, seed=0)
-    noisy = sb3_robust_cl.make_vec_env("simple_spread_v3", 8, seed=0, noise=NOISE)
+    if args.ppo:
+        ppo: dict[str, list[float]] = {"clean": [], "noisy": []}
+        for r in range(args.rounds):
+            for name in ("clean", "noisy")[:: 1 if r % 2 == 0 else -1]:
+                ppo[name].append(ppo_speed(NOISE if name == "noisy" else {}, args.ppo_steps))
+        clean_speed, noisy_speed = np.median(ppo["clean"]), np.median(ppo["noisy"])
+        print(f"PPO learn, shipped simple_spread_v3 entry, {args.ppo_steps:,} agent-steps")
+        print(f"no noise:        {clean_speed:9.0f} agent-steps/s (median of {args.rounds})")
+        print(f"all three noise: {noisy_speed:9.0f} agent-steps/s  {NOISE}")
+        print(f"ratio noisy/clean: {noisy_speed / clean_speed:.3f} (target >= 0.97)")
+        return
+    kwargs = {"seed": 0, "backend": args.backend}
+    clean = sb3_robust_cl.make_vec_env("simple_spread_v3", args.n_envs, **kwargs)
+    noisy = sb3_robust_cl.make_vec_env("simple_spread_v3", args.n_envs, noise=NOISE, **kwargs)
     actions = np.random.default_rng(0).integers(0, 5, (args.steps, clean.num_envs))
     speeds: dict[str, list[float]] = {"clean": [], "noisy": []}
     for r in range(args.rounds):
@@ -42,6 +80,7 @@ def main() -> None:
         for name, venv in order:
             speeds[name].append(agent_steps_per_second(venv, actions, args.steps))
     clean_speed, noisy_speed = np.median(speeds["clean"]), np.median(speeds["noisy"])
+    print(f"{args.backend}, {args.n_envs} copies of simple_spread_v3")
     print(f"no noise:        {clean_speed:9.0f} agent-steps/s (median of {args.rounds})")
     print(f"all three noise: {noisy_speed:9.0f} agent-steps/s  {NOISE}")
     print(f"ratio noisy/clean: {noisy_speed / clean_speed:.3f} (target >= 0.97)")

@@ -1,8 +1,10 @@
 """``sb3-robust-cl demo``: a short lookahead curriculum on cooperative navigation.
 
 A smaller game than the paper's (2 agents, 2 landmarks, 50-step episodes) so that PPO masters
-the noise-free level within minutes on 2 cores; then observation noise rises in steps of
-0.1, with SkipAhead, until a level cannot be mastered within the patience or the budget ends.
+the noise-free level within a minute on 2 cores (batched engine); then observation noise rises
+in steps of 0.1, with SkipAhead, until a level cannot be mastered within the patience or the
+budget ends. A level counts as mastered when a 50-episode evaluation beats 0.9 and a
+200-episode confirmation agrees.
 It prints the levels mastered and where the model and TensorBoard logs are.
 """
 
@@ -43,6 +45,7 @@ def run_demo(
                 "eval_freq": 40_000,
                 "n_eval_episodes": 50,
                 "probe_episodes": 50,
+                "confirm_episodes": 200,  # a level counts once 200 more episodes agree
                 "patience": 15,
             },
         },

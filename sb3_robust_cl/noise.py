@@ -11,7 +11,13 @@ import math
 
 import numpy as np
 
-__all__ = ["check_std", "check_truncate", "truncated_normal", "truncated_normal_std"]
+__all__ = [
+    "TruncatedNormalStream",
+    "check_std",
+    "check_truncate",
+    "truncated_normal",
+    "truncated_normal_std",
+]
 
 
 def check_std(std: float, name: str = "std") -> float:
@@ -55,6 +61,36 @@ def truncated_normal(
     if std == 0:
         return np.zeros_like(z)
     return z * std
+
+
+class TruncatedNormalStream:
+    """Unit truncated-normal samples drawn from ``rng`` a block at a time and handed out in
+    order: one generator call per ``block`` samples instead of one per step (the wrappers'
+    cost on the batched engine), the same stream for the same seed.
+
+    :param rng: the seeded generator that owns this stream.
+    :param truncate: bound in sigmas; samples beyond it are redrawn.
+    :param block: samples drawn per refill.
+    """
+
+    def __init__(self, rng: np.random.Generator, truncate: float, block: int = 16_384) -> None:
+        self.rng = rng
+        self.truncate = truncate
+        self.block = block
+        self._buffer = np.empty(0)
+        self._next = 0
+
+    def take(self, n: int) -> np.ndarray:
+        """The next ``n`` samples (float64; a view into the buffer: use it before the next
+        call)."""
+        if self._next + n > len(self._buffer):
+            rest = self._buffer[self._next :]
+            fresh = truncated_normal(self.rng, max(self.block, n), 1.0, self.truncate)
+            self._buffer = np.concatenate([rest, fresh])
+            self._next = 0
+        out = self._buffer[self._next : self._next + n]
+        self._next += n
+        return out
 
 
 def truncated_normal_std(truncate: float) -> float:

@@ -55,5 +55,5 @@ class VecActionNoise(VecNoiseWrapper):
         else:
             vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
         rows = self._rows
-        vectors[rows] += self.sample((len(rows), vectors.shape[1]), rows).astype(np.float32)
+        vectors[self._all_rows] += self.sample((len(rows), vectors.shape[1]), rows)
         self.venv.step_async(vectors)

@@ -8,13 +8,14 @@ share it), from a generator of its own, so the noise streams stay those of the s
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from sb3_robust_cl.noise import check_std, check_truncate, truncated_normal
+from sb3_robust_cl.noise import TruncatedNormalStream, check_std, check_truncate
 
 __all__ = ["NOISE_KINDS", "VecNoiseWrapper", "find_noise_wrappers"]
 
@@ -49,12 +50,16 @@ class VecNoiseWrapper(VecEnvWrapper):
         super().__init__(venv)
         self.copy_index = np.asarray(getattr(venv, "copy_index", np.arange(self.num_envs)))
         self.n_copies = int(self.copy_index.max()) + 1
+        self.truncate = check_truncate(truncate)
         self.rng = self._make_rng(seed)
         self.level_rng = self._make_rng(seed, 1)
         self.std = std
-        self.truncate = check_truncate(truncate)
         self.agent_mask = self._resolve_mask(mask)
         self._rows = np.flatnonzero(self.agent_mask)
+        # every sub-env perturbed (the common case): whole-array adds, no fancy indexing
+        self._all_rows: np.ndarray | slice = (
+            slice(None) if len(self._rows) == self.num_envs else self._rows
+        )
 
     @property
     def std(self) -> float | tuple[float, float]:
@@ -96,6 +101,15 @@ class VecNoiseWrapper(VecEnvWrapper):
             ended = np.zeros(self.n_copies, dtype=bool)
             ended[self.copy_index[np.asarray(dones, dtype=bool)]] = True
             self.redraw_levels(np.flatnonzero(ended))
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The seeded generator of this wrapper's noise."""
+        return self._stream.rng
+
+    @rng.setter
+    def rng(self, rng: np.random.Generator) -> None:
+        self._stream = TruncatedNormalStream(rng, self.truncate)
 
     def _make_rng(self, seed: int | None, stream: int = 0) -> np.random.Generator:
         if seed is None:
@@ -143,12 +157,12 @@ class VecNoiseWrapper(VecEnvWrapper):
     def sample(self, shape: tuple[int, ...], rows: np.ndarray | None = None) -> np.ndarray:
         """Noise of ``shape`` at the current level; with a range, ``rows[i]`` (the sub-env of
         the sample's first index ``i``) sets each sample's level."""
+        z = self._stream.take(math.prod(shape)).reshape(shape)
         if self._range is None:
-            return truncated_normal(self.rng, shape, self._std, self.truncate)
+            return z * self._std
         if rows is None:
             raise ValueError("sampling under a level range needs the sub-env of each sample")
         scale = self.copy_levels[self.copy_index[rows]]
-        z = truncated_normal(self.rng, shape, 1.0, self.truncate)
         return z * scale.reshape(scale.shape + (1,) * (z.ndim - 1))
 
     def reset(self) -> Any:

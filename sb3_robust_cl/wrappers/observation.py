@@ -45,11 +45,13 @@ class VecObservationNoise(VecNoiseWrapper):
             features = np.ones((self.num_envs, shape[0]), dtype=bool)
         self.feature_mask = np.asarray(features, dtype=bool) & self.agent_mask[:, None]
         self._where = np.nonzero(self.feature_mask)
-        self._count = len(self._where[0])
+        self._flat = np.flatnonzero(self.feature_mask)
+        self._count = len(self._flat)
 
     def _perturb(self, obs: np.ndarray) -> np.ndarray:
         noisy = np.array(obs, copy=True)
-        noisy[self._where] += self.sample((self._count,), self._where[0]).astype(noisy.dtype)
+        flat = noisy.reshape(-1)
+        flat[self._flat] += self.sample((self._count,), self._where[0]).astype(noisy.dtype)
         return noisy
 
     def _perturb_row(self, row: int, obs: np.ndarray) -> np.ndarray:

@@ -31,9 +31,10 @@ class VecRewardNoise(VecNoiseWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         if not self.active:
             return obs, rewards, dones, infos
-        for info, reward in zip(infos, rewards):
-            info.setdefault("true_reward", float(reward))
+        if infos and "true_reward" not in infos[0]:  # the plugin's games set it already
+            for info, reward in zip(infos, rewards):
+                info.setdefault("true_reward", float(reward))
         noisy = np.array(rewards, dtype=np.float32, copy=True)
-        noisy[self._rows] += self.sample((len(self._rows),), self._rows).astype(np.float32)
+        noisy[self._all_rows] += self.sample((len(self._rows),), self._rows)
         self._redraw_ended(dones)  # this reward is the ending episode's, at its own level
         return obs, noisy, dones, infos
