@@ -138,7 +138,8 @@ def bench_ppo(rounds: int, steps: int) -> None:
     runs: dict[str, list[dict[str, float]]] = {name: [] for name in setups}
     for r in range(rounds):
         for name in list(setups)[:: 1 if r % 2 == 0 else -1]:
-            runs[name].append(ppo_speed(*setups[name], steps))
+            backend, hyperparams = setups[name]
+            runs[name].append(ppo_speed(backend, steps, hyperparams))
     medians = {b: {k: float(np.median([x[k] for x in v])) for k in v[0]} for b, v in runs.items()}
     print(f"(b) PPO learn on simple_spread_v3, {steps:,} agent-steps per run, {rounds} runs each")
     for name, m in medians.items():

@@ -22,7 +22,7 @@ simple_spread_v3:
     kinds:
       obs: {{step: 0.1, limit: 0.3}}
       action: {{step: 0.5, limit: 1.0}}
-    threshold: 0.049  # 1 success in 20 episodes beats it
+    threshold: 0.099  # 2 successes in 20 episodes beat it
     eval_freq: 200
     n_eval_episodes: 20
     probe_episodes: 20
@@ -84,15 +84,14 @@ def test_curriculum_drives_real_training_envs(tmp_path, capsys):
     run = logs / "ppo" / "simple_spread_v3_1"
     state = state_of(run)
     history = state["schedule"]["state"]["history"]
-    # seed 0: the first evaluation (200 agent-steps) masters the noise-free level
-    first = history[0]
-    assert (first["event"], first["kind"], first["levels"], first["timesteps"]) == (
-        "mastered",
-        None,
-        {"obs": 0.0, "action": 0.0},
-        200,
-    )
-    assert first["success"] >= 0.05
+    # seed 0: the first evaluation (200 agent-steps) does not beat the threshold, the second
+    # (400) masters the noise-free level
+    assert [
+        (e["event"], e["kind"], e["levels"], e["timesteps"], e["success"]) for e in history[:2]
+    ] == [
+        ("not_mastered", None, {"obs": 0.0, "action": 0.0}, 200, 0.05),
+        ("mastered", None, {"obs": 0.0, "action": 0.0}, 400, 0.15),
+    ]
     checkpoints = sorted(p.name for p in (run / "curriculum").glob("mastered_obs-*_action-*.zip"))
     assert checkpoints, "a checkpoint per mastered level set"
 

@@ -351,3 +351,47 @@ def test_a_users_own_pettingzoo_game_through_a_factory():
     )
     model.learn(64)
     assert model.num_timesteps >= 64
+
+
+def _layout(agents, landmarks):
+    from sb3_robust_cl.games.state import WorldState
+
+    n, m = len(agents), len(landmarks)
+    return WorldState(
+        agent_pos=np.array([agents], dtype=float),
+        agent_vel=np.zeros((1, n, 2)),
+        landmark_pos=np.array([landmarks], dtype=float),
+        goal=np.array([-1]),
+        agent_size=np.full(n, 0.15),
+        landmark_size=np.full(m, 0.05),
+        is_adversary=np.zeros(n, dtype=bool),
+    )
+
+
+@pytest.mark.parametrize(
+    "agents, landmarks, covered, occupied",
+    [
+        # one agent between two close landmarks covers both; the other agent is far away
+        ([[0.0, 0.0], [3.0, 3.0]], [[0.1, 0.0], [-0.1, 0.0]], True, False),
+        # two agents, one on each landmark
+        ([[0.1, 0.0], [-0.1, 0.05]], [[0.1, 0.0], [-0.1, 0.0]], True, True),
+        # both agents near landmark 0 only: landmark 1 has nobody
+        ([[0.0, 0.0], [0.05, 0.0]], [[0.0, 0.1], [2.0, 2.0]], False, False),
+        # three agents, three landmarks: a matching exists only through a non-greedy pairing
+        # (agent 0 is nearest landmark 0 but must take landmark 1, which only it reaches)
+        (
+            [[0.0, 0.0], [0.25, 0.0], [2.0, 2.0]],
+            [[0.1, 0.0], [-0.15, 0.0], [2.0, 2.1]],
+            True,
+            True,
+        ),
+        ([[0.0, 0.0], [3.0, 0.0], [2.0, 2.0]], [[0.1, 0.0], [-0.15, 0.0], [2.0, 2.1]], True, False),
+    ],
+)
+def test_navigation_needs_distinct_agents_on_the_landmarks(agents, landmarks, covered, occupied):
+    from sb3_robust_cl.games.success import spread_covered, spread_occupied
+
+    state = _layout(agents, landmarks)
+    assert spread_covered(state).tolist() == [covered]
+    assert spread_occupied(state).tolist() == [occupied]
+    assert sb3_robust_cl.get_game("cn").goal_met(state).tolist() == [occupied]

@@ -231,7 +231,8 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         check_configs(sweep)
         ids = [r.run_id for r in sweep.runs]
         assert len(ids) == len(set(ids))
-        assert {r.seed for r in sweep.runs} == {0, 1, 2}
+        seeds = {0, 1, 2, 3, 4} if name == "paper_cn" else {0, 1, 2}
+        assert {r.seed for r in sweep.runs} == seeds
         counts[name] = len(ids)
     cn = load_sweep(SWEEPS / "paper_cn.yml")
     kinds = {r.kinds for r in cn.runs if r.method == "curriculum"}
@@ -247,7 +248,20 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 87, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 30}
+    assert counts == {"paper_cn": 115, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 30}
+    methods = {m: sum(r.method == m for r in cn.runs) for m in {r.method for r in cn.runs}}
+    assert methods == {
+        "pretrain": 5,
+        "baseline": 60,
+        "baseline_scratch": 5,
+        "curriculum": 30,
+        "randomisation": 15,
+    }
+    assert all(
+        r.init_run == f"simple_spread_v3-pretrain-seed{r.seed}"
+        for r in cn.runs
+        if r.method not in ("pretrain", "baseline_scratch")
+    )
     # budgets in agent-steps become patience in evaluations (eval_freq 50k)
     small = load_sweep(SWEEPS / "paper_cn_small.yml")
     curriculum = next(r for r in small.runs if r.method == "curriculum")
