@@ -160,6 +160,26 @@ def build_parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="tables and plots from a sweep folder")
     report.add_argument("folder", metavar="DIR", help="a sweep folder (sweep -f DIR)")
     report.add_argument("-o", "--output", required=True, metavar="OUT")
+
+    enjoy = sub.add_parser(
+        "enjoy",
+        help="watch a trained policy play under noise (GIF/MP4, or per-episode success)",
+        description="Example: sb3-robust-cl enjoy logs/ppo/simple_spread_v3_1 --noise obs=0.3 "
+        "--gif obs03.gif --compare logs/ppo/simple_spread_v3_2",
+    )
+    enjoy.add_argument("model", metavar="MODEL_OR_RUN", help="a run folder or a .zip inside one")
+    enjoy.add_argument("--noise", nargs="*", default=[], metavar="KIND=LEVEL", help="e.g. obs=0.3")
+    enjoy.add_argument("--n-episodes", type=int, default=3, help="episodes to play (default 3)")
+    enjoy.add_argument("--seed", type=int, default=0, help="seed of the layouts and the noise")
+    output = enjoy.add_mutually_exclusive_group()
+    output.add_argument("--gif", default=None, metavar="OUT.gif", help="write a GIF")
+    output.add_argument(
+        "--mp4", default=None, metavar="OUT.mp4", help="write an MP4 (imageio-ffmpeg)"
+    )
+    enjoy.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    enjoy.add_argument(
+        "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
+    )
     return parser
 
 
@@ -299,6 +319,39 @@ def _run_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_enjoy(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.enjoy import load_policy, play, render_frames, write_video
+
+    if args.n_episodes < 1:
+        raise CliError(f"--n-episodes must be >= 1, got {args.n_episodes}")
+    if args.fps < 1:
+        raise CliError(f"--fps must be >= 1, got {args.fps}")
+    out = args.gif or args.mp4
+    if out is not None and not Path(out).parent.is_dir():
+        raise CliError(f"no folder {str(Path(out).parent)!r} for {out!r}: create it first")
+    noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
+    if "reward" in noise:
+        raise CliError("--noise reward=...: reward noise plays no part in watching a policy")
+    policies = [load_policy(args.model)]
+    if args.compare:
+        policies.append(load_policy(args.compare))
+    runs = [(p.name, play(p, noise, args.n_episodes, args.seed)) for p in policies]
+    for name, episodes in runs:
+        for e, episode in enumerate(episodes, 1):
+            outcome = "success" if episode.success else "failure"
+            print(f"{name} episode {e}: {outcome}, true return {episode.true_return:.2f}")
+    if out is not None:
+        config = policies[0].config
+        frames = render_frames(
+            runs,
+            config.env,
+            noise,
+            hold_steps=int(config.env_kwargs.get("hold_steps", 10)),
+        )
+        print(f"written: {write_video(frames, out, args.fps)} ({len(frames)} frames)")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -309,6 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "demo": _run_demo,
             "sweep": _run_sweep,
             "report": _run_report,
+            "enjoy": _run_enjoy,
         }[args.command]
         return handler(args)
     except CliError as error:

@@ -54,6 +54,10 @@ class BatchedMPE:
     #: silent agents' communication slots, keep-away's landmark colours): not state, so no
     #: observation noise (which ``VecNormalize`` would blow up on a zero-variance column)
     constant_columns: list[list[int]]
+    #: per agent, where its observation holds the landmarks relative to itself: the first
+    #: column of the ``(x, y)`` pairs, one pair per landmark in order (``enjoy`` draws what a
+    #: noisy observation makes the agent believe)
+    landmark_offset: list[int]
     agent_size: np.ndarray
     landmark_size: np.ndarray
     is_adversary: np.ndarray
@@ -216,6 +220,7 @@ class BatchedSpread(BatchedMPE):
         self.own_dims = [4 + 2 * N + 4 * (N - 1)] * N
         comm = list(range(4 + 2 * N + 2 * (N - 1), self.own_dims[0]))
         self.constant_columns = [comm for _ in range(N)]
+        self.landmark_offset = [4] * N
         super().__init__(n_copies, max_cycles)
 
     def _rewards(self) -> np.ndarray:
@@ -261,6 +266,7 @@ class BatchedPush(BatchedMPE):
         self.is_adversary = np.array([True, False])
         self.own_dims = [8, 19]
         self.constant_columns = [[], list(range(11, 17))]  # the good agent sees landmark colours
+        self.landmark_offset = [2, 7]
         # mpe2's colours, computed the way reset_world computes them
         colors = []
         for i in range(2):
@@ -314,6 +320,7 @@ class BatchedAdversary(BatchedMPE):
         self.is_adversary = np.array([True] + [False] * N)
         self.own_dims = [4 * N] + [2 + 4 * N] * N
         self.constant_columns = [[] for _ in range(N + 1)]
+        self.landmark_offset = [0] + [2] * N
         super().__init__(n_copies, max_cycles)
 
     def _rewards(self) -> np.ndarray:
