@@ -230,6 +230,10 @@ class LookaheadCurriculumCallback(BaseCallback):
     :param train_on: when every kind has saturated, keep training at the mastered levels
         until ``learn``'s budget is spent (so a curriculum and a baseline use the same
         agent-steps) instead of stopping.
+    :param video_steps: with a number, every confirmed mastery (and passed probe) logs a video
+        of one evaluation episode of that many steps at the newly mastered levels to
+        TensorBoard (``curriculum/mastery_video``, SB3's ``Video``; frames from
+        ``eval_env.render()``, shrunk to at most 240 pixels a side). 0 turns it off.
     :param deterministic: whether evaluation uses deterministic actions.
     :param save_path: directory for mastered checkpoints, ``latest_model.zip`` and
         ``curriculum_state.json``; ``None`` saves nothing.
@@ -254,6 +258,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         stage0_patience: int | None = None,
         confirm_episodes: int | None = None,
         train_on: bool = False,
+        video_steps: int = 0,
         deterministic: bool = True,
         save_path: str | os.PathLike[str] | None = None,
         evaluate_fn: EvaluateFn | None = None,
@@ -284,6 +289,9 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.probe_episodes = probe_episodes
         self.confirm_episodes = confirm_episodes
         self.train_on = bool(train_on)
+        if isinstance(video_steps, bool) or not isinstance(video_steps, int) or video_steps < 0:
+            raise ValueError(f"`video_steps` must be an integer >= 0, got {video_steps!r}")
+        self.video_steps = video_steps
         self.deterministic = deterministic
         self.evaluate_fn: EvaluateFn = evaluate_fn or evaluate_success_rate
         self.save_path = None if save_path is None else Path(save_path)
@@ -410,6 +418,8 @@ class LookaheadCurriculumCallback(BaseCallback):
                 self._print_events(start)
             if schedule.mastered != mastered_before:
                 self._keep_mastered()
+            if self.video_steps:
+                self._log_mastery_video()
         if (outcome == "saturated" or schedule.done) and self.restore_mastered():
             if self.verbose >= 1:
                 print(f"Curriculum: restored the model that mastered {schedule.mastered}")
@@ -430,6 +440,34 @@ class LookaheadCurriculumCallback(BaseCallback):
         success = self._evaluate(self.confirm_episodes)
         self.logger.record("curriculum/confirmation_success", success)
         return success
+
+    def _log_mastery_video(self) -> None:
+        """One evaluation episode at the mastered levels, as a TensorBoard video."""
+        import torch
+        from stable_baselines3.common.logger import Video
+
+        assert self.eval_env is not None
+        mastered = {k: v for k, v in self.schedule.mastered.items() if v is not None}
+        self._set_levels(mastered, eval_only=True)
+        self._sync_normalization()
+        env = self.eval_env
+        obs = env.reset()
+        frames = []
+        for _ in range(self.video_steps):
+            image = env.render()
+            if image is None:
+                return  # the env draws nothing: no video
+            image = np.asarray(image)
+            stride = max(1, int(np.ceil(max(image.shape[:2]) / 240)))
+            frames.append(image[::stride, ::stride, :3])
+            actions, _ = self.model.predict(obs, deterministic=self.deterministic)
+            obs, _, _, _ = env.step(actions)
+        video = torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2)[None]  # (1, T, C, H, W)
+        self.logger.record(
+            "curriculum/mastery_video",
+            Video(video, fps=10),
+            exclude=("stdout", "log", "json", "csv"),
+        )
 
     def _sync_normalization(self) -> None:
         """Evaluate with the training ``VecNormalize`` statistics (as SB3's EvalCallback)."""

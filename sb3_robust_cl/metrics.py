@@ -19,7 +19,7 @@ from sb3_cl_callbacks import vecnormalize_path
 from sb3_robust_cl.evaluate import evaluate_games, good_agent_rows
 from sb3_robust_cl.wrappers import find_noise_wrappers
 
-__all__ = ["GameEvalCallback", "NoiseLoggerCallback"]
+__all__ = ["GameEvalCallback", "NoiseLoggerCallback", "RunInfoCallback"]
 
 
 class NoiseLoggerCallback(BaseCallback):
@@ -158,3 +158,46 @@ class GameEvalCallback(BaseCallback):
             norm = unwrap_vec_normalize(self.training_env)
             if norm is not None:
                 norm.save(str(vecnormalize_path(best)))
+
+
+class RunInfoCallback(BaseCallback):
+    """At the start of training, write the run's hyperparameters and noise setup to
+    TensorBoard: as HParams (``hparams``, with ``eval/success_rate`` and
+    ``curriculum/success_rate`` as the metrics) and as text (``run/config``: the entry as
+    YAML), so a run can be read from its logs alone.
+
+    :param config: the run's resolved entry (plain data: numbers, strings, lists, mappings).
+    """
+
+    def __init__(self, config: dict) -> None:
+        super().__init__()
+        self.config = config
+
+    def _on_training_start(self) -> None:
+        import yaml
+        from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
+
+        flat: dict[str, Any] = {}
+
+        def walk(prefix: str, value: Any) -> None:
+            if isinstance(value, dict):
+                for key, item in value.items():
+                    walk(f"{prefix}{key}/", item)
+            elif isinstance(value, (bool, int, float, str)):
+                flat[prefix.rstrip("/")] = value
+            elif value is not None:
+                flat[prefix.rstrip("/")] = str(value)
+
+        walk("", self.config)
+        metrics = {"eval/success_rate": 0.0, "curriculum/success_rate": 0.0}
+        self.logger.record(
+            "hparams", HParam(flat, metrics), exclude=("stdout", "log", "json", "csv")
+        )
+        for output in self.logger.output_formats:
+            if isinstance(output, TensorBoardOutputFormat):
+                text = yaml.safe_dump(self.config, sort_keys=False)
+                output.writer.add_text("run/config", f"```\n{text}\n```", 0)
+                output.writer.flush()
+
+    def _on_step(self) -> bool:
+        return True

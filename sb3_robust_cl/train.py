@@ -39,7 +39,7 @@ from sb3_cl_callbacks import LookaheadCurriculumCallback, vecnormalize_path
 from sb3_robust_cl.config import RunConfig, suggest
 from sb3_robust_cl.envs import make_vec_env
 from sb3_robust_cl.evaluate import evaluate_games
-from sb3_robust_cl.metrics import GameEvalCallback, NoiseLoggerCallback
+from sb3_robust_cl.metrics import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
 
 __all__ = ["CURRICULUM_STEPS", "TrainResult", "build_env", "next_run_dir", "train"]
 
@@ -56,6 +56,7 @@ CURRICULUM_KEYS = (
     "stage0_patience",
     "confirm_episodes",
     "train_on",
+    "video_steps",
     "deterministic",
 )
 
@@ -226,6 +227,10 @@ def train(
 
     n_sub_envs = env.num_envs
     callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
+    if tb_dir is not None:
+        callbacks.append(
+            RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
+        )
     evaluator = None
     if eval_freq > 0:
         evaluator = GameEvalCallback(
@@ -259,6 +264,7 @@ def train(
                 else int(curriculum["confirm_episodes"])
             ),
             train_on=bool(curriculum.get("train_on", False)),
+            video_steps=int(curriculum.get("video_steps", 0)),
             deterministic=bool(curriculum.get("deterministic", True)),
             save_path=run_dir / "curriculum",
             evaluate_fn=lambda m, venv, n, det: (

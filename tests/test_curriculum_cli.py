@@ -218,3 +218,30 @@ def test_unknown_curriculum_kind(tmp_path, capsys, kind, message):
         == 2
     )
     assert message in capsys.readouterr().err
+
+
+def test_masteries_are_videos_and_the_run_setup_is_in_tensorboard(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    conf = tmp_path / "cl.yml"
+    conf.write_text(
+        CONF.format(steps=800, callback="null").replace(
+            "    patience: 2\n", "    patience: 2\n    video_steps: 4\n"
+        )
+    )
+    args = ["train", "--env", "simple_spread_v3", "-conf", str(conf), "-f", str(tmp_path / "l")]
+    args += ["-tb", str(tmp_path / "tb"), "--curriculum", "obs", "--seed", "0", "--verbose", "0"]
+    assert main([*args, "--eval-freq", "-1"]) == 0
+    state = state_of(tmp_path / "l" / "ppo" / "simple_spread_v3_1")
+    masteries = [e for e in state["schedule"]["state"]["history"] if e["event"] in ("mastered",)]
+    assert masteries  # the curriculum mastered something, so there is a video to see
+    (run_dir,) = (tmp_path / "tb" / "simple_spread_v3").iterdir()
+    events = EventAccumulator(str(run_dir), size_guidance={"images": 0, "tensors": 0}).Reload()
+    videos = events.Images("curriculum/mastery_video")
+    assert len(videos) == len(masteries)
+    assert videos[0].encoded_image_string[:6] == b"GIF89a"  # 4 frames of the world
+    assert videos[0].width <= 240 and videos[0].height <= 240
+    tags = events.Tags()["tensors"]
+    assert "run/config/text_summary" in tags
+    text = events.Tensors("run/config/text_summary")[0].tensor_proto.string_val[0].decode()
+    assert "n_steps: 25" in text and "video_steps: 4" in text
