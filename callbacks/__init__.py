@@ -4,6 +4,7 @@ Importable on its own (``import sb3_cl_callbacks``): it depends only on
 stable-baselines3, gymnasium and numpy.
 """
 
+from .checkpoint import PeriodicCheckpointCallback
 from .lookahead import (
     LATEST_MODEL_FILE,
     STATE_FILE,
@@ -13,6 +14,7 @@ from .lookahead import (
     resolve_setter,
     vecnormalize_path,
 )
+from .persist import load_vecnormalize, load_weights, save_model, save_vecnormalize
 from .schedule import EVENTS, CurriculumSchedule, KindSchedule
 
 __all__ = [
@@ -22,8 +24,13 @@ __all__ = [
     "CurriculumSchedule",
     "KindSchedule",
     "LookaheadCurriculumCallback",
+    "PeriodicCheckpointCallback",
     "evaluate_success_rate",
     "find_level_holders",
+    "load_vecnormalize",
+    "load_weights",
     "resolve_setter",
+    "save_model",
+    "save_vecnormalize",
     "vecnormalize_path",
 ]
