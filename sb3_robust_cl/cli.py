@@ -1,10 +1,18 @@
-"""``sb3-robust-cl``: train, evaluate, demo, sweep, report. Errors are one line and exit code 2."""
+"""``sb3-robust-cl``: train, evaluate, demo, sweep, report.
+
+Bad input is one line on stderr and exit code 2, checked before anything is built or written;
+another failure is one line and exit code 1 (``--verbose 2`` adds the traceback); Ctrl-C
+exits with 130.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import tempfile
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -14,6 +22,8 @@ import yaml
 __all__ = ["main"]
 
 PROG = "sb3-robust-cl"
+#: ``train --resume`` flags that may differ from the saved run's; any other must match it.
+RESUME_MAY_CHANGE = ("n_timesteps", "progress", "verbose")
 
 
 class CliError(Exception):
@@ -23,6 +33,50 @@ class CliError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         raise CliError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _positive_int(text: str) -> int:
+    """An integer >= 1 (``1e6`` is accepted for ``1000000``)."""
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if not math.isfinite(number) or number != int(number) or number < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return int(number)
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**31 - 1], got {text!r}")
+    return value
+
+
+def check_folder(path: str | Path, flag: str) -> Path:
+    """A folder that exists or can be made: not a file, not below a file, writable. Checked
+    by making (and removing) an empty folder in its nearest existing parent, so nothing is
+    left behind."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise CliError(f"{flag} {str(path)!r} is a file, not a folder: name a folder")
+    probe = folder if folder.exists() else folder.parent
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CliError(
+            f"{flag} {str(path)!r}: {str(probe)!r} is a file, so no folder can be made in it"
+        )
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".{PROG}-check-", dir=probe))
+    except OSError as error:
+        raise CliError(
+            f"{flag} {str(path)!r}: cannot make a folder in {str(probe)!r} ({error.strerror})"
+        ) from None
+    return folder
 
 
 def _key_values(values: Sequence[str], flag: str) -> dict[str, Any]:
@@ -43,9 +97,11 @@ def _key_values(values: Sequence[str], flag: str) -> dict[str, Any]:
 
 def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[float]]:
     """``obs=0.5 action=0.2`` (or, with ``many``, ``obs=0,0.25,0.5``) into levels per kind."""
+    from sb3_robust_cl.config import MAX_NOISE_LEVEL, WHY
     from sb3_robust_cl.wrappers import NOISE_KINDS
 
     out: dict[str, list[float]] = {}
+    given: dict[str, str] = {}
     for item in values:
         kind, sep, text = item.partition("=")
         if not sep:
@@ -54,6 +110,12 @@ def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[f
             raise CliError(
                 f"--noise: unknown kind {kind!r} in {item!r}: use {', '.join(NOISE_KINDS)}"
             )
+        if kind in given:
+            raise CliError(
+                f"--noise gives {kind} twice ({given[kind]} and {item}): give each kind once"
+                + (f", with its levels as a list ({kind}=0,0.5)" if many else "")
+            )
+        given[kind] = item
         parts = text.split(",") if many else [text]
         levels = []
         for part in parts:
@@ -63,6 +125,11 @@ def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[f
                 raise CliError(f"--noise {item!r}: {part!r} is not a number") from None
             if not math.isfinite(level) or level < 0:
                 raise CliError(f"--noise {item!r}: levels must be finite numbers >= 0, got {part}")
+            if level > MAX_NOISE_LEVEL[kind]:
+                raise CliError(
+                    f"--noise {item!r}: the highest {kind} level is {MAX_NOISE_LEVEL[kind]:g} "
+                    f"({WHY[kind]})"
+                )
             levels.append(level)
         out[kind] = levels
     return out
@@ -73,16 +140,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog=PROG, description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    verbose = {"type": int, "default": 1, "help": "0 quiet, 1 normal, 2 also tracebacks"}
 
     train = sub.add_parser("train", help="train from a zoo YAML entry (fixed noise or curriculum)")
     train.add_argument("--algo", default="ppo", type=str.lower, choices=ALGOS)
     train.add_argument("--env", help="game id or paper alias, e.g. simple_spread_v3")
     train.add_argument(
-        "-n", "--n-timesteps", type=int, default=-1, help="agent-steps (default: the entry's)"
+        "-n",
+        "--n-timesteps",
+        type=_positive_int,
+        default=None,
+        help="agent-steps (default: the entry's)",
     )
     train.add_argument("-f", "--log-folder", default="logs")
     train.add_argument("-tb", "--tensorboard-log", default="")
-    train.add_argument("--seed", type=int, default=None)
+    train.add_argument("--seed", type=_seed, default=None)
     train.add_argument(
         "-conf", "--conf-file", default=None, help="zoo YAML (default zoo_configs/<algo>.yml)"
     )
@@ -92,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--eval-freq", type=int, default=25_000, help="agent-steps between evaluations; -1 off"
     )
     train.add_argument(
-        "--eval-episodes", type=int, default=100, help="game episodes per evaluation"
+        "--eval-episodes", type=_positive_int, default=100, help="game episodes per evaluation"
     )
     train.add_argument("--progress", action="store_true", help="progress bar")
     train.add_argument(
@@ -118,13 +190,13 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument(
         "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
     )
-    train.add_argument("--verbose", type=int, default=1)
+    train.add_argument("--verbose", **verbose)
 
     evaluate = sub.add_parser(
         "evaluate", help="evaluate a saved model over game episodes and noise levels"
     )
     evaluate.add_argument("model", help="a saved .zip or a run folder")
-    evaluate.add_argument("--n-episodes", type=int, default=1000)
+    evaluate.add_argument("--n-episodes", type=_positive_int, default=1000)
     evaluate.add_argument(
         "--noise",
         nargs="+",
@@ -132,8 +204,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KIND=L1,L2",
         help="obs=0,0.25,0.5 action=0.1 (grid)",
     )
-    evaluate.add_argument("--seed", type=int, default=0)
-    evaluate.add_argument("--n-envs", type=int, default=200, help="game copies stepped at once")
+    evaluate.add_argument("--seed", type=_seed, default=0)
+    evaluate.add_argument(
+        "--n-envs", type=_positive_int, default=200, help="game copies stepped at once"
+    )
     group = evaluate.add_mutually_exclusive_group()
     group.add_argument("--deterministic", dest="deterministic", action="store_true", default=True)
     group.add_argument("--stochastic", dest="deterministic", action="store_false")
@@ -145,21 +219,29 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="folder for evaluation.csv/.json (default: the run folder)",
     )
+    evaluate.add_argument("--verbose", **verbose)
 
     demo = sub.add_parser("demo", help="a short curriculum on cooperative navigation")
     demo.add_argument("-f", "--log-folder", default="logs")
-    demo.add_argument("-n", "--n-timesteps", type=int, default=None)
+    demo.add_argument("-n", "--n-timesteps", type=_positive_int, default=None)
+    demo.add_argument("--verbose", **verbose)
 
     sweep = sub.add_parser("sweep", help="run a grid of baseline and curriculum runs on Ray")
     sweep.add_argument("sweep_file", metavar="SWEEP.yml", help="e.g. zoo_configs/sweeps/smoke.yml")
     sweep.add_argument("-f", "--folder", required=True, metavar="DIR", help="results and runs")
     sweep.add_argument("--address", default=None, help="join this Ray cluster (default: local)")
-    sweep.add_argument("--max-concurrent", type=int, default=None, metavar="N")
-    sweep.add_argument("--dry-run", action="store_true", help="list the runs and their state")
+    sweep.add_argument("--max-concurrent", type=_positive_int, default=None, metavar="N")
+    sweep.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check every run (config, env, model: built once, not trained) and list their state",
+    )
+    sweep.add_argument("--verbose", **verbose)
 
     report = sub.add_parser("report", help="tables and plots from a sweep folder")
     report.add_argument("folder", metavar="DIR", help="a sweep folder (sweep -f DIR)")
     report.add_argument("-o", "--output", required=True, metavar="OUT")
+    report.add_argument("--verbose", **verbose)
 
     enjoy = sub.add_parser(
         "enjoy",
@@ -169,17 +251,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     enjoy.add_argument("model", metavar="MODEL_OR_RUN", help="a run folder or a .zip inside one")
     enjoy.add_argument("--noise", nargs="*", default=[], metavar="KIND=LEVEL", help="e.g. obs=0.3")
-    enjoy.add_argument("--n-episodes", type=int, default=3, help="episodes to play (default 3)")
-    enjoy.add_argument("--seed", type=int, default=0, help="seed of the layouts and the noise")
+    enjoy.add_argument(
+        "--n-episodes", type=_positive_int, default=3, help="episodes to play (default 3)"
+    )
+    enjoy.add_argument("--seed", type=_seed, default=0, help="seed of the layouts and the noise")
     output = enjoy.add_mutually_exclusive_group()
     output.add_argument("--gif", default=None, metavar="OUT.gif", help="write a GIF")
     output.add_argument(
         "--mp4", default=None, metavar="OUT.mp4", help="write an MP4 (imageio-ffmpeg)"
     )
-    enjoy.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    enjoy.add_argument(
+        "--fps", type=_positive_int, default=10, help="frames per second (default 10)"
+    )
     enjoy.add_argument(
         "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
     )
+    enjoy.add_argument("--verbose", **verbose)
+    parser.commands = {  # type: ignore[attr-defined]
+        "train": train,
+        "evaluate": evaluate,
+        "demo": demo,
+        "sweep": sweep,
+        "report": report,
+        "enjoy": enjoy,
+    }
     return parser
 
 
@@ -191,9 +286,13 @@ def _run_train(args: argparse.Namespace) -> int:
         args = _resume_args(args)
     if not args.env:
         raise CliError("train: --env is required (e.g. --env simple_spread_v3)")
+    if not args.resume:
+        check_folder(args.log_folder, "-f/--log-folder")
+    if args.tensorboard_log:
+        check_folder(args.tensorboard_log, "-tb/--tensorboard-log")
     noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
     hyperparams = _key_values(args.hyperparams, "--hyperparams")
-    if args.n_timesteps > 0:
+    if args.n_timesteps is not None:
         hyperparams["n_timesteps"] = args.n_timesteps
     if noise:
         hyperparams["noise"] = {**(_entry_noise(args) or {}), **noise}
@@ -231,20 +330,59 @@ def _entry_noise(args: argparse.Namespace) -> dict | None:
     return dict(entry.get("noise") or {}) if isinstance(entry, dict) else None
 
 
+def _same(key: str, given: Any, saved: Any) -> bool:
+    if key == "env" and given and saved:
+        from sb3_robust_cl.games import get_game
+
+        return get_game(str(given)).id == get_game(str(saved)).id
+    if isinstance(given, (list, tuple)) and isinstance(saved, (list, tuple)):
+        return list(given) == list(saved)
+    return given == saved
+
+
 def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
+    """The saved run's arguments; a flag given now must agree with them (except
+    :data:`RESUME_MAY_CHANGE`, e.g. ``-n`` to extend the budget)."""
     run_dir = Path(args.resume)
-    files = list(run_dir.glob("*/args.yml"))
-    if not run_dir.is_dir() or len(files) != 1:
+    files = list(run_dir.glob("*/args.yml")) if run_dir.is_dir() else []
+    if len(files) != 1:
         raise CliError(
             f"--resume {str(run_dir)!r}: not a run folder (expected one <env>/args.yml inside)"
         )
-    saved = yaml.safe_load(files[0].read_text()) or {}
+    try:
+        saved = yaml.safe_load(files[0].read_text()) or {}
+    except yaml.YAMLError:
+        saved = None
+    if not isinstance(saved, dict):
+        raise CliError(f"--resume {str(run_dir)!r}: {str(files[0])!r} is not a run's arguments")
+    train_parser = build_parser().commands["train"]  # type: ignore[attr-defined]
+    defaults = vars(train_parser.parse_args([]))
+    flags = {a.dest: a.option_strings[-1] for a in train_parser._actions if a.option_strings}
+    clashes = []
+    for key, value in vars(args).items():
+        if key in (*RESUME_MAY_CHANGE, "resume", "command") or key not in saved:
+            continue
+        if _same(key, value, defaults.get(key)) or _same(key, value, saved[key]):
+            continue
+        shown = " ".join(map(str, value)) if isinstance(value, list) else value
+        was = " ".join(map(str, saved[key])) if isinstance(saved[key], list) else saved[key]
+        clashes.append(f"{flags.get(key, key)} {shown} (the run has {was})")
+    if clashes:
+        raise CliError(
+            f"--resume {str(run_dir)!r}: {'; '.join(clashes)}: a run resumes with its own "
+            "settings; drop the flag(s), or start a new run"
+        )
     merged = argparse.Namespace(
         **{**vars(args), **{k: v for k, v in saved.items() if k in vars(args)}}
     )
     merged.resume = str(run_dir)
-    if args.n_timesteps > 0:  # extend (or shorten) the run's budget
-        merged.n_timesteps = args.n_timesteps
+    for key in RESUME_MAY_CHANGE:  # these are the command's now
+        if key != "n_timesteps" or args.n_timesteps is not None:
+            setattr(merged, key, getattr(args, key))
+    if isinstance(merged.n_timesteps, bool) or not isinstance(merged.n_timesteps, int):
+        merged.n_timesteps = None
+    elif merged.n_timesteps < 1:  # older versions saved -1 for "the entry's"
+        merged.n_timesteps = None
     return merged
 
 
@@ -276,6 +414,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         raise CliError(
             "evaluate: reward noise is never applied at evaluation; drop reward=... from --noise"
         )
+    if args.output is not None:
+        check_folder(args.output, "-o/--output")
     evaluate_run(
         args.model,
         levels,
@@ -293,15 +433,18 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 def _run_demo(args: argparse.Namespace) -> int:
     from sb3_robust_cl.demo import run_demo
 
+    check_folder(args.log_folder, "-f/--log-folder")
     run_demo(args.log_folder, n_timesteps=args.n_timesteps)
     return 0
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.sweep import load_sweep, plan, run_sweep
+    from sb3_robust_cl.sweep import check_configs, load_sweep, plan, run_sweep
 
+    check_folder(args.folder, "-f/--folder")
     sweep = load_sweep(args.sweep_file)
     if args.dry_run:
+        check_configs(sweep, build=True)
         for run, state in plan(sweep, args.folder):
             print(f"{state:8} {run.run_id}  ({run.budget} agent-steps)")
         return 0
@@ -314,6 +457,9 @@ def _run_sweep(args: argparse.Namespace) -> int:
 def _run_report(args: argparse.Namespace) -> int:
     from sb3_robust_cl.report import write_report
 
+    if not Path(args.folder).is_dir():
+        raise CliError(f"report: sweep folder {args.folder!r} not found")
+    check_folder(args.output, "-o/--output")
     path = write_report(args.folder, args.output)
     print(f"written: {path}")
     return 0
@@ -322,16 +468,18 @@ def _run_report(args: argparse.Namespace) -> int:
 def _run_enjoy(args: argparse.Namespace) -> int:
     from sb3_robust_cl.enjoy import load_policy, play, render_frames, write_video
 
-    if args.n_episodes < 1:
-        raise CliError(f"--n-episodes must be >= 1, got {args.n_episodes}")
-    if args.fps < 1:
-        raise CliError(f"--fps must be >= 1, got {args.fps}")
     out = args.gif or args.mp4
+    if out is not None and not Path(out).parent.is_dir():
+        raise CliError(f"no folder {str(Path(out).parent)!r} for {out!r}: create it first")
+    if out is not None and Path(out).is_dir():
+        raise CliError(f"{out!r} is a folder: name the file to write")
     if out is not None and not Path(out).parent.is_dir():
         raise CliError(f"no folder {str(Path(out).parent)!r} for {out!r}: create it first")
     noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
     if "reward" in noise:
         raise CliError("--noise reward=...: reward noise plays no part in watching a policy")
+    if out is not None:
+        check_folder(Path(out).parent, "--gif/--mp4 folder")
     policies = [load_policy(args.model)]
     if args.compare:
         policies.append(load_policy(args.compare))
@@ -354,8 +502,10 @@ def _run_enjoy(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    verbose = 1
     try:
         args = parser.parse_args(argv)
+        verbose = getattr(args, "verbose", 1)
         handler = {
             "train": _run_train,
             "evaluate": _run_evaluate,
@@ -369,11 +519,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(str(error), file=sys.stderr)
         return 2
     except ValueError as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
+        if verbose >= 2:
+            traceback.print_exc()
+        print(f"{PROG}: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # a bug or the machine (disk full, ...): one line, exit 1
+        if verbose >= 2:
+            traceback.print_exc()
+        text = " ".join(str(error).split())[:300]
+        hint = "" if verbose >= 2 else " (--verbose 2 prints the traceback)"
+        print(f"{PROG}: {type(error).__name__}: {text}{hint}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -16,6 +16,9 @@ from __future__ import annotations
 import difflib
 import importlib
 import inspect
+import math
+import types
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,21 +26,59 @@ from typing import Any
 
 import yaml
 
-from sb3_robust_cl.envs import make_vec_env, parse_noise
+from sb3_robust_cl.envs import BACKENDS, make_vec_env, parse_noise
 from sb3_robust_cl.games import get_game
+from sb3_robust_cl.games.success import SUCCESS_RULES
 from sb3_robust_cl.noise import check_truncate
 from sb3_robust_cl.safe_eval import literal
+from sb3_robust_cl.wrappers import NOISE_KINDS
 
 __all__ = [
     "ALGOS",
+    "MAX_AGENTS",
+    "MAX_COPIES",
+    "MAX_NOISE_LEVEL",
+    "MAX_TIMESTEPS",
     "RunConfig",
     "ConstantSchedule",
     "LinearSchedule",
+    "check_count",
+    "check_level",
+    "check_real",
     "default_config_path",
     "load_config",
     "parse_hyperparam_value",
     "resolve_dotted",
 ]
+
+# ---------------------------------------------------------------- bounds (one place, with why)
+#: Game copies one run may step *(code)*.
+MAX_COPIES = 10_000
+#: Agents per game (``N``) *(code)*: the batched engine's cost, measured (``docs/config.md``).
+MAX_AGENTS = {"simple_spread_v3": 8, "simple_adversary_v3": 64}
+#: Sub-envs (copies x agents) of one VecEnv *(code)*.
+MAX_SUB_ENVS = 100_000
+#: Steps per episode *(code)*.
+MAX_CYCLES = 100_000
+#: Agent-steps of one run *(code)*.
+MAX_TIMESTEPS = 10**12
+#: Samples in one rollout or replay buffer *(code)*.
+MAX_BUFFER = 10**7
+#: Highest noise level (sigma) per kind *(code)*.
+MAX_NOISE_LEVEL = {"obs": 100.0, "action": 100.0, "reward": 10_000.0}
+WHY = {
+    "copies": "each copy is simulated in this process and its agents fill the rollout",
+    "spread": "success tries every assignment of agents to landmarks, N! of them: N=9 "
+    "already takes 0.17 s a step for 8 copies",
+    "agents": "observations grow by 4 numbers per agent; the paper uses N=2",
+    "sub_envs": "every agent of every copy is one sub-env of each policy call",
+    "cycles": "evaluations play whole episodes; the paper's are 100 steps",
+    "timesteps": "1e12 agent-steps take about two years at 16k agent-steps/s",
+    "buffer": "the buffer keeps one observation per sample in memory",
+    "obs": "observations are positions and velocities of order 1",
+    "action": "actions are in [0, 1]",
+    "reward": "rewards are of order 1 to 100 per step",
+}
 
 ZOO_KEYS = (
     "n_envs",
@@ -113,6 +154,91 @@ class ConstantSchedule:
 
     def __repr__(self) -> str:
         return f"{self.value}"
+
+
+def _number_text(value: Any) -> str:
+    if (
+        isinstance(value, int)
+        and abs(value) >= 10**6
+        and value % 10 ** (len(str(abs(value))) - 1) == 0
+    ):
+        return f"{value:.0e}".replace("e+0", "e").replace("e+", "e")  # 10**12 -> 1e12
+    return str(value) if isinstance(value, int) else f"{value:g}"
+
+
+def _bounds(low: Any, high: Any, low_open: bool = False) -> str:
+    if high is None:
+        return f"{'>' if low_open else '>='} {_number_text(low)}"
+    return f"in {'(' if low_open else '['}{_number_text(low)}, {_number_text(high)}]"
+
+
+def _why(reason: str) -> str:
+    return f" ({WHY.get(reason, reason)})" if reason else ""
+
+
+def _numeric(value: Any) -> int | float | None:
+    """A real number from a number or numeric text (PyYAML reads ``3e-4`` as text); else None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return value if isinstance(value, (int, float)) else None
+
+
+def check_count(
+    value: Any, where: str, *, low: int = 1, high: int | None = None, reason: str = ""
+) -> int:
+    """An integer in ``[low, high]``; an integral float (YAML's ``!!float 3e6``) or numeric
+    text (``3e6``, which PyYAML reads as a string) counts. One-line ``ValueError`` otherwise."""
+    number = _numeric(value)
+    integral = isinstance(number, int) or (
+        isinstance(number, float) and math.isfinite(number) and number == int(number)
+    )
+    above = integral and high is not None and int(number) > high
+    if not integral or int(number) < low or above:
+        why = _why(reason) if above else ""
+        raise ValueError(f"`{where}` must be an integer {_bounds(low, high)}, got {value!r}{why}")
+    return int(number)
+
+
+def check_real(
+    value: Any,
+    where: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    reason: str = "",
+) -> float:
+    """A finite number (numeric text counts) within the bounds. One-line ``ValueError``."""
+    number = _numeric(value)
+    if number is None:
+        raise ValueError(f"`{where}` must be a number, got {value!r}")
+    number = float(number)
+    if not math.isfinite(number):
+        raise ValueError(f"`{where}` must be a finite number, got {value!r}")
+    too_low = low is not None and (number <= low if low_open else number < low)
+    too_high = high is not None and number > high
+    if too_low or too_high:
+        span = _bounds(low, high, low_open) if low is not None else f"<= {_number_text(high)}"
+        why = _why(reason) if too_high else ""
+        raise ValueError(f"`{where}` must be {span}, got {value!r}{why}")
+    return number
+
+
+def check_level(kind: str, value: Any, where: str) -> float:
+    """A noise level of ``kind``: finite, >= 0, at most :data:`MAX_NOISE_LEVEL` (the message
+    names the maximum and why)."""
+    level = check_real(value, where, low=0.0)
+    top = MAX_NOISE_LEVEL[kind]
+    if level > top:
+        raise ValueError(
+            f"`{where}` is {value!r}, above the highest {kind} level {top:g}{_why(kind)}"
+        )
+    return level
 
 
 def suggest(name: str, choices: Any) -> str:
@@ -197,6 +323,12 @@ class RunConfig:
         return _algos()[self.algo]
 
 
+def _on_policy() -> type:
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    return OnPolicyAlgorithm
+
+
 def default_config_path(algo: str) -> Path:
     """The shipped ``zoo_configs/<algo>.yml``: inside the installed package
     (``sb3_robust_cl/zoo_configs``), or at the top of the source tree for an editable install."""
@@ -234,6 +366,221 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     )
 
 
+#: Ranges of hyperparameters and env kwargs by name: ``(low, high, low_open, reason)``.
+RANGES: dict[str, tuple[Any, Any, bool, str]] = {
+    "n_steps": (1, 10**6, False, ""),
+    "batch_size": (1, MAX_BUFFER, False, ""),
+    "n_epochs": (1, 10_000, False, ""),
+    "gamma": (0.0, 1.0, False, ""),
+    "gae_lambda": (0.0, 1.0, False, ""),
+    "ent_coef": (0.0, None, False, ""),
+    "vf_coef": (0.0, None, False, ""),
+    "max_grad_norm": (0.0, None, True, ""),
+    "target_kl": (0.0, None, True, ""),
+    "buffer_size": (1, MAX_BUFFER, False, "buffer"),
+    "learning_starts": (0, None, False, ""),
+    "tau": (0.0, 1.0, False, ""),
+    "gradient_steps": (-1, None, False, ""),
+    "target_update_interval": (1, None, False, ""),
+    "exploration_fraction": (0.0, 1.0, False, ""),
+    "exploration_initial_eps": (0.0, 1.0, False, ""),
+    "exploration_final_eps": (0.0, 1.0, False, ""),
+    "sde_sample_freq": (-1, None, False, ""),
+    "stats_window_size": (1, None, False, ""),
+    "rms_prop_eps": (0.0, None, True, ""),
+    "policy_delay": (1, None, False, ""),
+    "target_policy_noise": (0.0, None, False, ""),
+    "target_noise_clip": (0.0, None, False, ""),
+    # env kwargs
+    "max_cycles": (1, MAX_CYCLES, False, "cycles"),
+    "hold_steps": (1, MAX_CYCLES, False, "cycles"),
+    "local_ratio": (0.0, 1.0, False, ""),
+    "num_agent_neighbors": (0, None, False, ""),
+    "num_landmark_neighbors": (0, None, False, ""),
+}
+#: Algorithm arguments a run sets itself, and where instead.
+ALGO_RESERVED = {
+    "seed": "--seed",
+    "verbose": "--verbose",
+    "tensorboard_log": "-tb/--tensorboard-log",
+    "device": "nothing (runs use the CPU)",
+    "_init_setup_model": "nothing",
+}
+NORMALIZE_KEYS = {
+    "norm_obs": bool,
+    "norm_reward": bool,
+    "clip_obs": float,
+    "clip_reward": float,
+    "gamma": float,
+    "epsilon": float,
+}
+_SIMPLE = {"int": int, "float": float, "bool": bool, "str": str, "None": type(None)}
+
+
+def _simple_types(annotation: Any) -> tuple[type, ...] | None:
+    """The plain types of an annotation (``int``, ``float | None``, ``'int | None'``), or
+    ``None`` when it names anything else (a schedule, a class, a tuple): SB3 judges those."""
+    if isinstance(annotation, str):
+        parts = [part.strip() for part in annotation.split("|")]
+        return tuple(_SIMPLE[p] for p in parts) if all(p in _SIMPLE for p in parts) else None
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
+        args = typing.get_args(annotation)
+    else:
+        args = (annotation,)
+    return args if all(a in _SIMPLE.values() for a in args) else None
+
+
+def _typed(value: Any, allowed: tuple[type, ...], where: str) -> Any:
+    """``value`` as one of the plain types ``allowed`` (an integral float or numeric text
+    becomes an int where an int is wanted, numeric text a float), or a one-line error."""
+    names = " or ".join(sorted("None" if t is type(None) else t.__name__ for t in allowed))
+    if value is None and type(None) in allowed:
+        return None
+    if bool in allowed and not {int, float, str} & set(allowed):
+        if isinstance(value, bool):
+            return value
+        raise ValueError(f"`{where}` must be true or false, got {value!r}")
+    if isinstance(value, bool):
+        if bool in allowed:
+            return value
+        raise ValueError(f"`{where}` must be {names}, got {value!r}")
+    if isinstance(value, str) and str in allowed:
+        return value
+    number = _numeric(value)
+    if int in allowed and float not in allowed:
+        if isinstance(number, float) and math.isfinite(number) and number == int(number):
+            return int(number)
+        if isinstance(number, int):
+            return number
+        raise ValueError(f"`{where}` must be an integer, got {value!r}")
+    if float in allowed:
+        if number is None:
+            raise ValueError(f"`{where}` must be a number, got {value!r}")
+        if not math.isfinite(number):
+            raise ValueError(f"`{where}` must be a finite number, got {value!r}")
+        return number
+    raise ValueError(f"`{where}` must be {names}, got {value!r}")
+
+
+def _check_range(key: str, value: Any, where: str) -> None:
+    if key not in RANGES or isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    low, high, low_open, reason = RANGES[key]
+    if isinstance(low, int) and isinstance(value, int):
+        check_count(value, where, low=low, high=high, reason=reason)
+    else:
+        check_real(value, where, low=low, high=high, low_open=low_open, reason=reason)
+
+
+def _check_finite(value: Any, where: str) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"`{where}` must be a finite number, got {value!r}")
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _check_finite(v, f"{where}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for item in value:
+            _check_finite(item, where)
+
+
+def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> None:
+    """Types (from the constructor's annotations), finiteness and ranges, in place."""
+    parameters = inspect.signature(algo_class.__init__).parameters
+    for key in list(kwargs):
+        if key in ALGO_RESERVED:
+            raise ValueError(f"`{key}` is set by the command: use {ALGO_RESERVED[key]}")
+        if key in SCHEDULE_KEYS or key == "policy_kwargs":
+            continue
+        allowed = _simple_types(parameters[key].annotation) if key in parameters else None
+        if allowed is not None:
+            kwargs[key] = _typed(kwargs[key], allowed, key)
+        _check_finite(kwargs[key], key)
+        _check_range(key, kwargs[key], key)
+
+
+def _check_layers(value: Any, where: str) -> None:
+    if not isinstance(value, list) or any(
+        isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100_000 for n in value
+    ):
+        raise ValueError(
+            f"`{where}` must be a list of layer sizes (integers 1..100000) like [64, 64], "
+            f"got {value!r}"
+        )
+
+
+def _check_policy_kwargs(policy_kwargs: dict[str, Any]) -> None:
+    net_arch = policy_kwargs.get("net_arch")
+    if isinstance(net_arch, Mapping):
+        for key, layers in net_arch.items():
+            _check_layers(layers, f"policy_kwargs.net_arch.{key}")
+    elif net_arch is not None:
+        _check_layers(net_arch, "policy_kwargs.net_arch")
+    activation = policy_kwargs.get("activation_fn")
+    if activation is not None:
+        import torch.nn as nn
+
+        if not (isinstance(activation, type) and issubclass(activation, nn.Module)):
+            raise ValueError(
+                f"`policy_kwargs.activation_fn` must be a torch module class such as nn.ReLU, "
+                f"got {activation!r}"
+            )
+    _check_finite(policy_kwargs, "policy_kwargs")
+
+
+def _check_normalize(kwargs: dict[str, Any]) -> None:
+    for key, value in kwargs.items():
+        if key not in NORMALIZE_KEYS:
+            raise ValueError(
+                f"unknown key {key!r} in `normalize`: {suggest(key, NORMALIZE_KEYS)}"
+                f"use {', '.join(NORMALIZE_KEYS)}"
+            )
+        if NORMALIZE_KEYS[key] is bool:
+            kwargs[key] = _typed(value, (bool,), f"normalize.{key}")
+        elif key == "gamma":
+            kwargs[key] = check_real(value, f"normalize.{key}", low=0.0, high=1.0)
+        else:
+            kwargs[key] = check_real(value, f"normalize.{key}", low=0.0, low_open=True)
+
+
+def n_agents(game: str, env_kwargs: Mapping[str, Any]) -> int:
+    """Agents per copy of ``game`` with these env kwargs (from its batched engine; cheap)."""
+    engine = get_game(game).engine
+    kwargs = {k: env_kwargs[k] for k in ("N",) if k in env_kwargs and k in engine.supported_kwargs}
+    return len(engine(1, 1, **kwargs).agent_names)
+
+
+def _check_env_kwargs(game: str, env_kwargs: dict[str, Any], n_envs: int) -> None:
+    """Types (from ``make_vec_env``'s and the game's annotations) and ranges, in place."""
+    signatures = [
+        inspect.signature(make_vec_env).parameters,
+        inspect.signature(get_game(game).raw_env_fn()).parameters,
+    ]
+    for key in list(env_kwargs):
+        annotation = next((p[key].annotation for p in signatures if key in p), None)
+        allowed = _simple_types(annotation) if annotation is not None else None
+        if allowed is not None:
+            env_kwargs[key] = _typed(env_kwargs[key], allowed, f"env_kwargs.{key}")
+        _check_finite(env_kwargs[key], f"env_kwargs.{key}")
+        _check_range(key, env_kwargs[key], f"env_kwargs.{key}")
+    if env_kwargs.get("backend", "batched") not in BACKENDS:
+        raise ValueError(
+            f"`env_kwargs.backend` must be one of {', '.join(BACKENDS)}, got {env_kwargs['backend']!r}"
+        )
+    rule = env_kwargs.get("success_rule", "held")
+    if rule not in SUCCESS_RULES:
+        raise ValueError(f"`env_kwargs.success_rule` must be one of {SUCCESS_RULES}, got {rule!r}")
+    if "N" in env_kwargs:
+        top = MAX_AGENTS.get(game)
+        reason = "spread" if game == "simple_spread_v3" else "agents"
+        check_count(env_kwargs["N"], "env_kwargs.N", low=1, high=top, reason=reason)
+    agents = n_agents(game, env_kwargs)
+    if n_envs * agents > MAX_SUB_ENVS:
+        raise ValueError(
+            f"`n_envs` {n_envs} x {agents} agents = {n_envs * agents} sub-envs, more than "
+            f"{MAX_SUB_ENVS}{_why('sub_envs')}"
+        )
+
+
 def _noise_block(block: Any) -> tuple[dict[str, float], float, Any]:
     if block is None:
         return {}, 2.0, "default"
@@ -246,7 +593,10 @@ def _noise_block(block: Any) -> tuple[dict[str, float], float, Any]:
             raise ValueError(
                 f"unknown key {key!r} in `noise`: {suggest(key, NOISE_KEYS)}use {', '.join(NOISE_KEYS)}"
             )
-    levels = parse_noise({k: block[k] for k in ("obs", "action", "reward") if k in block})
+    levels = parse_noise({k: block[k] for k in NOISE_KINDS if k in block})
+    for kind, level in levels.items():
+        for end in level if isinstance(level, tuple) else (level,):
+            check_level(kind, end, f"noise.{kind}")
     truncate = check_truncate(block.get("truncate", 2.0))  # at the door, before a run folder
     return levels, truncate, block.get("agents", "default")
 
@@ -256,6 +606,9 @@ def _schedules(kwargs: dict[str, Any]) -> None:
         if key not in kwargs:
             continue
         value = kwargs[key]
+        positive = key == "learning_rate"
+        if isinstance(value, str) and _numeric(value) is not None:
+            value = _numeric(value)  # PyYAML reads 3e-4 (no dot) as text
         if isinstance(value, str):
             prefix, _, number = value.partition("_")
             if prefix != "lin":
@@ -263,12 +616,16 @@ def _schedules(kwargs: dict[str, Any]) -> None:
                     f"`{key}: {value}` is not a schedule: write lin_<initial value>, e.g. lin_3e-4"
                 )
             try:
-                kwargs[key] = LinearSchedule(number)
+                float(number)
             except ValueError:
                 raise ValueError(f"`{key}: {value}`: {number!r} is not a number") from None
+            initial = check_real(number, key, low=0.0, low_open=positive)
+            kwargs[key] = LinearSchedule(initial)
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            if value >= 0:
-                kwargs[key] = ConstantSchedule(value)
+            check_real(value, key, **({"low": 0.0, "low_open": True} if positive else {}))
+            kwargs[key] = ConstantSchedule(value) if value >= 0 else value
+        elif value is None and key != "learning_rate":
+            continue
         else:
             raise ValueError(f"invalid value for `{key}`: {value!r}")
 
@@ -311,6 +668,14 @@ def build_config(
             )
 
     kwargs = {k: params[k] for k in params if k in algo_params}
+    _check_algo_kwargs(algo_class, kwargs)
+    policy = params.get("policy", "MlpPolicy")
+    aliases = getattr(algo_class, "policy_aliases", {})
+    if not isinstance(policy, str) or policy not in aliases:
+        raise ValueError(
+            f"`policy` must be one of {', '.join(aliases)} for {algo}, got {policy!r}"
+            f"{': ' + suggest(policy, aliases).rstrip() if isinstance(policy, str) else ''}"
+        )
     policy_kwargs = params.get("policy_kwargs") or {}
     if isinstance(policy_kwargs, str):
         policy_kwargs = literal(policy_kwargs)
@@ -318,6 +683,7 @@ def build_config(
         raise ValueError(
             f"`policy_kwargs` must be a dict or a 'dict(...)' string, got {policy_kwargs!r}"
         )
+    _check_policy_kwargs(policy_kwargs)
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
@@ -328,11 +694,18 @@ def build_config(
     normalize_kwargs: dict[str, Any] = {}
     if isinstance(normalize, str):
         normalize_kwargs, normalize = literal(normalize), True
+        if not isinstance(normalize_kwargs, dict):
+            raise ValueError(f"`normalize` must be true, false or a dict, got {normalize!r}")
     elif isinstance(normalize, Mapping):
         normalize_kwargs, normalize = dict(normalize), True
+    elif not isinstance(normalize, bool):
+        raise ValueError(f"`normalize` must be true, false or a dict, got {normalize!r}")
     if normalize and "gamma" in params:
-        normalize_kwargs["gamma"] = params["gamma"]
+        normalize_kwargs["gamma"] = kwargs.get("gamma", params["gamma"])
+    _check_normalize(normalize_kwargs)
 
+    if not isinstance(params.get("env_kwargs") or {}, Mapping):
+        raise ValueError(f"`env_kwargs` must be a mapping, got {params['env_kwargs']!r}")
     merged_env_kwargs = dict(params.get("env_kwargs") or {})
     merged_env_kwargs.update(env_kwargs or {})
     game_params = set(inspect.signature(get_game(game).raw_env_fn()).parameters) - {
@@ -347,14 +720,30 @@ def build_config(
             )
     levels, truncate, agents = _noise_block(params.get("noise"))
     n_envs = params.get("n_envs", 8)
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"`n_envs` must be an integer >= 1, got {n_envs!r}")
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1 or n_envs > MAX_COPIES:
+        raise ValueError(
+            f"`n_envs` must be an integer in [1, {MAX_COPIES}], got {n_envs!r}{_why('copies')}"
+        )
+    _check_env_kwargs(game, merged_env_kwargs, n_envs)
+    n_timesteps = check_count(
+        params.get("n_timesteps", 1_000_000),
+        "n_timesteps",
+        high=MAX_TIMESTEPS,
+        reason="timesteps",
+    )
+    if "n_steps" in kwargs and issubclass(algo_class, _on_policy()):
+        samples = kwargs["n_steps"] * n_envs * n_agents(game, merged_env_kwargs)
+        if samples > MAX_BUFFER:
+            raise ValueError(
+                f"`n_steps` {kwargs['n_steps']} x {n_envs} copies x agents = {samples} samples "
+                f"per rollout, more than {MAX_BUFFER}{_why('buffer')}"
+            )
     return RunConfig(
         algo=algo,
         env=game,
         n_envs=n_envs,
-        n_timesteps=int(float(params.get("n_timesteps", 1_000_000))),
-        policy=params.get("policy", "MlpPolicy"),
+        n_timesteps=n_timesteps,
+        policy=policy,
         algo_kwargs=kwargs,
         env_kwargs=merged_env_kwargs,
         normalize=bool(normalize),

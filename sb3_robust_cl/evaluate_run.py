@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_robust_cl.config import build_config
+from sb3_robust_cl.config import MAX_COPIES, build_config, check_count, check_level
 from sb3_robust_cl.evaluate import evaluate_games
 from sb3_robust_cl.train import build_env, vecnormalize_stats_path
 
@@ -50,7 +50,12 @@ def find_run(model: str | Path) -> tuple[Path, Path, dict[str, Any]]:
         raise ValueError(f"model {str(path)!r} not found: pass a saved .zip or a run folder")
     if not zip_path.is_file():
         raise ValueError(f"no model {zip_path.name} in {str(run_dir)!r}")
-    saved = yaml.safe_load(configs[0].read_text()) or {}
+    try:
+        saved = yaml.safe_load(configs[0].read_text()) or {}
+    except yaml.YAMLError:
+        raise ValueError(f"{str(configs[0])!r} is not valid YAML") from None
+    if not isinstance(saved, dict) or "algo" not in saved or "env" not in saved:
+        raise ValueError(f"{str(configs[0])!r} is not a run's config (no algo and env in it)")
     return zip_path, run_dir, saved
 
 
@@ -68,8 +73,11 @@ def evaluate_run(
     print_table: bool = True,
 ) -> list[dict[str, Any]]:
     """Evaluate ``model`` at every combination of ``levels`` (kinds left out are at 0)."""
-    if n_episodes < 1:
-        raise ValueError(f"--n-episodes must be >= 1, got {n_episodes}")
+    n_episodes = check_count(n_episodes, "--n-episodes", high=10**7)
+    n_envs = check_count(n_envs, "--n-envs", high=MAX_COPIES, reason="copies")
+    for kind, values in levels.items():
+        for value in values:
+            check_level(kind, value, f"--noise {kind}")
     zip_path, run_dir, saved = find_run(model)
     algo, env = saved.pop("algo"), saved.pop("env")
     overrides = dict(env_kwargs or {})

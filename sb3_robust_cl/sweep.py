@@ -799,27 +799,43 @@ class SweepSummary:
     seconds: float = 0.0
 
 
-def check_configs(sweep: Sweep) -> None:
-    """Resolve every game's zoo entry with the sweep's overrides (before any Ray task)."""
-    from sb3_robust_cl.config import load_config
+def check_configs(sweep: Sweep, *, build: bool = True) -> None:
+    """Resolve every run's configuration (its zoo entry, the sweep's overrides, its levels or
+    curriculum block) and, with ``build``, build its envs, model and curriculum once (cheaply,
+    without training: :func:`sb3_robust_cl.train.check_run`), before any Ray task. Runs that
+    differ only in their fixed levels or seed share one build. A run that would fail on Ray
+    fails here: a one-line ``ValueError`` naming it."""
+    from sb3_robust_cl.train import check_run
 
-    seen = set()
+    built = set()
     for run in sweep.runs:
-        key = (run.algo, run.game, run.conf_file, json.dumps(run.hyperparams, sort_keys=True))
-        key += (json.dumps(run.env_kwargs, sort_keys=True),)
-        if key in seen:
-            continue
-        seen.add(key)
         try:
-            load_config(
-                run.algo,
-                run.game,
-                run.conf_file,
-                hyperparams=run.hyperparams,
-                env_kwargs=run.env_kwargs,
+            config = build_run_config(run)
+            curriculum = run.method == "curriculum"
+            key = json.dumps(
+                [
+                    run.algo,
+                    run.game,
+                    run.conf_file,
+                    run.hyperparams,
+                    run.env_kwargs,
+                    list(run.kinds) if curriculum else None,
+                    run.skip_ahead,
+                    run.curriculum,
+                ],
+                sort_keys=True,
+                default=str,
             )
+            if build and key not in built:
+                built.add(key)
+                check_run(
+                    config,
+                    curriculum_kinds=list(run.kinds) if curriculum else None,
+                    skip_ahead=run.skip_ahead if curriculum else None,
+                    eval_freq=0,
+                )
         except ValueError as error:
-            raise ValueError(f"{run.game}: {error}") from None
+            raise ValueError(f"{run.run_id}: {' '.join(str(error).split())}") from None
 
 
 @contextlib.contextmanager

@@ -1,7 +1,8 @@
 """``sb3-robust-cl train``: one run from a zoo entry, in rl-zoo's layout.
 
-Reads top to bottom like the experiment it runs: resolve the config, make the run folder,
-build the training and evaluation envs, build the model, attach callbacks, learn, save.
+Reads top to bottom like the experiment it runs: resolve the config, build the training and
+evaluation envs, build the model, attach callbacks (nothing is written until here, so a bad
+entry leaves no run folder), make the run folder, learn, save.
 
 Run folder ``<log_folder>/<algo>/<env>_<N>/``::
 
@@ -36,12 +37,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_cl_callbacks import LookaheadCurriculumCallback, vecnormalize_path
-from sb3_robust_cl.config import RunConfig, suggest
+from sb3_robust_cl.config import RunConfig, check_count, check_level, check_real, suggest
 from sb3_robust_cl.envs import make_vec_env
 from sb3_robust_cl.evaluate import evaluate_games
 from sb3_robust_cl.metrics import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
+from sb3_robust_cl.models import build_model
 
-__all__ = ["CURRICULUM_STEPS", "TrainResult", "build_env", "next_run_dir", "train"]
+__all__ = ["CURRICULUM_STEPS", "TrainResult", "build_env", "check_run", "next_run_dir", "train"]
 
 #: Default curriculum steps per kind *(code)*: 1.0 for reward, 0.05 for obs, 0.1 for action.
 CURRICULUM_STEPS = {"reward": 1.0, "obs": 0.05, "action": 0.1}
@@ -59,6 +61,16 @@ CURRICULUM_KEYS = (
     "video_steps",
     "deterministic",
 )
+_CURRICULUM_COUNTS = (
+    "eval_freq",
+    "n_eval_episodes",
+    "probe_episodes",
+    "patience",
+    "stage0_patience",
+    "confirm_episodes",
+)
+_KIND_SPEC_KEYS = ("step", "start", "limit", "skip_ahead", "patience")
+_MAX_EPISODES = 1_000_000
 
 
 @dataclass
@@ -108,7 +120,12 @@ def build_env(
         **config.env_kwargs,
     )
     for wrapper_class, kwargs in config.vec_env_wrappers:
-        venv = wrapper_class(venv, **kwargs)
+        try:
+            venv = wrapper_class(venv, **kwargs)
+        except (TypeError, ValueError, AssertionError) as error:
+            raise ValueError(
+                f"vec_env_wrapper {wrapper_class.__name__}{kwargs}: {type(error).__name__}: {error}"
+            ) from None
     if config.normalize:
         kwargs = dict(config.normalize_kwargs)
         if evaluation:
@@ -117,11 +134,40 @@ def build_env(
     return venv
 
 
+def _check_kind_spec(kind: str, spec: Any) -> dict[str, Any]:
+    where = f"curriculum.kinds.{kind}"
+    if spec is None:
+        return {"step": CURRICULUM_STEPS[kind]}
+    if not isinstance(spec, Mapping):
+        raise ValueError(
+            f"`{where}` must be a mapping like {{step: 0.05, limit: 2.0}}, got {spec!r}"
+        )
+    spec = dict(spec)
+    for key in spec:
+        if key not in _KIND_SPEC_KEYS:
+            raise ValueError(
+                f"unknown key {key!r} in `{where}`: {suggest(key, _KIND_SPEC_KEYS)}"
+                f"use {', '.join(_KIND_SPEC_KEYS)}"
+            )
+    spec.setdefault("step", CURRICULUM_STEPS[kind])
+    spec["step"] = check_real(spec["step"], f"{where}.step", low=0.0, low_open=True)
+    check_level(kind, spec["step"], f"{where}.step")
+    for key in ("start", "limit"):
+        if spec.get(key) is not None:
+            spec[key] = check_level(kind, spec[key], f"{where}.{key}")
+    if spec.get("patience") is not None:
+        spec["patience"] = check_count(spec["patience"], f"{where}.patience")
+    return spec
+
+
 def curriculum_settings(
     config: RunConfig, kinds: Sequence[str] | None, skip_ahead: bool | None
 ) -> dict[str, Any] | None:
     """The entry's curriculum settings for ``kinds`` (CLI ``--curriculum``), or None without
-    kinds: the YAML block only supplies settings, so a baseline run never runs a curriculum."""
+    kinds: the YAML block only supplies settings, so a baseline run never runs a curriculum.
+    Every value is checked here (types, ranges, the highest noise levels)."""
+    if config.curriculum is not None and not isinstance(config.curriculum, Mapping):
+        raise ValueError(f"`curriculum` must be a mapping of settings, got {config.curriculum!r}")
     block = dict(config.curriculum or {})
     for key in block:
         if key not in CURRICULUM_KEYS:
@@ -131,12 +177,32 @@ def curriculum_settings(
             )
     if not kinds:
         return None
-    spec = dict(block.get("kinds") or {})
     chosen = list(kinds)
     for kind in chosen:
         if kind not in CURRICULUM_STEPS:
             raise ValueError(f"unknown curriculum kind {kind!r}: use {', '.join(CURRICULUM_STEPS)}")
-    block["kinds"] = {k: dict(spec.get(k) or {"step": CURRICULUM_STEPS[k]}) for k in chosen}
+    if len(set(chosen)) != len(chosen):
+        twice = next(k for k in chosen if chosen.count(k) > 1)
+        raise ValueError(f"--curriculum lists {twice!r} twice: give each kind once")
+    spec = block.get("kinds") or {}
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"`curriculum.kinds` must be a mapping of kinds, got {spec!r}")
+    block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
+    if "threshold" in block:
+        block["threshold"] = check_real(
+            block["threshold"], "curriculum.threshold", low=0.0, high=1.0, low_open=True
+        )
+    for key in _CURRICULUM_COUNTS:
+        if block.get(key) is not None:
+            high = _MAX_EPISODES if "episodes" in key else None
+            block[key] = check_count(block[key], f"curriculum.{key}", high=high)
+    if block.get("video_steps") is not None:
+        block["video_steps"] = check_count(
+            block["video_steps"], "curriculum.video_steps", low=0, high=100_000
+        )
+    for key in ("skip_ahead", "train_on", "deterministic"):
+        if key in block and not isinstance(block[key], bool):
+            raise ValueError(f"`curriculum.{key}` must be true or false, got {block[key]!r}")
     if skip_ahead is not None:
         block["skip_ahead"] = skip_ahead
     return block
@@ -155,6 +221,95 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (str, int, float, bool)) or value is None:
         return value
     return repr(value)
+
+
+def _curriculum_callback(
+    curriculum: Mapping[str, Any],
+    eval_env: VecEnv,
+    *,
+    eval_freq: int,
+    eval_episodes: int,
+    n_sub_envs: int,
+    save_path: Path,
+    resume: bool,
+    verbose: int,
+) -> LookaheadCurriculumCallback:
+    optional = {k: curriculum.get(k) for k in ("stage0_patience", "confirm_episodes")}
+    return LookaheadCurriculumCallback(
+        eval_env,
+        curriculum["kinds"],
+        threshold=float(curriculum.get("threshold", 0.9)),
+        eval_freq=max(int(curriculum.get("eval_freq", eval_freq or 25_000)) // n_sub_envs, 1),
+        n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
+        skip_ahead=bool(curriculum.get("skip_ahead", False)),
+        probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
+        patience=int(curriculum.get("patience", 10)),
+        stage0_patience=optional["stage0_patience"],
+        confirm_episodes=optional["confirm_episodes"],
+        train_on=bool(curriculum.get("train_on", False)),
+        video_steps=int(curriculum.get("video_steps", 0)),
+        deterministic=bool(curriculum.get("deterministic", True)),
+        save_path=save_path,
+        evaluate_fn=lambda m, venv, n, det: (
+            evaluate_games(m, venv, n, deterministic=det, train_env=m.get_env()).success_rate
+        ),
+        resume=resume,
+        verbose=verbose,
+    )
+
+
+def _user_callbacks(config: RunConfig) -> list[BaseCallback]:
+    out = []
+    for cls, kwargs in config.callbacks:
+        try:
+            out.append(cls(**kwargs))
+        except (TypeError, ValueError, AssertionError) as error:
+            raise ValueError(
+                f"callback {cls.__name__}{kwargs}: {type(error).__name__}: {error}"
+            ) from None
+    return out
+
+
+def check_run(
+    config: RunConfig,
+    *,
+    curriculum_kinds: Sequence[str] | None = None,
+    skip_ahead: bool | None = None,
+    eval_freq: int = 25_000,
+    eval_episodes: int = 100,
+) -> None:
+    """Build what :func:`train` would (envs, model, curriculum, callbacks) and throw it away:
+    a config that would fail in ``train`` fails here, in one line, without training or
+    writing anything (``sweep --dry-run`` runs it for every run of a sweep)."""
+    curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
+    env = build_env(config, seed=0)
+    eval_env = build_env(config, seed=1, evaluation=True)
+    try:
+        build_model(config, env, seed=0, quiet=True)
+        if curriculum is not None:
+            _curriculum_callback(
+                curriculum,
+                eval_env,
+                eval_freq=eval_freq,
+                eval_episodes=eval_episodes,
+                n_sub_envs=env.num_envs,
+                save_path=Path("unused"),
+                resume=False,
+                verbose=0,
+            )
+        _user_callbacks(config)
+    finally:
+        env.close()
+        eval_env.close()
+
+
+def _claim_run_dir(run_dir: Path) -> None:
+    try:
+        run_dir.mkdir(parents=True, exist_ok=False)
+    except FileExistsError:
+        raise ValueError(
+            f"another run took {str(run_dir)!r} meanwhile: run the command again"
+        ) from None
 
 
 def train(
@@ -190,38 +345,22 @@ def train(
     torch.set_num_threads(1)  # measured no slower here, and leaves the other core free
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (2**31))
+    curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
     run_dir = Path(resume) if resume else next_run_dir(log_folder, config.algo, config.env)
     params_dir = run_dir / config.env
     model_path = run_dir / f"{config.env}.zip"
-    run_dir.mkdir(parents=True, exist_ok=True)
-    curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
-    if not resume:
-        _dump_yaml(
-            params_dir / "config.yml",
-            _plain({"algo": config.algo, "env": config.env, **config.raw}),
-        )
-        _dump_yaml(params_dir / "args.yml", _plain({**(args or {}), "seed": seed}))
-        (run_dir / "command.txt").write_text(" ".join(shlex.quote(a) for a in sys.argv) + "\n")
+    tb_dir = Path(tensorboard_log) / config.env if tensorboard_log else None
 
+    # build everything first: a bad entry fails here, before a run folder exists
     env = build_env(config, seed=seed)
     eval_env = build_env(config, seed=seed + 10_000, evaluation=True)
-    algo_class = config.algo_class
-    tb_dir = Path(tensorboard_log) / config.env if tensorboard_log else None
     if resume:
-        model, env = _load_for_resume(run_dir, config, env, algo_class)
+        model, env = _load_for_resume(run_dir, config, env, config.algo_class)
         model.tensorboard_log = str(tb_dir) if tb_dir else None
         env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
         eval_env.seed(seed + 10_000 + model.num_timesteps)
     else:
-        model = algo_class(
-            config.policy,
-            env,
-            seed=seed,
-            verbose=0,
-            device="cpu",
-            tensorboard_log=str(tb_dir) if tb_dir else None,
-            **config.algo_kwargs,
-        )
+        model = build_model(config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None)
         if init_model is not None:
             _start_from(model, env, Path(init_model), config.env)
 
@@ -231,50 +370,40 @@ def train(
         callbacks.append(
             RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
         )
-    evaluator = None
     if eval_freq > 0:
-        evaluator = GameEvalCallback(
-            eval_env,
-            eval_freq=max(eval_freq // n_sub_envs, 1),
-            n_eval_episodes=eval_episodes,
-            log_path=run_dir,
-            save_best=curriculum is None,
-            verbose=verbose,
+        callbacks.append(
+            GameEvalCallback(
+                eval_env,
+                eval_freq=max(eval_freq // n_sub_envs, 1),
+                n_eval_episodes=eval_episodes,
+                log_path=run_dir,
+                save_best=curriculum is None,
+                verbose=verbose,
+            )
         )
-        callbacks.append(evaluator)
     curriculum_callback = None
     if curriculum is not None:
-        curriculum_callback = LookaheadCurriculumCallback(
+        curriculum_callback = _curriculum_callback(
+            curriculum,
             eval_env,
-            curriculum["kinds"],
-            threshold=float(curriculum.get("threshold", 0.9)),
-            eval_freq=max(int(curriculum.get("eval_freq", eval_freq or 25_000)) // n_sub_envs, 1),
-            n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
-            skip_ahead=bool(curriculum.get("skip_ahead", False)),
-            probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
-            patience=int(curriculum.get("patience", 10)),
-            stage0_patience=(
-                None
-                if curriculum.get("stage0_patience") is None
-                else int(curriculum["stage0_patience"])
-            ),
-            confirm_episodes=(
-                None
-                if curriculum.get("confirm_episodes") is None
-                else int(curriculum["confirm_episodes"])
-            ),
-            train_on=bool(curriculum.get("train_on", False)),
-            video_steps=int(curriculum.get("video_steps", 0)),
-            deterministic=bool(curriculum.get("deterministic", True)),
+            eval_freq=eval_freq,
+            eval_episodes=eval_episodes,
+            n_sub_envs=n_sub_envs,
             save_path=run_dir / "curriculum",
-            evaluate_fn=lambda m, venv, n, det: (
-                evaluate_games(m, venv, n, deterministic=det, train_env=m.get_env()).success_rate
-            ),
             resume=bool(resume),
             verbose=verbose,
         )
         callbacks.append(curriculum_callback)
-    callbacks.extend(cls(**kwargs) for cls, kwargs in config.callbacks)
+    callbacks.extend(_user_callbacks(config))
+
+    if not resume:
+        _claim_run_dir(run_dir)
+        _dump_yaml(
+            params_dir / "config.yml",
+            _plain({"algo": config.algo, "env": config.env, **config.raw}),
+        )
+        _dump_yaml(params_dir / "args.yml", _plain({**(args or {}), "seed": seed}))
+        (run_dir / "command.txt").write_text(" ".join(shlex.quote(a) for a in sys.argv) + "\n")
 
     remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
     interrupted = False

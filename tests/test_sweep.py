@@ -145,8 +145,17 @@ def test_kill_mid_sweep_and_resume_repeats_and_loses_nothing(ray_address, tmp_pa
 
 
 def test_failed_run_is_recorded_does_not_stop_others_and_is_retried(ray_address, tmp_path):
+    # a run that fails on Ray only (the configuration builds; its callback cannot save)
+    failing = {
+        "callback": {
+            "stable_baselines3.common.callbacks.CheckpointCallback": {
+                "save_freq": 1000,
+                "save_path": "/proc/sb3-robust-cl-no-folder",
+            }
+        }
+    }
     data = {
-        "games": {"simple_spread_v3": None, "simple_push_v3": {"hyperparams": {"batch_size": 1}}},
+        "games": {"simple_spread_v3": None, "simple_push_v3": {"hyperparams": failing}},
         "seeds": [0],
         "budget": 64,
         "eval_episodes": 4,
@@ -159,7 +168,7 @@ def test_failed_run_is_recorded_does_not_stop_others_and_is_retried(ray_address,
     assert (summary.ok, summary.failed) == (1, 1)
     frame = load_results(tmp_path).set_index("run_id")
     failed = frame.loc["simple_push_v3-baseline-obs0.1-seed0"]
-    assert failed["status"] == "failed" and "batch_size" in failed["error"]
+    assert failed["status"] == "failed" and "sb3-robust-cl-no-folder" in failed["error"]
     assert (tmp_path / "runs" / "simple_push_v3-baseline-obs0.1-seed0" / "error.txt").is_file()
     assert frame.loc["simple_spread_v3-baseline-obs0.1-seed0", "status"] == "ok"
     states = dict((run.run_id, state) for run, state in plan(sweep, tmp_path))
