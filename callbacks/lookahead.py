@@ -12,7 +12,6 @@ import copy
 import importlib
 import json
 import os
-import pickle
 import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -29,6 +28,13 @@ from stable_baselines3.common.vec_env import (
     unwrap_vec_normalize,
 )
 
+from .persist import (
+    atomic_write_text,
+    read_vecnormalize,
+    save_model,
+    save_vecnormalize,
+    vecnormalize_path,
+)
 from .schedule import CurriculumSchedule, KindSchedule
 
 __all__ = [
@@ -49,13 +55,6 @@ _STATE_VERSION = 1
 
 EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
 Setter = Callable[[float], None]
-
-
-def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
-    """Where the ``VecNormalize`` statistics saved with the checkpoint ``model_path`` are:
-    ``mastered_obs-0.2.zip`` -> ``mastered_obs-0.2_vecnormalize.pkl`` (same folder)."""
-    path = Path(model_path)
-    return path.with_name(f"{path.stem}_vecnormalize.pkl")
 
 
 def evaluate_success_rate(
@@ -214,7 +213,9 @@ class LookaheadCurriculumCallback(BaseCallback):
         :class:`~sb3_cl_callbacks.schedule.KindSchedule` plus ``setter``.
     :param threshold: success rate in (0, 1) that a level set's success must beat.
     :param eval_freq: evaluate every ``eval_freq`` callback calls (as in ``EvalCallback``;
-        one call is one step of the whole VecEnv).
+        one call is one step of the whole VecEnv). Calls are counted from the model's
+        ``num_timesteps``, so a resumed run evaluates at the same agent-steps as the run it
+        continues.
     :param n_eval_episodes: episodes per evaluation.
     :param skip_ahead: enable SkipAhead probes; a kind may still opt out with
         ``"skip_ahead": False``, and ``reward`` never probes.
@@ -236,7 +237,9 @@ class LookaheadCurriculumCallback(BaseCallback):
         ``eval_env.render()``, shrunk to at most 240 pixels a side). 0 turns it off.
     :param deterministic: whether evaluation uses deterministic actions.
     :param save_path: directory for mastered checkpoints, ``latest_model.zip`` and
-        ``curriculum_state.json``; ``None`` saves nothing.
+        ``curriculum_state.json``; ``None`` saves nothing. Every file is written atomically
+        (:mod:`sb3_cl_callbacks.persist`); ``VecNormalize`` statistics go beside each
+        checkpoint as ``<name>_vecnormalize.npz`` (:func:`vecnormalize_path`).
     :param evaluate_fn: ``evaluate_fn(model, eval_env, n_episodes, deterministic) -> float``
         returning a success rate in [0, 1]; replaces :func:`evaluate_success_rate`.
     :param resume: continue from ``save_path/curriculum_state.json`` if it exists. The model
@@ -378,12 +381,14 @@ class LookaheadCurriculumCallback(BaseCallback):
                 "or give the kind a setter"
             )
         self._set_levels(self.schedule.levels)
-        self._save_state()
+        self.save_state()
 
     def _on_step(self) -> bool:
         if self.schedule.done:
             return self.train_on
-        if self.n_calls % self.eval_freq != 0:
+        # calls counted from num_timesteps: a resumed run keeps the uninterrupted run's grid
+        calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
+        if calls % self.eval_freq != 0:
             return True
         self._evaluate_and_update()
         return self.train_on or not self.schedule.done
@@ -429,7 +434,7 @@ class LookaheadCurriculumCallback(BaseCallback):
             latest = self.save_path / LATEST_MODEL_FILE
             self._save_model(latest)
             self.latest_model_path = str(latest)
-        self._save_state()
+        self.save_state()  # last: the state names only files already on disk
 
     def _confirm(self) -> float:
         """The confirmation evaluation at the levels the schedule names (set on the eval env)."""
@@ -478,11 +483,12 @@ class LookaheadCurriculumCallback(BaseCallback):
             eval_norm.ret_rms = copy.deepcopy(train_norm.ret_rms)
 
     def _save_model(self, path: Path) -> None:
-        """Save the model at ``path`` and, with VecNormalize, its statistics beside it."""
-        self.model.save(path)
+        """Save the model at ``path`` and, with VecNormalize, its statistics beside it (the
+        statistics first; each file atomically)."""
         norm = unwrap_vec_normalize(self.training_env)
         if norm is not None:
-            norm.save(str(vecnormalize_path(path)))
+            save_vecnormalize(norm, vecnormalize_path(path), num_timesteps=self.num_timesteps)
+        save_model(self.model, path)
 
     def _keep_mastered(self) -> None:
         """Keep the model that mastered the current mastered level set (memory and file),
@@ -517,9 +523,8 @@ class LookaheadCurriculumCallback(BaseCallback):
             self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
             stats = vecnormalize_path(self.last_model_path)
             if norm is not None and stats.exists():
-                with open(stats, "rb") as file:
-                    saved = pickle.load(file)
-                self._mastered_norm = (saved.obs_rms, saved.ret_rms)
+                obs_rms, ret_rms, _ = read_vecnormalize(stats)
+                self._mastered_norm = (obs_rms, ret_rms)
         else:
             return False
         if norm is not None and self._mastered_norm is not None:
@@ -574,16 +579,14 @@ class LookaheadCurriculumCallback(BaseCallback):
             "latest_model_path": self.latest_model_path,
         }
 
-    def _save_state(self) -> None:
+    def save_state(self) -> None:
+        """Write ``curriculum_state.json`` (atomically) if there is a ``save_path``."""
         path = self.state_path
         if path is None:
             return
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w", encoding="utf-8") as file:
-            json.dump(self.state_dict(), file, indent=2)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(tmp, path)
+        atomic_write_text(path, json.dumps(self.state_dict(), indent=2))
+
+    _save_state = save_state
 
     def _load_state(self) -> None:
         path = self.state_path

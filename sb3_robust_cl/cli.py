@@ -1,8 +1,8 @@
 """``sb3-robust-cl``: train, evaluate, demo, sweep, report.
 
 Bad input is one line on stderr and exit code 2, checked before anything is built or written;
-another failure is one line and exit code 1 (``--verbose 2`` adds the traceback); Ctrl-C
-exits with 130.
+another failure is one line and exit code 1 (``--verbose 2`` adds the traceback); Ctrl-C or
+SIGTERM saves what there is and exits with 130.
 """
 
 from __future__ import annotations
@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shutil
+import signal
 import sys
 import tempfile
 import traceback
@@ -23,7 +25,13 @@ __all__ = ["main"]
 
 PROG = "sb3-robust-cl"
 #: ``train --resume`` flags that may differ from the saved run's; any other must match it.
-RESUME_MAY_CHANGE = ("n_timesteps", "progress", "verbose")
+RESUME_MAY_CHANGE = (
+    "n_timesteps",
+    "progress",
+    "verbose",
+    "save_freq",
+    "save_minutes",
+)
 
 
 class CliError(Exception):
@@ -53,6 +61,16 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
     if not 0 <= value < 2**31:
         raise argparse.ArgumentTypeError(f"must be in [0, 2**31 - 1], got {text!r}")
+    return value
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
     return value
 
 
@@ -137,6 +155,7 @@ def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[f
 
 def build_parser() -> argparse.ArgumentParser:
     from sb3_robust_cl.config import ALGOS
+    from sb3_robust_cl.train import DEFAULT_EVAL_FREQ, DEFAULT_SAVE_FREQ, DEFAULT_SAVE_MINUTES
 
     parser = _Parser(prog=PROG, description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -161,10 +180,28 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE")
     train.add_argument("--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE")
     train.add_argument(
-        "--eval-freq", type=int, default=25_000, help="agent-steps between evaluations; -1 off"
+        "--eval-freq",
+        type=int,
+        default=None,
+        help=f"agent-steps between evaluations, the plain ones and the curriculum's (default "
+        f"{DEFAULT_EVAL_FREQ}, and the curriculum block's eval_freq for the curriculum); -1 "
+        "turns the plain evaluation off",
     )
     train.add_argument(
         "--eval-episodes", type=_positive_int, default=100, help="game episodes per evaluation"
+    )
+    train.add_argument(
+        "--save-freq",
+        type=int,
+        default=DEFAULT_SAVE_FREQ,
+        help="agent-steps between saves of the model, its statistics and the curriculum "
+        "state (-1: only by time)",
+    )
+    train.add_argument(
+        "--save-minutes",
+        type=_finite,
+        default=DEFAULT_SAVE_MINUTES,
+        help="minutes between the same saves, whichever comes first (0: only by steps)",
     )
     train.add_argument("--progress", action="store_true", help="progress bar")
     train.add_argument(
@@ -316,6 +353,8 @@ def _run_train(args: argparse.Namespace) -> int:
         resume=args.resume,
         args={k: v for k, v in vars(args).items() if k != "command"},
         verbose=args.verbose,
+        save_freq=args.save_freq,
+        save_minutes=args.save_minutes,
     )
     _print_result(result)
     return 130 if result.interrupted else 0
@@ -455,13 +494,35 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 
 def _run_report(args: argparse.Namespace) -> int:
+    """``report.md`` and its plots are made in a temporary folder inside OUT, then each file
+    is fsynced and renamed into OUT: a reader never sees half a report file."""
     from sb3_robust_cl.report import write_report
 
     if not Path(args.folder).is_dir():
         raise CliError(f"report: sweep folder {args.folder!r} not found")
-    check_folder(args.output, "-o/--output")
-    path = write_report(args.folder, args.output)
-    print(f"written: {path}")
+    out = check_folder(args.output, "-o/--output")
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
+    try:
+        write_report(args.folder, staging)
+        for path in sorted(staging.iterdir()):
+            if path.is_file():
+                with open(path, "rb") as handle:
+                    os.fsync(handle.fileno())
+                os.replace(path, out / path.name)
+        dir_fd = os.open(out, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if made and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    shutil.rmtree(staging, ignore_errors=True)
+    print(f"written: {out / 'report.md'}")
     return 0
 
 
@@ -500,12 +561,21 @@ def _run_enjoy(args: argparse.Namespace) -> int:
     return 0
 
 
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     verbose = 1
+    previous = None
     try:
         args = parser.parse_args(argv)
         verbose = getattr(args, "verbose", 1)
+        try:  # SIGTERM is Ctrl-C: runs save, sweeps shut their Ray down
+            previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        except ValueError:  # not the main thread
+            previous = None
         handler = {
             "train": _run_train,
             "evaluate": _run_evaluate,
@@ -533,6 +603,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         hint = "" if verbose >= 2 else " (--verbose 2 prints the traceback)"
         print(f"{PROG}: {type(error).__name__}: {text}{hint}", file=sys.stderr)
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

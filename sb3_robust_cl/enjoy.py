@@ -25,7 +25,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_robust_cl.config import build_config
 from sb3_robust_cl.evaluate_run import find_run
-from sb3_robust_cl.train import build_env, vecnormalize_stats_path
+from sb3_robust_cl.models import load_statistics, statistics_path
+from sb3_robust_cl.train import build_env
 
 __all__ = ["Episode", "Policy", "load_policy", "play", "render_frames", "write_video"]
 
@@ -43,7 +44,7 @@ class Policy:
         levels = {"obs": 0.0, "action": 0.0, **noise}
         venv = build_env(self.config, seed=seed, evaluation=True, n_envs=1, noise=levels)
         if isinstance(venv, VecNormalize) and self.stats_path is not None:
-            venv = VecNormalize.load(str(self.stats_path), venv.venv)
+            load_statistics(venv, self.stats_path)
             venv.training, venv.norm_reward = False, False
         return venv
 
@@ -53,7 +54,7 @@ def load_policy(model: str | Path) -> Policy:
     zip_path, run_dir, saved = find_run(model)
     algo, env = saved.pop("algo"), saved.pop("env")
     config = build_config(algo, env, saved)
-    stats = vecnormalize_stats_path(zip_path, run_dir, env)
+    stats = statistics_path(zip_path, run_dir, env)
     return Policy(
         name=f"{run_dir.name}/{zip_path.stem}",
         model=config.algo_class.load(zip_path, device="cpu"),

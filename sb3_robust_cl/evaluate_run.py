@@ -1,12 +1,14 @@
 """``sb3-robust-cl evaluate``: a saved model over a grid of noise levels, as a table, CSV and JSON.
 
 The game and its settings come from the run folder's ``<env>/config.yml``; flags override
-them. Reward noise never acts at evaluation.
+them. Reward noise never acts at evaluation. ``evaluation.csv``/``.json`` are written
+atomically.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import json
 import time
@@ -17,9 +19,11 @@ from typing import Any
 import yaml
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_cl_callbacks.persist import atomic_write_text
 from sb3_robust_cl.config import MAX_COPIES, build_config, check_count, check_level
 from sb3_robust_cl.evaluate import evaluate_games
-from sb3_robust_cl.train import build_env, vecnormalize_stats_path
+from sb3_robust_cl.models import load_statistics, statistics_path
+from sb3_robust_cl.train import build_env
 
 __all__ = ["evaluate_run", "find_run"]
 
@@ -84,18 +88,17 @@ def evaluate_run(
     if success_rule:
         overrides["success_rule"] = success_rule
     config = build_config(algo, env, saved, env_kwargs=overrides)
-    model_obj = config.algo_class.load(zip_path, device="cpu")
     kinds = [k for k in ("obs", "action") if k in levels] or ["obs"]
     grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
-    stats_path = vecnormalize_stats_path(zip_path, run_dir, env)
+    stats_path = statistics_path(zip_path, run_dir, env)
+    copies = min(n_envs, n_episodes)
+    model_obj = config.algo_class.load(zip_path, device="cpu")
     rows = []
     for combo in grid:
         noise = dict(zip(kinds, combo))
-        venv = build_env(
-            config, seed=seed, evaluation=True, n_envs=min(n_envs, n_episodes), noise=noise
-        )
-        if isinstance(venv, VecNormalize) and stats_path.exists():
-            venv = VecNormalize.load(str(stats_path), venv.venv)
+        venv = build_env(config, seed=seed, evaluation=True, n_envs=copies, noise=noise)
+        if isinstance(venv, VecNormalize):
+            load_statistics(venv, stats_path)
             venv.training, venv.norm_reward = False, False
         start = time.perf_counter()
         stats = evaluate_games(model_obj, venv, n_episodes, deterministic=deterministic)
@@ -108,11 +111,11 @@ def evaluate_run(
             }
         )
     out_dir = Path(output) if output else run_dir
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with (out_dir / "evaluation.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out_dir / "evaluation.csv", buffer.getvalue())
     meta = {
         "model": str(zip_path),
         "env": env,
@@ -122,7 +125,7 @@ def evaluate_run(
         "deterministic": deterministic,
         "success_rule": config.env_kwargs.get("success_rule", "held"),
     }
-    (out_dir / "evaluation.json").write_text(json.dumps({**meta, "rows": rows}, indent=2))
+    atomic_write_text(out_dir / "evaluation.json", json.dumps({**meta, "rows": rows}, indent=2))
     if print_table:
         _print(rows, meta, out_dir)
     return rows

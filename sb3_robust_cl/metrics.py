@@ -7,6 +7,7 @@ Both follow SB3's conventions (``BaseCallback``, ``self.logger.record("ns/key")`
 from __future__ import annotations
 
 import csv
+import io
 from collections import deque
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_cl_callbacks import vecnormalize_path
+from sb3_cl_callbacks.persist import (
+    atomic_write_bytes,
+    atomic_write_text,
+    save_model,
+    save_vecnormalize,
+)
 from sb3_robust_cl.evaluate import evaluate_games, good_agent_rows
 from sb3_robust_cl.wrappers import find_noise_wrappers
 
@@ -67,7 +74,11 @@ class GameEvalCallback(BaseCallback):
     with ``successes``) and ``evaluations.csv``; with ``save_best``, saves ``best_model.zip`` on a
     new best success (off under a curriculum: successes at different levels do not compare),
     with the training env's ``VecNormalize`` statistics beside it
-    (``best_model_vecnormalize.pkl``) when it normalises.
+    (``best_model_vecnormalize.npz``) when it normalises. Every file is rewritten atomically.
+
+    Evaluations fall on a grid of agent-steps counted from the model's ``num_timesteps``; when
+    a resumed run starts, the records after its model's ``num_timesteps`` (made after the
+    save it resumes from) are dropped, so the history is the one of the run it continues.
     """
 
     def __init__(
@@ -89,17 +100,49 @@ class GameEvalCallback(BaseCallback):
         self.log_path = Path(log_path) if log_path is not None else None
         self.deterministic = deterministic
         self.best_success = -np.inf
-        previous = self.log_path / "evaluations.csv" if self.log_path is not None else None
-        if previous is not None and previous.exists():  # a resumed run keeps its best so far
-            with previous.open() as handle:
-                rates = [float(row["success_mean"]) for row in csv.DictReader(handle)]
-            self.best_success = max(rates, default=-np.inf)
         self.records: list[dict[str, Any]] = []
 
+    def _on_training_start(self) -> None:
+        """Keep the history up to the model's ``num_timesteps`` (a resumed run's save) and its
+        best success so far."""
+        if self.log_path is None:
+            return
+        saved = self.model.num_timesteps
+        npz = self.log_path / "evaluations.npz"
+        if npz.exists():
+            with np.load(npz, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+            keep = arrays["timesteps"] <= saved
+            if not keep.all():
+                self._write_npz({k: v[keep] for k, v in arrays.items()})
+        path = self.log_path / "evaluations.csv"
+        if not path.exists():
+            return
+        with path.open(newline="") as handle:
+            reader = csv.DictReader(handle)
+            fields, rows = reader.fieldnames or [], list(reader)
+        kept = [row for row in rows if int(float(row["timesteps"])) <= saved]
+        if len(kept) != len(rows):
+            self._write_csv(fields, kept)
+        self.best_success = max((float(r["success_mean"]) for r in kept), default=-np.inf)
+
     def _on_step(self) -> bool:
-        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+        calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
+        if self.eval_freq > 0 and calls % self.eval_freq == 0:
             self.evaluate()
         return True
+
+    def _write_csv(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(self.log_path / "evaluations.csv", buffer.getvalue())
+
+    def _write_npz(self, arrays: dict[str, np.ndarray]) -> None:
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        atomic_write_bytes(self.log_path / "evaluations.npz", buffer.getvalue())
 
     def evaluate(self) -> dict[str, Any]:
         stats = evaluate_games(
@@ -130,34 +173,39 @@ class GameEvalCallback(BaseCallback):
     def _write(self, stats: Any, record: dict[str, Any]) -> None:
         self.log_path.mkdir(parents=True, exist_ok=True)
         npz = self.log_path / "evaluations.npz"
-        previous = dict(np.load(npz)) if npz.exists() else {}
+        previous = {}
+        if npz.exists():
+            with np.load(npz, allow_pickle=False) as data:
+                previous = {k: data[k] for k in data.files}
 
         def stack(key: str, row: np.ndarray) -> np.ndarray:
             if key in previous and previous[key].shape[1:] == row.shape:
                 return np.concatenate([previous[key], row[None]])
             return row[None]
 
-        np.savez(
-            npz,
-            timesteps=np.append(previous.get("timesteps", np.array([], int)), self.num_timesteps),
-            results=stack("results", stats.true_return),
-            ep_lengths=stack("ep_lengths", stats.length),
-            successes=stack("successes", stats.success),
+        self._write_npz(
+            {
+                "timesteps": np.append(
+                    previous.get("timesteps", np.array([], int)), self.num_timesteps
+                ),
+                "results": stack("results", stats.true_return),
+                "ep_lengths": stack("ep_lengths", stats.length),
+                "successes": stack("successes", stats.success),
+            }
         )
         path = self.log_path / "evaluations.csv"
-        new = not path.exists()
-        with path.open("a", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(record))
-            if new:
-                writer.writeheader()
-            writer.writerow(record)
+        rows: list[dict[str, Any]] = []
+        if path.exists():
+            with path.open(newline="") as handle:
+                rows = list(csv.DictReader(handle))
+        self._write_csv(list(record), [*rows, record])
         if self.save_best and record["success_mean"] > self.best_success:
             self.best_success = record["success_mean"]
             best = self.log_path / "best_model.zip"
-            self.model.save(best)
             norm = unwrap_vec_normalize(self.training_env)
             if norm is not None:
-                norm.save(str(vecnormalize_path(best)))
+                save_vecnormalize(norm, vecnormalize_path(best), num_timesteps=self.num_timesteps)
+            save_model(self.model, best)
 
 
 class RunInfoCallback(BaseCallback):

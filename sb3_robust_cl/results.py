@@ -25,10 +25,11 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
+
+from sb3_cl_callbacks.persist import atomic_write_text as _atomic_write_text
 
 __all__ = ["COLUMNS", "JSON_COLUMNS", "ResultsStore", "atomic_write_text", "load_results"]
 
@@ -66,15 +67,9 @@ ROWS_DIR = "rows"
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the new one, never a part."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", encoding="utf-8") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    """Write ``text`` to ``path`` so that readers see the old file or the new one, never a part
+    (temporary file, fsync, rename, fsync of the folder: ``sb3_cl_callbacks.persist``)."""
+    _atomic_write_text(path, text)
 
 
 class ResultsStore:

@@ -776,7 +776,7 @@ def execute_run(run: RunSpec, root: str | Path) -> dict[str, Any]:
         row["status"] = "ok"
     except Exception as error:
         row["status"], row["error"] = "failed", _one_line(error)
-        (run_root / "error.txt").write_text(traceback.format_exc())
+        atomic_write_text(run_root / "error.txt", traceback.format_exc())
     row["wall_seconds"] = round(time.perf_counter() - start, 2)
     ResultsStore(root).write_row(row)
     return row

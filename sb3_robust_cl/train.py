@@ -6,22 +6,26 @@ entry leaves no run folder), make the run folder, learn, save.
 
 Run folder ``<log_folder>/<algo>/<env>_<N>/``::
 
-    <env>.zip                final (or interrupted) model
+    <env>.zip                the model: saved every ``save_freq`` agent-steps or
+                             ``save_minutes`` (whichever comes first), and at the end
     best_model.zip           best evaluation success (not under a curriculum), with
-                             best_model_vecnormalize.pkl when ``normalize`` is on
+                             best_model_vecnormalize.npz when ``normalize`` is on
     evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
     <env>/config.yml         the entry as used (hyperparameters after overrides)
     <env>/args.yml           the command's arguments
-    <env>/vecnormalize.pkl   VecNormalize statistics, when ``normalize`` is on
+    <env>/vecnormalize.npz   VecNormalize statistics of <env>.zip, when ``normalize`` is on
     command.txt              the command line
     curriculum/              checkpoints per mastered level set (each with its
-                             <name>_vecnormalize.pkl when ``normalize`` is on), latest_model.zip
+                             <name>_vecnormalize.npz when ``normalize`` is on), latest_model.zip
                              and curriculum_state.json
+
+Every file is written atomically (temporary file, fsync, rename; ``sb3_cl_callbacks.persist``),
+so ``kill -9`` at any moment leaves whole files, and ``--resume`` continues from the newest
+saved model (``<env>.zip`` or ``curriculum/latest_model.zip``, by their ``num_timesteps``).
 """
 
 from __future__ import annotations
 
-import os
 import re
 import shlex
 import sys
@@ -36,17 +40,49 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_cl_callbacks import LookaheadCurriculumCallback, vecnormalize_path
-from sb3_robust_cl.config import RunConfig, check_count, check_level, check_real, suggest
+from sb3_cl_callbacks import (
+    LATEST_MODEL_FILE,
+    LookaheadCurriculumCallback,
+    PeriodicCheckpointCallback,
+)
+from sb3_cl_callbacks.persist import (
+    atomic_write_text,
+    remove_stale_temp_files,
+    save_model,
+    save_vecnormalize,
+)
+from sb3_robust_cl.config import (
+    RunConfig,
+    check_count,
+    check_level,
+    check_real,
+    suggest,
+)
 from sb3_robust_cl.envs import make_vec_env
 from sb3_robust_cl.evaluate import evaluate_games
 from sb3_robust_cl.metrics import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
-from sb3_robust_cl.models import build_model
+from sb3_robust_cl.models import build_model, load_statistics, saved_timesteps, statistics_path
 
-__all__ = ["CURRICULUM_STEPS", "TrainResult", "build_env", "check_run", "next_run_dir", "train"]
+__all__ = [
+    "CURRICULUM_STEPS",
+    "DEFAULT_EVAL_FREQ",
+    "DEFAULT_SAVE_FREQ",
+    "DEFAULT_SAVE_MINUTES",
+    "TrainResult",
+    "build_env",
+    "check_run",
+    "next_run_dir",
+    "train",
+]
 
 #: Default curriculum steps per kind *(code)*: 1.0 for reward, 0.05 for obs, 0.1 for action.
 CURRICULUM_STEPS = {"reward": 1.0, "obs": 0.05, "action": 0.1}
+#: Agent-steps between evaluations when neither ``--eval-freq`` nor the curriculum block says.
+DEFAULT_EVAL_FREQ = 25_000
+#: Agent-steps between saves of the model (and its statistics and curriculum state).
+DEFAULT_SAVE_FREQ = 500_000
+#: Minutes between saves: whichever of the two comes first.
+DEFAULT_SAVE_MINUTES = 5.0
 CURRICULUM_KEYS = (
     "kinds",
     "threshold",
@@ -208,9 +244,19 @@ def curriculum_settings(
     return block
 
 
-def _dump_yaml(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+def eval_cadence(eval_freq: int | None, curriculum: Mapping[str, Any] | None) -> tuple[int, int]:
+    """Agent-steps between the plain evaluations (0: off) and between the curriculum's.
+
+    ``--eval-freq`` sets both; without it the plain evaluation runs every
+    :data:`DEFAULT_EVAL_FREQ` and the curriculum at its block's ``eval_freq`` (else the same
+    default). ``--eval-freq -1`` turns the plain evaluation off; the curriculum, which cannot
+    run without evaluations, keeps its block's cadence.
+    """
+    plain = DEFAULT_EVAL_FREQ if eval_freq is None else max(int(eval_freq), 0)
+    block = dict(curriculum or {})
+    if eval_freq is not None and eval_freq > 0:
+        return plain, int(eval_freq)
+    return plain, int(block.get("eval_freq") or DEFAULT_EVAL_FREQ)
 
 
 def _plain(value: Any) -> Any:
@@ -221,6 +267,10 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (str, int, float, bool)) or value is None:
         return value
     return repr(value)
+
+
+def _dump_yaml(path: Path, data: Any) -> None:
+    atomic_write_text(path, yaml.safe_dump(_plain(data), sort_keys=False, default_flow_style=None))
 
 
 def _curriculum_callback(
@@ -239,7 +289,7 @@ def _curriculum_callback(
         eval_env,
         curriculum["kinds"],
         threshold=float(curriculum.get("threshold", 0.9)),
-        eval_freq=max(int(curriculum.get("eval_freq", eval_freq or 25_000)) // n_sub_envs, 1),
+        eval_freq=max(eval_freq // n_sub_envs, 1),
         n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
         skip_ahead=bool(curriculum.get("skip_ahead", False)),
         probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
@@ -275,13 +325,14 @@ def check_run(
     *,
     curriculum_kinds: Sequence[str] | None = None,
     skip_ahead: bool | None = None,
-    eval_freq: int = 25_000,
+    eval_freq: int | None = None,
     eval_episodes: int = 100,
 ) -> None:
     """Build what :func:`train` would (envs, model, curriculum, callbacks) and throw it away:
     a config that would fail in ``train`` fails here, in one line, without training or
     writing anything (``sweep --dry-run`` runs it for every run of a sweep)."""
     curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
+    _, cl_freq = eval_cadence(eval_freq, curriculum)
     env = build_env(config, seed=0)
     eval_env = build_env(config, seed=1, evaluation=True)
     try:
@@ -290,7 +341,7 @@ def check_run(
             _curriculum_callback(
                 curriculum,
                 eval_env,
-                eval_freq=eval_freq,
+                eval_freq=cl_freq,
                 eval_episodes=eval_episodes,
                 n_sub_envs=env.num_envs,
                 save_path=Path("unused"),
@@ -318,7 +369,7 @@ def train(
     log_folder: str | Path = "logs",
     tensorboard_log: str | Path | None = None,
     seed: int | None = None,
-    eval_freq: int = 25_000,
+    eval_freq: int | None = None,
     eval_episodes: int = 100,
     final_eval_episodes: int = 0,
     progress: bool = False,
@@ -328,17 +379,25 @@ def train(
     init_model: str | Path | None = None,
     args: Mapping[str, Any] | None = None,
     verbose: int = 1,
+    save_freq: int = DEFAULT_SAVE_FREQ,
+    save_minutes: float = DEFAULT_SAVE_MINUTES,
 ) -> TrainResult:
     """Train ``config.algo`` on ``config.env``; see the module doc for what is written where.
 
-    :param eval_freq: agent-steps between evaluations (divided by the sub-env count, as rl-zoo
-        does); 0 or less turns evaluation off.
+    :param eval_freq: agent-steps between evaluations, for the plain evaluation and the
+        curriculum (divided by the sub-env count, as rl-zoo does); ``None``: 25000 for the
+        plain one, the curriculum block's ``eval_freq`` for the curriculum (see
+        :func:`eval_cadence`); 0 or less turns the plain evaluation off.
     :param final_eval_episodes: game episodes of a last evaluation after training (0: none).
     :param curriculum_kinds: run the lookahead curriculum over these kinds.
     :param resume: a run folder to continue (same folder, same curriculum state).
     :param init_model: a model zip of this project's own (e.g. a shared noise-free model) whose
         weights the new model starts from, with the VecNormalize statistics saved beside it;
         the optimiser, schedules and budget are this run's own.
+    :param save_freq: agent-steps between saves of ``<env>.zip``, its VecNormalize statistics
+        and the curriculum state (0 or less: none by steps).
+    :param save_minutes: minutes between the same saves (0 or less: none by time); whichever of
+        the two comes first. A model is also saved when training starts and when it ends.
     """
     import torch
 
@@ -346,20 +405,20 @@ def train(
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (2**31))
     curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
-    run_dir = Path(resume) if resume else next_run_dir(log_folder, config.algo, config.env)
-    params_dir = run_dir / config.env
-    model_path = run_dir / f"{config.env}.zip"
+    plain_freq, cl_freq = eval_cadence(eval_freq, curriculum)
     tb_dir = Path(tensorboard_log) / config.env if tensorboard_log else None
 
     # build everything first: a bad entry fails here, before a run folder exists
     env = build_env(config, seed=seed)
     eval_env = build_env(config, seed=seed + 10_000, evaluation=True)
     if resume:
-        model, env = _load_for_resume(run_dir, config, env, config.algo_class)
+        run_dir = Path(resume)
+        model = _load_for_resume(run_dir, config, env)
         model.tensorboard_log = str(tb_dir) if tb_dir else None
         env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
         eval_env.seed(seed + 10_000 + model.num_timesteps)
     else:
+        run_dir = next_run_dir(log_folder, config.algo, config.env)
         model = build_model(config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None)
         if init_model is not None:
             _start_from(model, env, Path(init_model), config.env)
@@ -370,11 +429,11 @@ def train(
         callbacks.append(
             RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
         )
-    if eval_freq > 0:
+    if plain_freq > 0:
         callbacks.append(
             GameEvalCallback(
                 eval_env,
-                eval_freq=max(eval_freq // n_sub_envs, 1),
+                eval_freq=max(plain_freq // n_sub_envs, 1),
                 n_eval_episodes=eval_episodes,
                 log_path=run_dir,
                 save_best=curriculum is None,
@@ -386,7 +445,7 @@ def train(
         curriculum_callback = _curriculum_callback(
             curriculum,
             eval_env,
-            eval_freq=eval_freq,
+            eval_freq=cl_freq,
             eval_episodes=eval_episodes,
             n_sub_envs=n_sub_envs,
             save_path=run_dir / "curriculum",
@@ -395,15 +454,29 @@ def train(
         )
         callbacks.append(curriculum_callback)
     callbacks.extend(_user_callbacks(config))
+    model_path = run_dir / f"{config.env}.zip"
+    stats_path = run_dir / config.env / "vecnormalize.npz"
+    saver = PeriodicCheckpointCallback(
+        model_path,
+        stats_path=stats_path,
+        save_freq=save_freq,
+        save_seconds=60.0 * save_minutes,
+        on_save=[curriculum_callback.save_state] if curriculum_callback else [],
+    )
+    callbacks.append(saver)  # last: it saves after the curriculum has set up
 
-    if not resume:
+    if resume:
+        remove_stale_temp_files(run_dir)  # a killed writer's leftovers
+    else:
         _claim_run_dir(run_dir)
         _dump_yaml(
-            params_dir / "config.yml",
-            _plain({"algo": config.algo, "env": config.env, **config.raw}),
+            run_dir / config.env / "config.yml",
+            {"algo": config.algo, "env": config.env, **config.raw},
         )
-        _dump_yaml(params_dir / "args.yml", _plain({**(args or {}), "seed": seed}))
-        (run_dir / "command.txt").write_text(" ".join(shlex.quote(a) for a in sys.argv) + "\n")
+        _dump_yaml(run_dir / config.env / "args.yml", {**(args or {}), "seed": seed})
+        atomic_write_text(
+            run_dir / "command.txt", " ".join(shlex.quote(a) for a in sys.argv) + "\n"
+        )
 
     remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
     interrupted = False
@@ -418,9 +491,7 @@ def train(
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        model.save(model_path)
-        if isinstance(model.get_env(), VecNormalize):
-            model.get_env().save(str(params_dir / "vecnormalize.pkl"))
+        _save_final(model, model_path, stats_path, curriculum_callback)
     result = TrainResult(
         run_dir,
         model_path,
@@ -440,11 +511,23 @@ def train(
     return result
 
 
-def vecnormalize_stats_path(model_path: Path, run_dir: Path, env_id: str) -> Path:
-    """The VecNormalize statistics that go with ``model_path``: a curriculum checkpoint's own
-    (saved beside it), else the run's ``<env>/vecnormalize.pkl``."""
-    own = vecnormalize_path(model_path)
-    return own if own.exists() else run_dir / env_id / "vecnormalize.pkl"
+def _save_final(
+    model: BaseAlgorithm,
+    model_path: Path,
+    stats_path: Path,
+    curriculum_callback: LookaheadCurriculumCallback | None,
+) -> None:
+    """The last save of a run (also on Ctrl-C): statistics, model, curriculum state."""
+    norm = model.get_env()
+    if isinstance(norm, VecNormalize):
+        save_vecnormalize(norm, stats_path, num_timesteps=model.num_timesteps)
+    save_model(model, model_path)
+    if curriculum_callback is not None:
+        curriculum_callback.save_state()
+
+
+#: The name older code imports (the statistics of a model: :func:`statistics_path`).
+vecnormalize_stats_path = statistics_path
 
 
 def _start_from(model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str) -> None:
@@ -453,30 +536,29 @@ def _start_from(model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str
         raise ValueError(f"no model to start from at {str(init_model)!r}")
     model.set_parameters(str(init_model), exact_match=True, device="cpu")
     if isinstance(env, VecNormalize):
-        stats = vecnormalize_stats_path(init_model, init_model.parent, env_id)
-        if not stats.is_file():
+        stats = statistics_path(init_model, init_model.parent, env_id)
+        if not load_statistics(env, stats):
             raise ValueError(
                 f"{str(init_model)!r} has no VecNormalize statistics beside it ({stats.name}); "
                 "a normalised run cannot start from it"
             )
-        saved = VecNormalize.load(str(stats), env.venv)
-        env.obs_rms, env.ret_rms = saved.obs_rms, saved.ret_rms
 
 
-def _load_for_resume(
-    run_dir: Path, config: RunConfig, env: VecEnv, algo_class: type
-) -> tuple[Any, VecEnv]:
-    """The newest model of an interrupted run: the one saved on Ctrl-C, or the curriculum's
-    latest checkpoint when the process was killed."""
-    candidates = [run_dir / f"{config.env}.zip", run_dir / "curriculum" / "latest_model.zip"]
-    existing = [p for p in candidates if p.exists()]
-    if not existing:
+def _load_for_resume(run_dir: Path, config: RunConfig, env: VecEnv) -> BaseAlgorithm:
+    """The newest saved model of an interrupted or killed run (``<env>.zip`` or the
+    curriculum's ``latest_model.zip``, whichever has more ``num_timesteps``), loaded onto
+    ``env``, with its VecNormalize statistics put into ``env``."""
+    candidates = [run_dir / f"{config.env}.zip", run_dir / "curriculum" / LATEST_MODEL_FILE]
+    saved = []
+    for order, path in enumerate(candidates):
+        if path.is_file():
+            saved.append((saved_timesteps(path), -order, path))
+    if not saved:
         raise ValueError(
-            f"nothing to resume in {str(run_dir)!r}: no {candidates[0].name} or curriculum/latest_model.zip"
+            f"nothing to resume in {str(run_dir)!r}: no model was saved yet ({candidates[0].name} "
+            f"or curriculum/{LATEST_MODEL_FILE}); start the run again without --resume"
         )
-    newest = max(existing, key=os.path.getmtime)
-    stats = vecnormalize_stats_path(newest, run_dir, config.env)
-    if config.normalize and stats.exists():
-        env = VecNormalize.load(str(stats), env.venv if isinstance(env, VecNormalize) else env)
-    model = algo_class.load(newest, env=env, device="cpu")
-    return model, env
+    newest = max(saved)[2]
+    if isinstance(env, VecNormalize):
+        load_statistics(env, statistics_path(newest, run_dir, config.env))
+    return config.algo_class.load(newest, env=env, device="cpu")

@@ -1,21 +1,34 @@
-"""Every bad input of issue 13 as one line and exit code 2, with nothing created."""
+"""Faults with real processes: kill -9 at seeded random moments and resume, and every bad
+input of issue 13 as one line and exit code 2."""
 
 from __future__ import annotations
 
+import contextlib
+import csv
+import io
+import json
 import os
 import shlex
+import signal
 import subprocess
 import sys
+import time
+import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
+from sb3_cl_callbacks.persist import load_weights, read_vecnormalize
 from sb3_robust_cl.cli import main
+from sb3_robust_cl.models import saved_timesteps
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "zoo_configs" / "sweeps" / "smoke.yml"
 ENV = "simple_spread_v3"
+#: Seeds the kill moments (fractions of the uninterrupted run's training time).
+KILL_SEED = 11
 BUDGET = 4000
 
 CONF = """
@@ -44,6 +57,162 @@ def child_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
     return env
+
+
+def start(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "sb3_robust_cl.cli", *map(str, args)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        env=child_env(),
+    )
+
+
+def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 240) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+        assert time.monotonic() < deadline, f"{path} did not appear"
+        time.sleep(0.02)
+
+
+def kill_9(proc: subprocess.Popen) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def timed_run(args: list[str], run: Path) -> float:
+    """Run ``args`` to the end as a process: the seconds from its first save (training has
+    started) to its end, the time line the kill moments are drawn on."""
+    proc = start(*args)
+    wait_for(run / f"{ENV}.zip", proc)
+    began = time.monotonic()
+    assert proc.wait(timeout=300) == 0, proc.stderr.read().decode()
+    return time.monotonic() - began
+
+
+def kill_during_training(args: list[str], run: Path, seconds: float) -> None:
+    """Start ``args`` as a process, wait for its first save (training has started), let it
+    train for ``seconds``, and kill -9 it while it still runs."""
+    proc = start(*args)
+    wait_for(run / f"{ENV}.zip", proc)
+    time.sleep(seconds)
+    assert proc.poll() is None, "the run ended before the kill: the moment came too late"
+    kill_9(proc)
+
+
+def history(run: Path) -> list[dict]:
+    path = run / "curriculum" / "curriculum_state.json"
+    if not path.is_file():
+        return []
+    return json.loads(path.read_text())["schedule"]["state"]["history"]
+
+
+def assert_whole(run: Path, *, temp_files_allowed: bool) -> None:
+    """Every file of the run reads back completely; after a resume no temporary file is left."""
+    temp = [p for p in run.rglob(".*.tmp")]
+    assert temp_files_allowed or not temp, temp
+    for path in run.rglob("*"):
+        if not path.is_file() or path.name.endswith(".tmp"):
+            continue
+        if path.suffix == ".zip":
+            with zipfile.ZipFile(path) as archive:
+                assert archive.testzip() is None, path
+            assert load_weights(path)["policy"], path  # weights_only: loads, no code
+        elif path.suffix == ".json":
+            json.loads(path.read_text())
+        elif path.name.endswith("_vecnormalize.npz") or path.name == "vecnormalize.npz":
+            read_vecnormalize(path)
+        elif path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as data:
+                assert len({len(data[k]) for k in data.files}) == 1, path  # rows agree
+        elif path.suffix == ".csv":
+            rows = list(csv.reader(io.StringIO(path.read_text())))
+            assert len({len(r) for r in rows}) == 1, path
+        elif path.suffix == ".yml":
+            yaml.safe_load(path.read_text())
+
+
+def kill_moments(n: int) -> np.ndarray:
+    return np.random.default_rng(KILL_SEED).uniform(0.05, 0.8, size=n)
+
+
+def test_kill_9_a_curriculum_at_seeded_moments_then_resume_loses_nothing(tmp_path):
+    """kill -9 at 3 seeded moments; each resumes to the end with the uninterrupted run's
+    history up to its last save, every level and checkpoint kept, every file whole."""
+    conf = tmp_path / "cl.yml"
+    conf.write_text(CONF.format(budget=BUDGET))
+    args = ["train", "--env", "cn", "-conf", str(conf), "--curriculum", "obs", "action"]
+    args += ["--seed", "1", "--verbose", "0", "--save-freq", "300", "--save-minutes", "0"]
+    seconds = timed_run([*args, "-f", str(tmp_path / "ref")], tmp_path / "ref" / "ppo" / f"{ENV}_1")
+    reference = history(tmp_path / "ref" / "ppo" / f"{ENV}_1")
+    assert len(reference) >= 8  # the curriculum does something to lose
+
+    for i, fraction in enumerate(kill_moments(3)):
+        logs = tmp_path / f"killed{i}"
+        run = logs / "ppo" / f"{ENV}_1"
+        kill_during_training([*args, "-f", str(logs)], run, fraction * seconds)
+        assert_whole(run, temp_files_allowed=True)
+        at_kill = history(run)
+        state = json.loads((run / "curriculum" / "curriculum_state.json").read_text())
+        mastered_at_kill = state["schedule"]["state"]["mastered_k"]  # steps above start
+
+        assert main(["train", "--resume", str(run), "--verbose", "0"]) == 0
+        final = history(run)
+        assert at_kill == reference[: len(at_kill)], f"kill {i}: history differs before the kill"
+        assert final[: len(at_kill)] == at_kill, f"kill {i}: the resume rewrote history"
+        state = json.loads((run / "curriculum" / "curriculum_state.json").read_text())
+        mastered_after = state["schedule"]["state"]["mastered_k"]
+        assert all(  # no level lost (None: nothing mastered yet)
+            before is None or (after is not None and after >= before)
+            for before, after in zip(mastered_at_kill, mastered_after)
+        ), (mastered_at_kill, mastered_after)
+        for event in final:  # every mastered level set has its checkpoint
+            if event["event"] in ("mastered", "probe_passed"):
+                name = "_".join(f"{k}-{v}" for k, v in event["levels"].items())
+                assert (run / "curriculum" / f"mastered_{name}.zip").is_file(), name
+        assert state["last_model_path"] and Path(state["last_model_path"]).is_file()
+        assert saved_timesteps(run / f"{ENV}.zip") >= BUDGET  # resumed to the end
+        assert_whole(run, temp_files_allowed=False)
+        assert not (logs / "ppo" / f"{ENV}_2").exists()
+
+
+def test_kill_9_a_plain_run_at_seeded_moments_then_resume_loses_nothing(tmp_path):
+    """The same for a run without curriculum: its evaluations up to the last save are the
+    uninterrupted run's, none is repeated after the resume, and it trains to the end."""
+    conf = tmp_path / "plain.yml"
+    conf.write_text(CONF.format(budget=BUDGET))
+    args = ["train", "--env", "cn", "-conf", str(conf), "--noise", "obs=0.1", "--seed", "2"]
+    args += ["--verbose", "0", "--eval-freq", "400", "--eval-episodes", "8"]
+    args += ["--save-freq", "300", "--save-minutes", "0"]
+    seconds = timed_run([*args, "-f", str(tmp_path / "ref")], tmp_path / "ref" / "ppo" / f"{ENV}_1")
+
+    def evaluations(run: Path) -> list[dict]:
+        with open(run / "evaluations.csv", newline="") as handle:
+            return list(csv.DictReader(handle))
+
+    reference = evaluations(tmp_path / "ref" / "ppo" / f"{ENV}_1")
+    assert len(reference) == BUDGET // 400
+    for i, fraction in enumerate(kill_moments(2)):
+        logs = tmp_path / f"killed{i}"
+        run = logs / "ppo" / f"{ENV}_1"
+        kill_during_training([*args, "-f", str(logs)], run, fraction * seconds)
+        assert_whole(run, temp_files_allowed=True)
+        saved = saved_timesteps(run / f"{ENV}.zip")
+        assert saved < BUDGET
+        assert main(["train", "--resume", str(run), "--verbose", "0"]) == 0
+        rows = evaluations(run)
+        steps = [int(r["timesteps"]) for r in rows]
+        assert steps == sorted(set(steps)), f"kill {i}: an evaluation repeated: {steps}"
+        assert steps == [400 * (k + 1) for k in range(len(steps))] and steps[-1] == BUDGET
+        kept = [r for r in rows if int(r["timesteps"]) <= saved]
+        assert kept == reference[: len(kept)], f"kill {i}: evaluations before the save differ"
+        with np.load(run / "evaluations.npz", allow_pickle=False) as data:
+            assert data["timesteps"].tolist() == steps
+        assert saved_timesteps(run / f"{ENV}.zip") >= BUDGET
+        assert_whole(run, temp_files_allowed=False)
 
 
 @pytest.fixture(scope="module")
@@ -138,6 +307,7 @@ BAD_INPUT = [
     ("train --env cn --hyperparams policy:CnnPolicyy", "did you mean 'CnnPolicy'"),
     ("train --env cn --seed -1", "must be in [0, 2**31 - 1]"),
     ("train --env cn --eval-episodes 0", "must be a positive integer"),
+    ("train --env cn --save-minutes nan", "must be a finite number"),
     ("train --env cn --curriculum obs obs", "lists 'obs' twice"),
     ("train --env cn -conf noise_above_max.yml", "above the highest obs level 100"),
     ("train --env cn -conf limit_above_max.yml --curriculum obs", "curriculum.kinds.obs.limit"),

@@ -18,6 +18,7 @@ from sb3_cl_callbacks import (
     LookaheadCurriculumCallback,
     evaluate_success_rate,
     find_level_holders,
+    load_vecnormalize,
     vecnormalize_path,
 )
 
@@ -223,7 +224,11 @@ def test_vecnormalize_statistics_go_with_every_checkpoint_and_restore(tmp_path):
     assert counts and all(a == b for a, b in counts), counts
     for name in ("mastered_obs-0.0", "mastered_obs-0.1", "latest_model"):
         assert vecnormalize_path(tmp_path / f"{name}.zip").is_file(), name
-    saved = VecNormalize.load(str(tmp_path / "mastered_obs-0.1_vecnormalize.pkl"), make_venv("obs"))
+    assert not list(tmp_path.glob("*.pkl"))  # statistics are plain arrays, never a pickle
+    saved = load_vecnormalize(
+        tmp_path / "mastered_obs-0.1_vecnormalize.npz",
+        VecNormalize(make_venv("obs"), norm_reward=False),
+    )
     # training at 0.2 moved the statistics on; saturation put the mastered ones back
     assert counts[-1][0] > saved.obs_rms.count
     assert env.obs_rms.count == saved.obs_rms.count

@@ -7,6 +7,7 @@ from stable_baselines3.common.vec_env import unwrap_vec_normalize
 from tbparse import SummaryReader
 
 import sb3_robust_cl.evaluate_run as evaluate_run
+from sb3_cl_callbacks.persist import read_vecnormalize
 from sb3_robust_cl import find_noise_wrappers
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config import load_config
@@ -129,10 +130,8 @@ simple_spread_v3:
 
 
 def statistics_of(path):
-    import pickle
-
-    with open(path, "rb") as handle:
-        return pickle.load(handle).obs_rms.mean
+    """Observation means of saved VecNormalize statistics (plain arrays, no pickle)."""
+    return read_vecnormalize(path)[0].mean
 
 
 def record_evaluated_envs(monkeypatch):
@@ -164,21 +163,22 @@ def test_normalize_with_evaluations_then_evaluate_uses_the_models_own_statistics
     conf.write_text(NORMALIZE_CONF)
     logs = tmp_path / "logs"
     args = ["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--seed", "0"]
-    args += ["--eval-freq", "400", "--eval-episodes", "4", "--verbose", "0"]
+    args += ["--eval-freq", "200", "--eval-episodes", "4", "--verbose", "0"]  # the block's cadence
     assert main(args + (["--curriculum", "obs"] if curriculum else [])) == 0
     run = run_dir_of(logs, "ppo", "simple_spread_v3")
-    final = run / "simple_spread_v3" / "vecnormalize.pkl"
+    final = run / "simple_spread_v3" / "vecnormalize.npz"
     assert np.load(run / "evaluations.npz")["timesteps"].size >= 2  # evaluations ran
     models = {run / "simple_spread_v3.zip": final}
     if curriculum:
         assert not (run / "best_model.zip").exists()  # successes at other levels do not compare
         first = sorted((run / "curriculum").glob("mastered_obs-*.zip"))[0]  # level 0
-        models[first] = run / "curriculum" / f"{first.stem}_vecnormalize.pkl"
+        models[first] = run / "curriculum" / f"{first.stem}_vecnormalize.npz"
         models[run / "curriculum" / "latest_model.zip"] = (
-            run / "curriculum" / "latest_model_vecnormalize.pkl"
+            run / "curriculum" / "latest_model_vecnormalize.npz"
         )
     else:
-        models[run / "best_model.zip"] = run / "best_model_vecnormalize.pkl"
+        models[run / "best_model.zip"] = run / "best_model_vecnormalize.npz"
+    assert not list(run.rglob("*.pkl"))  # nothing of a run is a pickle
     means = [statistics_of(stats) for stats in models.values()]
     assert not np.allclose(means[0], means[1])  # the checks below can tell them apart
     seen = record_evaluated_envs(monkeypatch)
