@@ -30,6 +30,8 @@ from stable_baselines3.common.vec_env import (
 
 from .persist import (
     atomic_write_text,
+    legacy_vecnormalize_path,
+    load_weights,
     read_vecnormalize,
     save_model,
     save_vecnormalize,
@@ -244,6 +246,10 @@ class LookaheadCurriculumCallback(BaseCallback):
         returning a success rate in [0, 1]; replaces :func:`evaluate_success_rate`.
     :param resume: continue from ``save_path/curriculum_state.json`` if it exists. The model
         itself is loaded by the caller (e.g. from ``state["latest_model_path"]``).
+    :param trust_pickle: let :meth:`restore_mastered` read a checkpoint's statistics from the
+        pickled ``_vecnormalize.pkl`` of older versions when there is no ``.npz`` (unpickling
+        can run code: only for files you trust). Weights are always read with
+        ``weights_only=True``.
     :param verbose: 1 prints curriculum events.
     """
 
@@ -266,6 +272,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         save_path: str | os.PathLike[str] | None = None,
         evaluate_fn: EvaluateFn | None = None,
         resume: bool = False,
+        trust_pickle: bool = False,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose=verbose)
@@ -298,6 +305,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.deterministic = deterministic
         self.evaluate_fn: EvaluateFn = evaluate_fn or evaluate_success_rate
         self.save_path = None if save_path is None else Path(save_path)
+        self.trust_pickle = bool(trust_pickle)
 
         if not isinstance(kinds, Mapping):
             raise ValueError(f"`kinds` must be a mapping of kind name to spec, got {kinds!r}")
@@ -519,18 +527,38 @@ class LookaheadCurriculumCallback(BaseCallback):
         if self._mastered_params is not None:
             self.model.policy.load_state_dict(self._mastered_params)
         elif self.last_model_path is not None and Path(self.last_model_path).exists():
-            self.model.set_parameters(self.last_model_path, exact_match=False)
+            weights = load_weights(self.last_model_path)  # weights_only: no code runs
+            self.model.set_parameters({"policy": weights["policy"]}, exact_match=False)
             self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
-            stats = vecnormalize_path(self.last_model_path)
-            if norm is not None and stats.exists():
-                obs_rms, ret_rms, _ = read_vecnormalize(stats)
-                self._mastered_norm = (obs_rms, ret_rms)
+            if norm is not None:
+                self._mastered_norm = self._read_statistics(Path(self.last_model_path))
         else:
             return False
         if norm is not None and self._mastered_norm is not None:
             norm.obs_rms = copy.deepcopy(self._mastered_norm[0])
             norm.ret_rms = copy.deepcopy(self._mastered_norm[1])
         return True
+
+    def _read_statistics(self, model_path: Path) -> tuple[Any, Any] | None:
+        """The VecNormalize statistics saved beside ``model_path``: the ``.npz``, or under
+        ``trust_pickle`` the ``.pkl`` of older versions; ``None`` if there are none."""
+        stats = vecnormalize_path(model_path)
+        if stats.exists():
+            obs_rms, ret_rms, _ = read_vecnormalize(stats)
+            return obs_rms, ret_rms
+        legacy = legacy_vecnormalize_path(stats)
+        if not legacy.exists():
+            return None
+        if not self.trust_pickle:
+            raise ValueError(
+                f"{str(legacy)!r} is a pickle (written by an older version), and unpickling "
+                "can run code; pass trust_pickle=True (--trust-pickle) if you trust it"
+            )
+        import pickle
+
+        with open(legacy, "rb") as file:
+            saved = pickle.load(file)
+        return saved.obs_rms, saved.ret_rms
 
     def _set_levels(self, levels: Mapping[str, float], eval_only: bool = False) -> None:
         for kind, level in levels.items():

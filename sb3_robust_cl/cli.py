@@ -31,6 +31,7 @@ RESUME_MAY_CHANGE = (
     "verbose",
     "save_freq",
     "save_minutes",
+    "trust_pickle",
 )
 
 
@@ -160,6 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     verbose = {"type": int, "default": 1, "help": "0 quiet, 1 normal, 2 also tracebacks"}
+    trust = {
+        "action": "store_true",
+        "help": "load pickled files (models, VecNormalize statistics) the unsafe way: "
+        "unpickling can run any code, so only for files you trust",
+    }
 
     train = sub.add_parser("train", help="train from a zoo YAML entry (fixed noise or curriculum)")
     train.add_argument("--algo", default="ppo", type=str.lower, choices=ALGOS)
@@ -227,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument(
         "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
     )
+    train.add_argument("--trust-pickle", **trust)
     train.add_argument("--verbose", **verbose)
 
     evaluate = sub.add_parser(
@@ -256,6 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="folder for evaluation.csv/.json (default: the run folder)",
     )
+    evaluate.add_argument("--trust-pickle", **trust)
     evaluate.add_argument("--verbose", **verbose)
 
     demo = sub.add_parser("demo", help="a short curriculum on cooperative navigation")
@@ -303,6 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     enjoy.add_argument(
         "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
     )
+    enjoy.add_argument("--trust-pickle", **trust)
     enjoy.add_argument("--verbose", **verbose)
     parser.commands = {  # type: ignore[attr-defined]
         "train": train,
@@ -355,6 +364,7 @@ def _run_train(args: argparse.Namespace) -> int:
         verbose=args.verbose,
         save_freq=args.save_freq,
         save_minutes=args.save_minutes,
+        trust_pickle=args.trust_pickle,
     )
     _print_result(result)
     return 130 if result.interrupted else 0
@@ -465,6 +475,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         success_rule=args.success_rule,
         env_kwargs=_key_values(args.env_kwargs, "--env-kwargs"),
         output=args.output,
+        trust_pickle=args.trust_pickle,
     )
     return 0
 
@@ -541,9 +552,9 @@ def _run_enjoy(args: argparse.Namespace) -> int:
         raise CliError("--noise reward=...: reward noise plays no part in watching a policy")
     if out is not None:
         check_folder(Path(out).parent, "--gif/--mp4 folder")
-    policies = [load_policy(args.model)]
+    policies = [load_policy(args.model, trust_pickle=args.trust_pickle)]
     if args.compare:
-        policies.append(load_policy(args.compare))
+        policies.append(load_policy(args.compare, trust_pickle=args.trust_pickle))
     runs = [(p.name, play(p, noise, args.n_episodes, args.seed)) for p in policies]
     for name, episodes in runs:
         for e, episode in enumerate(episodes, 1):

@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_cl_callbacks.persist import legacy_vecnormalize_path
 from sb3_robust_cl.config import build_config
 from sb3_robust_cl.evaluate_run import find_run
-from sb3_robust_cl.models import load_statistics, statistics_path
+from sb3_robust_cl.models import load_model, load_statistics, statistics_path
 from sb3_robust_cl.train import build_env
 
 __all__ = ["Episode", "Policy", "load_policy", "play", "render_frames", "write_video"]
@@ -39,27 +40,35 @@ class Policy:
     model: Any
     config: Any
     stats_path: Path | None
+    trust_pickle: bool = False
 
     def make_env(self, noise: Mapping[str, float], seed: int) -> Any:
         levels = {"obs": 0.0, "action": 0.0, **noise}
         venv = build_env(self.config, seed=seed, evaluation=True, n_envs=1, noise=levels)
         if isinstance(venv, VecNormalize) and self.stats_path is not None:
-            load_statistics(venv, self.stats_path)
+            load_statistics(venv, self.stats_path, trust_pickle=self.trust_pickle)
             venv.training, venv.norm_reward = False, False
         return venv
 
 
-def load_policy(model: str | Path) -> Policy:
-    """The policy of a run folder or a model ``.zip`` inside one."""
+def load_policy(model: str | Path, *, trust_pickle: bool = False) -> Policy:
+    """The policy of a run folder or a model ``.zip`` inside one, loaded without unpickling
+    anything (:func:`sb3_robust_cl.models.load_model`) unless ``trust_pickle``."""
     zip_path, run_dir, saved = find_run(model)
     algo, env = saved.pop("algo"), saved.pop("env")
     config = build_config(algo, env, saved)
     stats = statistics_path(zip_path, run_dir, env)
+    venv = build_env(config, seed=0, evaluation=True, n_envs=1)  # the spaces it plays in
+    try:
+        loaded = load_model(config, zip_path, env=venv, trust_pickle=trust_pickle)
+    finally:
+        venv.close()
     return Policy(
         name=f"{run_dir.name}/{zip_path.stem}",
-        model=config.algo_class.load(zip_path, device="cpu"),
+        model=loaded,
         config=config,
-        stats_path=stats if stats.is_file() else None,
+        stats_path=stats if stats.is_file() or legacy_vecnormalize_path(stats).is_file() else None,
+        trust_pickle=trust_pickle,
     )
 
 

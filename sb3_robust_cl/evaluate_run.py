@@ -1,7 +1,8 @@
 """``sb3-robust-cl evaluate``: a saved model over a grid of noise levels, as a table, CSV and JSON.
 
 The game and its settings come from the run folder's ``<env>/config.yml``; flags override
-them. Reward noise never acts at evaluation. ``evaluation.csv``/``.json`` are written
+them. Reward noise never acts at evaluation. The model is loaded without unpickling anything
+(:mod:`sb3_robust_cl.models`) unless ``trust_pickle``; ``evaluation.csv``/``.json`` are written
 atomically.
 """
 
@@ -22,7 +23,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_cl_callbacks.persist import atomic_write_text
 from sb3_robust_cl.config import MAX_COPIES, build_config, check_count, check_level
 from sb3_robust_cl.evaluate import evaluate_games
-from sb3_robust_cl.models import load_statistics, statistics_path
+from sb3_robust_cl.models import load_model, load_statistics, statistics_path
 from sb3_robust_cl.train import build_env
 
 __all__ = ["evaluate_run", "find_run"]
@@ -75,8 +76,13 @@ def evaluate_run(
     env_kwargs: Mapping[str, Any] | None = None,
     output: str | Path | None = None,
     print_table: bool = True,
+    trust_pickle: bool = False,
 ) -> list[dict[str, Any]]:
-    """Evaluate ``model`` at every combination of ``levels`` (kinds left out are at 0)."""
+    """Evaluate ``model`` at every combination of ``levels`` (kinds left out are at 0).
+
+    :param trust_pickle: load the model and statistics the SB3 way, unpickling them (only
+        for files you trust; this project's own runs never need it).
+    """
     n_episodes = check_count(n_episodes, "--n-episodes", high=10**7)
     n_envs = check_count(n_envs, "--n-envs", high=MAX_COPIES, reason="copies")
     for kind, values in levels.items():
@@ -92,13 +98,15 @@ def evaluate_run(
     grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
     stats_path = statistics_path(zip_path, run_dir, env)
     copies = min(n_envs, n_episodes)
-    model_obj = config.algo_class.load(zip_path, device="cpu")
+    model_obj = None
     rows = []
     for combo in grid:
         noise = dict(zip(kinds, combo))
         venv = build_env(config, seed=seed, evaluation=True, n_envs=copies, noise=noise)
+        if model_obj is None:  # its spaces are the ones the run's config builds
+            model_obj = load_model(config, zip_path, env=venv, trust_pickle=trust_pickle)
         if isinstance(venv, VecNormalize):
-            load_statistics(venv, stats_path)
+            load_statistics(venv, stats_path, trust_pickle=trust_pickle)
             venv.training, venv.norm_reward = False, False
         start = time.perf_counter()
         stats = evaluate_games(model_obj, venv, n_episodes, deterministic=deterministic)

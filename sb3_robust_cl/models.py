@@ -1,20 +1,53 @@
-"""Build the model of a run, and find and load the VecNormalize statistics of a saved model.
+"""Build the model of a run, and load saved models and statistics without running their code.
 
-Statistics are ``.npz`` files of plain arrays (``sb3_cl_callbacks.persist``).
+Stable-Baselines3's ``BaseAlgorithm.load`` unpickles (with cloudpickle) every field of a zip's
+``data`` marked ``:serialized:``: spaces, schedules, the policy class, buffers, ... and
+``VecNormalize.load`` unpickles a whole wrapper. A crafted file runs any code it likes. Here a
+run's own models are loaded like this instead:
+
+- every serialized field is passed to SB3 as a ``custom_objects`` entry, rebuilt from the
+  run's ``config.yml`` (the value a model built from that config has), so nothing in
+  ``data`` is unpickled;
+- every ``.pth`` member (the weights) is read with ``torch.load(weights_only=True)`` first;
+- ``VecNormalize`` statistics come from ``.npz`` files of plain arrays (``allow_pickle=False``).
+
+A zip with a serialized field that the run's config does not rebuild (a model from elsewhere)
+is refused with one line naming ``--trust-pickle``; with it, the file is loaded the SB3 way.
+``docs/config.md`` ("Loading models safely") says what that means for you.
 """
 
 from __future__ import annotations
 
+import copy
 import warnings
 from pathlib import Path
+from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_cl_callbacks.persist import load_vecnormalize, read_zip_data, vecnormalize_path
+from sb3_cl_callbacks.persist import (
+    check_weights_only,
+    legacy_vecnormalize_path,
+    load_vecnormalize,
+    read_zip_data,
+    vecnormalize_path,
+)
 from sb3_robust_cl.config import RunConfig
 
-__all__ = ["build_model", "load_statistics", "saved_timesteps", "statistics_path"]
+__all__ = [
+    "TRUST_PICKLE",
+    "build_model",
+    "load_model",
+    "load_statistics",
+    "saved_timesteps",
+    "serialized_fields",
+    "statistics_path",
+]
+
+#: The flag that lets a command unpickle what it loads.
+TRUST_PICKLE = "--trust-pickle"
+_SPACES = ("observation_space", "action_space")
 
 
 def _first_line(error: BaseException) -> str:
@@ -56,22 +89,112 @@ def build_model(
         ) from None
 
 
+def serialized_fields(data: dict[str, Any]) -> list[str]:
+    """The fields of an SB3 zip's ``data`` that SB3 would unpickle."""
+    return [k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v]
+
+
 def saved_timesteps(path: str | Path) -> int:
     """``num_timesteps`` of a saved model, read from its JSON (nothing unpickled)."""
     value = read_zip_data(path).get("num_timesteps", 0)
     return int(value) if isinstance(value, int) and not isinstance(value, bool) else 0
 
 
+def _check_space(path: Path, key: str, saved: dict[str, Any], space: Any) -> None:
+    """Compare the readable parts SB3 keeps beside a serialized space with ``space``."""
+    checks = [(":type:", str(type(space))), ("_shape", str(list(space.shape or ())))]
+    if hasattr(space, "n"):
+        checks.append(("n", str(space.n)))
+    for field, rebuilt in checks:
+        if field in saved and str(saved[field]) != rebuilt:
+            raise ValueError(
+                f"{path.name} was trained with {key} {field.strip(':_')} {saved[field]}, but the "
+                f"run's config builds {rebuilt}: evaluate it with the env_kwargs it was trained with"
+            )
+
+
+def _rebuilt_objects(
+    config: RunConfig, env: VecEnv, path: Path, data: dict[str, Any]
+) -> dict[str, Any]:
+    import torch
+
+    fields = serialized_fields(data)
+    with torch.random.fork_rng(devices=[]):  # building it leaves the caller's random streams be
+        fresh = build_model(config, env, quiet=True)
+    own = vars(fresh)
+    unknown = [k for k in fields if k not in own]
+    if unknown:
+        raise ValueError(
+            f"{path.name}: field(s) {', '.join(unknown)} can only be read by unpickling, which can "
+            f"run any code, and this run's {config.algo} config does not rebuild them; pass "
+            f"{TRUST_PICKLE} to load it anyway, only if you trust where the file came from"
+        )
+    for key in _SPACES:
+        if key in fields:
+            _check_space(path, key, data[key], own[key])
+    return {k: copy.copy(own[k]) if isinstance(own[k], dict) else own[k] for k in fields}
+
+
+def load_model(
+    config: RunConfig,
+    path: str | Path,
+    *,
+    env: VecEnv,
+    attach: bool = False,
+    trust_pickle: bool = False,
+) -> BaseAlgorithm:
+    """Load the model zip ``path`` of the run whose config is ``config``, running no code.
+
+    :param env: an env built from ``config`` (its spaces rebuild the model's); with
+        ``attach`` the model is loaded onto it (to train on), else for prediction only.
+    :param trust_pickle: load the SB3 way (unpickling ``data``); only for trusted files.
+    :raises ValueError: one line, for an unreadable file, weights that are not only weights, a
+        field only unpickling could read, or a model that does not fit the config.
+    """
+    path = Path(path)
+    data = read_zip_data(path)
+    if not trust_pickle:
+        check_weights_only(path)
+        custom = _rebuilt_objects(config, env, path, data)
+    else:
+        custom = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return config.algo_class.load(
+                path, env=env if attach else None, device="cpu", custom_objects=custom
+            )
+    except (AssertionError, ValueError, TypeError, KeyError, RuntimeError) as error:
+        raise ValueError(
+            f"{path.name} does not load with its run's {config.algo} config: "
+            f"{type(error).__name__}: {_first_line(error)}"
+        ) from None
+
+
 def statistics_path(model_path: Path, run_dir: Path, env_id: str) -> Path:
     """The VecNormalize statistics that go with ``model_path``: a checkpoint's own (saved
-    beside it, ``<name>_vecnormalize.npz``), else the run's ``<env>/vecnormalize.npz``."""
+    beside it, ``<name>_vecnormalize.npz``), else the run's ``<env>/vecnormalize.npz``. Either
+    may exist only as the ``.pkl`` of older versions (see :func:`load_statistics`)."""
     own = vecnormalize_path(model_path)
-    return own if own.exists() else run_dir / env_id / "vecnormalize.npz"
+    if own.exists() or legacy_vecnormalize_path(own).exists():
+        return own
+    return run_dir / env_id / "vecnormalize.npz"
 
 
-def load_statistics(norm: VecNormalize, path: Path) -> bool:
-    """Put the statistics of ``path`` (``.npz``) into ``norm``; whether there were any."""
-    if not path.is_file():
+def load_statistics(norm: VecNormalize, path: Path, *, trust_pickle: bool = False) -> bool:
+    """Put the statistics of ``path`` (``.npz``) into ``norm``; the pickled ``.pkl`` of older
+    versions is read only with ``trust_pickle``. Returns whether there were any."""
+    if path.is_file():
+        load_vecnormalize(path, norm)
+        return True
+    legacy = legacy_vecnormalize_path(path)
+    if not legacy.is_file():
         return False
-    load_vecnormalize(path, norm)
+    if not trust_pickle:
+        raise ValueError(
+            f"{str(legacy)!r} holds VecNormalize statistics as a pickle (an older version wrote "
+            f"it), and unpickling can run code; pass {TRUST_PICKLE} to read it if you trust it"
+        )
+    saved = VecNormalize.load(str(legacy), norm.venv)
+    norm.obs_rms, norm.ret_rms = saved.obs_rms, saved.ret_rms
     return True

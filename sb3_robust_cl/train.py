@@ -47,6 +47,7 @@ from sb3_cl_callbacks import (
 )
 from sb3_cl_callbacks.persist import (
     atomic_write_text,
+    load_weights,
     remove_stale_temp_files,
     save_model,
     save_vecnormalize,
@@ -61,7 +62,13 @@ from sb3_robust_cl.config import (
 from sb3_robust_cl.envs import make_vec_env
 from sb3_robust_cl.evaluate import evaluate_games
 from sb3_robust_cl.metrics import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
-from sb3_robust_cl.models import build_model, load_statistics, saved_timesteps, statistics_path
+from sb3_robust_cl.models import (
+    build_model,
+    load_model,
+    load_statistics,
+    saved_timesteps,
+    statistics_path,
+)
 
 __all__ = [
     "CURRICULUM_STEPS",
@@ -282,6 +289,7 @@ def _curriculum_callback(
     n_sub_envs: int,
     save_path: Path,
     resume: bool,
+    trust_pickle: bool,
     verbose: int,
 ) -> LookaheadCurriculumCallback:
     optional = {k: curriculum.get(k) for k in ("stage0_patience", "confirm_episodes")}
@@ -304,6 +312,7 @@ def _curriculum_callback(
             evaluate_games(m, venv, n, deterministic=det, train_env=m.get_env()).success_rate
         ),
         resume=resume,
+        trust_pickle=trust_pickle,
         verbose=verbose,
     )
 
@@ -346,6 +355,7 @@ def check_run(
                 n_sub_envs=env.num_envs,
                 save_path=Path("unused"),
                 resume=False,
+                trust_pickle=False,
                 verbose=0,
             )
         _user_callbacks(config)
@@ -381,6 +391,7 @@ def train(
     verbose: int = 1,
     save_freq: int = DEFAULT_SAVE_FREQ,
     save_minutes: float = DEFAULT_SAVE_MINUTES,
+    trust_pickle: bool = False,
 ) -> TrainResult:
     """Train ``config.algo`` on ``config.env``; see the module doc for what is written where.
 
@@ -398,6 +409,8 @@ def train(
         and the curriculum state (0 or less: none by steps).
     :param save_minutes: minutes between the same saves (0 or less: none by time); whichever of
         the two comes first. A model is also saved when training starts and when it ends.
+    :param trust_pickle: on ``resume``, let the saved files be unpickled (only for files you
+        trust; this project's own runs never need it).
     """
     import torch
 
@@ -413,7 +426,7 @@ def train(
     eval_env = build_env(config, seed=seed + 10_000, evaluation=True)
     if resume:
         run_dir = Path(resume)
-        model = _load_for_resume(run_dir, config, env)
+        model = _load_for_resume(run_dir, config, env, trust_pickle)
         model.tensorboard_log = str(tb_dir) if tb_dir else None
         env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
         eval_env.seed(seed + 10_000 + model.num_timesteps)
@@ -421,7 +434,7 @@ def train(
         run_dir = next_run_dir(log_folder, config.algo, config.env)
         model = build_model(config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None)
         if init_model is not None:
-            _start_from(model, env, Path(init_model), config.env)
+            _start_from(model, env, Path(init_model), config.env, trust_pickle)
 
     n_sub_envs = env.num_envs
     callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
@@ -450,6 +463,7 @@ def train(
             n_sub_envs=n_sub_envs,
             save_path=run_dir / "curriculum",
             resume=bool(resume),
+            trust_pickle=trust_pickle,
             verbose=verbose,
         )
         callbacks.append(curriculum_callback)
@@ -530,24 +544,29 @@ def _save_final(
 vecnormalize_stats_path = statistics_path
 
 
-def _start_from(model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str) -> None:
-    """Put ``init_model``'s weights in ``model`` and its VecNormalize statistics in ``env``."""
+def _start_from(
+    model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str, trust_pickle: bool = False
+) -> None:
+    """Put ``init_model``'s weights in ``model`` and its VecNormalize statistics in ``env``
+    (weights read with ``weights_only=True``; statistics from ``.npz``)."""
     if not init_model.is_file():
         raise ValueError(f"no model to start from at {str(init_model)!r}")
-    model.set_parameters(str(init_model), exact_match=True, device="cpu")
+    model.set_parameters(load_weights(init_model), exact_match=True, device="cpu")
     if isinstance(env, VecNormalize):
         stats = statistics_path(init_model, init_model.parent, env_id)
-        if not load_statistics(env, stats):
+        if not load_statistics(env, stats, trust_pickle=trust_pickle):
             raise ValueError(
                 f"{str(init_model)!r} has no VecNormalize statistics beside it ({stats.name}); "
                 "a normalised run cannot start from it"
             )
 
 
-def _load_for_resume(run_dir: Path, config: RunConfig, env: VecEnv) -> BaseAlgorithm:
+def _load_for_resume(
+    run_dir: Path, config: RunConfig, env: VecEnv, trust_pickle: bool = False
+) -> BaseAlgorithm:
     """The newest saved model of an interrupted or killed run (``<env>.zip`` or the
     curriculum's ``latest_model.zip``, whichever has more ``num_timesteps``), loaded onto
-    ``env``, with its VecNormalize statistics put into ``env``."""
+    ``env`` without unpickling, with its VecNormalize statistics put into ``env``."""
     candidates = [run_dir / f"{config.env}.zip", run_dir / "curriculum" / LATEST_MODEL_FILE]
     saved = []
     for order, path in enumerate(candidates):
@@ -560,5 +579,7 @@ def _load_for_resume(run_dir: Path, config: RunConfig, env: VecEnv) -> BaseAlgor
         )
     newest = max(saved)[2]
     if isinstance(env, VecNormalize):
-        load_statistics(env, statistics_path(newest, run_dir, config.env))
-    return config.algo_class.load(newest, env=env, device="cpu")
+        load_statistics(
+            env, statistics_path(newest, run_dir, config.env), trust_pickle=trust_pickle
+        )
+    return load_model(config, newest, env=env, attach=True, trust_pickle=trust_pickle)

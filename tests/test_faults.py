@@ -1,13 +1,15 @@
-"""Faults with real processes: kill -9 at seeded random moments and resume, and every bad
-input of issue 13 as one line and exit code 2."""
+"""Faults with real processes: kill -9 at seeded random moments and resume, crafted model files
+that must not run code, and every bad input of issue 13 as one line and exit code 2."""
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import csv
 import io
 import json
 import os
+import pickle
 import shlex
 import signal
 import subprocess
@@ -215,9 +217,20 @@ def test_kill_9_a_plain_run_at_seeded_moments_then_resume_loses_nothing(tmp_path
         assert_whole(run, temp_files_allowed=False)
 
 
+# --------------------------------------------------------------------------- crafted files
+class Touch:
+    """Unpickling this creates ``path``: the code a crafted file would run."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    """One tiny normalised curriculum run."""
+    """One tiny normalised curriculum run (this project's own files)."""
     root = tmp_path_factory.mktemp("trained")
     conf = root / "cl.yml"
     conf.write_text(CONF.format(budget=400))
@@ -227,6 +240,127 @@ def trained(tmp_path_factory):
     )
     assert code == 0
     return root / "logs" / "ppo" / f"{ENV}_1"
+
+
+def rewrite_zip(path: Path, *, data: dict | None = None, member: tuple[str, bytes] | None = None):
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    if data is not None:
+        members["data"] = json.dumps(data).encode()
+    if member is not None:
+        members[member[0]] = member[1]
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+
+
+def craft_field(path: Path, key: str, marker: Path) -> None:
+    """Put a pickle that creates ``marker`` in the ``:serialized:`` field ``key`` of ``data``
+    (keeping the readable parts SB3 writes beside it)."""
+    data = json.loads(zipfile.ZipFile(path).read("data"))
+    entry = dict(data[key]) if isinstance(data.get(key), dict) else {":type:": "<class 'x'>"}
+    entry[":serialized:"] = base64.b64encode(pickle.dumps(Touch(marker))).decode()
+    data[key] = entry
+    rewrite_zip(path, data=data)
+
+
+@pytest.fixture
+def run_copy(trained, tmp_path):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(trained, copy)
+    return copy
+
+
+@pytest.mark.parametrize(
+    "field", ["lr_schedule", "learning_rate", "policy_class", "observation_space"]
+)
+def test_a_crafted_known_field_is_rebuilt_from_the_config_and_never_unpickled(
+    run_copy, tmp_path, capsys, field
+):
+    marker = tmp_path / "marker"
+    craft_field(run_copy / f"{ENV}.zip", field, marker)
+    code = main(["evaluate", str(run_copy), "--n-episodes", "2", "-o", str(tmp_path / "e")])
+    assert code == 0, capsys.readouterr().err
+    assert not marker.exists()
+
+
+def test_resume_from_a_crafted_model_runs_no_code(run_copy, tmp_path, capsys):
+    marker = tmp_path / "marker"
+    for path in (run_copy / f"{ENV}.zip", run_copy / "curriculum" / "latest_model.zip"):
+        craft_field(path, "lr_schedule", marker)
+    assert main(["train", "--resume", str(run_copy), "-n", "600", "--verbose", "0"]) == 0
+    assert not marker.exists()
+    assert saved_timesteps(run_copy / f"{ENV}.zip") >= 600
+
+
+def test_a_field_the_config_cannot_rebuild_is_refused_unless_trust_pickle(
+    run_copy, tmp_path, capsys
+):
+    marker = tmp_path / "marker"
+    craft_field(run_copy / f"{ENV}.zip", "something_else", marker)
+    args = ["evaluate", str(run_copy), "--n-episodes", "2", "-o", str(tmp_path / "e")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--trust-pickle" in err[0] and "something_else" in err[0]
+    assert not marker.exists()
+    # the control: the payload is real, and --trust-pickle does unpickle it
+    assert main([*args, "--trust-pickle"]) == 0
+    assert marker.exists()
+
+
+def test_weights_that_are_not_only_weights_are_refused(run_copy, tmp_path, capsys):
+    marker = tmp_path / "marker"
+    buffer = io.BytesIO()
+    import torch
+
+    torch.save({"x": Touch(marker)}, buffer)
+    rewrite_zip(run_copy / f"{ENV}.zip", member=("policy.pth", buffer.getvalue()))
+    assert main(["evaluate", str(run_copy), "--n-episodes", "2", "-o", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "more than weights" in err[0]
+    assert not marker.exists()
+
+
+def test_pickled_vecnormalize_statistics_are_read_only_with_trust_pickle(
+    run_copy, tmp_path, capsys
+):
+    """An older run's ``.pkl`` statistics (here a crafted one) are never unpickled by default."""
+    marker = tmp_path / "marker"
+    for npz in run_copy.rglob("*vecnormalize.npz"):
+        npz.unlink()
+    (run_copy / ENV / "vecnormalize.pkl").write_bytes(pickle.dumps(Touch(marker)))
+    args = ["evaluate", str(run_copy), "--n-episodes", "2", "-o", str(tmp_path / "e")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--trust-pickle" in err[0] and "vecnormalize.pkl" in err[0]
+    assert not marker.exists()
+    main([*args, "--trust-pickle"])  # fails later (not VecNormalize), but did unpickle it
+    assert marker.exists()
+
+
+def test_the_curriculum_restores_weights_without_unpickling(run_copy, tmp_path):
+    """restore_mastered reads a checkpoint with weights_only: a crafted .pth is refused."""
+    from stable_baselines3 import PPO
+
+    from sb3_cl_callbacks import LookaheadCurriculumCallback
+
+    marker = tmp_path / "marker"
+    checkpoint = run_copy / "curriculum" / "latest_model.zip"  # any checkpoint of ours
+    buffer = io.BytesIO()
+    import torch
+
+    torch.save({"x": Touch(marker)}, buffer)
+    rewrite_zip(checkpoint, member=("policy.pth", buffer.getvalue()))
+    callback = LookaheadCurriculumCallback(
+        None, {"obs": {"step": 0.05}}, evaluate_fn=lambda *a: 0.0, save_path=tmp_path / "cl"
+    )
+    callback.last_model_path = str(checkpoint)
+    callback.init_callback(PPO("MlpPolicy", "CartPole-v1", n_steps=16, batch_size=16))
+    with pytest.raises(ValueError, match="more than weights"):
+        callback.restore_mastered()
+    assert not marker.exists()
 
 
 # --------------------------------------------------------------------------- bad input
