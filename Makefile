@@ -3,7 +3,7 @@
 PYTHON ?= python
 PIP ?= $(PYTHON) -m pip
 
-.PHONY: install install-test demo test test-slow lint bench
+.PHONY: install install-test demo test test-slow test-faults lint bench
 
 install:
 	$(PIP) install -q "torch==2.13.0"
@@ -23,6 +23,10 @@ test: install-test
 
 test-slow: install-test
 	$(PYTHON) -m pytest -m slow
+
+# kill -9, SIGTERM, crafted files and bad input with real processes, the slow ones included
+test-faults: install-test
+	$(PYTHON) -m pytest -m "slow or not slow" tests/test_faults.py tests/test_faults_ray.py
 
 bench: install
 	$(PYTHON) benchmarks/noise_overhead.py

@@ -18,11 +18,13 @@ Example::
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import json
 import math
 import os
 import shutil
+import signal
 import time
 import traceback
 from collections import deque
@@ -31,15 +33,29 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sb3_cl_callbacks.persist import remove_stale_temp_files
 from sb3_robust_cl.config import read_yaml_mapping, suggest
 from sb3_robust_cl.games import get_game
-from sb3_robust_cl.results import ResultsStore, atomic_write_text
+from sb3_robust_cl.results import ROWS_DIR, ResultsStore, atomic_write_text
 from sb3_robust_cl.train import CURRICULUM_STEPS
 
-__all__ = ["KINDS", "METHODS", "RunSpec", "Sweep", "execute_run", "load_sweep", "run_sweep"]
+__all__ = [
+    "KINDS",
+    "METHODS",
+    "RunSpec",
+    "Sweep",
+    "cleanup_local_ray",
+    "execute_run",
+    "load_sweep",
+    "run_sweep",
+]
 
 KINDS = ("obs", "action", "reward")
 METHODS = ("baseline", "curriculum", "randomisation", "baseline_scratch")
+#: Times Ray runs a task again after its worker died (killed, out of memory) *(code)*.
+RUN_RETRIES = 2
+#: File in a sweep folder naming the local Ray its driver started (see cleanup_local_ray).
+RAY_SESSION_FILE = ".ray_session.json"
 #: Final evaluations are seeded ``FINAL_EVAL_SEED + seed``: disjoint from every training seed
 #: (``seed``) and curriculum-evaluation seed (``seed + 10_000``) of a sweep's runs.
 FINAL_EVAL_SEED = 1_000_000
@@ -890,6 +906,10 @@ def run_sweep(
     check_configs(sweep)
     started = time.perf_counter()
     with _sweep_lock(root):
+        cleaned = cleanup_local_ray(root)  # what a killed driver of this folder left running
+        if cleaned:
+            console.print(f"stopped {cleaned} leftover Ray process(es) of a killed sweep driver")
+        remove_stale_temp_files(root / ROWS_DIR, recursive=False)
         store = ResultsStore(root)
         if sweep.text:
             atomic_write_text(root / "sweep.yml", sweep.text)
@@ -956,13 +976,18 @@ def _run_on_ray(
     import ray
 
     own_ray = not ray.is_initialized()
+    local = own_ray and not address
     if own_ray:
+        _register_shutdown_at_exit(ray)
         if address:
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            _record_local_ray(root)
+    previous = _interrupt_on_sigterm()  # ray.init sets its own; ours ends in the finally below
     try:
-        task = ray.remote(num_cpus=1, max_retries=0)(_execute_task)
+        # a worker that dies (killed, out of memory) is retried; execute_run never raises
+        task = ray.remote(num_cpus=1, max_retries=RUN_RETRIES)(_execute_task)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = max_concurrent or max(cpus, 1)
         queue = deque(todo)
@@ -1008,5 +1033,133 @@ def _run_on_ray(
                     f"{summary.failed} failed] {run.run_id}: {state} in {row['wall_seconds']:.0f} s"
                 )
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         if own_ray:
             ray.shutdown()
+        if local:
+            (root / RAY_SESSION_FILE).unlink(missing_ok=True)
+
+
+# --------------------------------------------------------------------------- local Ray
+_AT_EXIT: list[bool] = []
+
+
+def _register_shutdown_at_exit(ray: Any) -> None:
+    """``ray.shutdown`` at interpreter exit too (once), for exits that skip ``finally``."""
+    if not _AT_EXIT:
+        atexit.register(ray.shutdown)
+        _AT_EXIT.append(True)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _interrupt_on_sigterm() -> Any:
+    """SIGTERM raises KeyboardInterrupt (as Ctrl-C), so the driver's ``finally`` shuts Ray down."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+def _record_local_ray(root: Path) -> None:
+    """Write ``root/.ray_session.json``: which local Ray this driver started (its session
+    folder and the pids of its processes), for :func:`cleanup_local_ray` after a ``kill -9``."""
+    try:
+        import ray._private.worker as ray_worker
+
+        node = ray_worker._global_node
+        processes = {
+            kind: [info.process.pid for info in infos] for kind, infos in node.all_processes.items()
+        }
+        info = {
+            "driver_pid": os.getpid(),
+            "session_dir": node.get_session_dir_path(),
+            "raylet_pids": processes.get("raylet", []),
+            "pids": sorted(pid for pids in processes.values() for pid in pids),
+        }
+    except Exception:  # Ray's internals moved: nothing to record, nothing to clean up later
+        return
+    atomic_write_text(root / RAY_SESSION_FILE, json.dumps(info, indent=1))
+
+
+def _proc_text(pid: int, name: str) -> str:
+    try:
+        return (
+            Path(f"/proc/{pid}/{name}").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        )
+    except OSError:
+        return ""
+
+
+def _uses_session(pid: int, session: str) -> bool:
+    """Whether ``pid`` has a file of the Ray session folder ``session`` open (its logs)."""
+    try:
+        fds = list(Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return False
+    for fd in fds:
+        try:
+            if os.readlink(fd).startswith(session + os.sep):
+                return True
+        except OSError:
+            continue
+    return False
+
+
+def local_ray_processes(info: Mapping[str, Any]) -> list[int]:
+    """Live processes of the local Ray recorded in ``info``: Ray processes that name its
+    session folder on their command line or hold its log files open, or whose raylet is the
+    recorded one (``RAY_RAYLET_PID``). Its agents and idle workers outlive a killed driver.
+    Linux only (``/proc``); elsewhere nothing is found."""
+    session = str(info.get("session_dir") or "")
+    raylets = {f"RAY_RAYLET_PID={pid} " for pid in info.get("raylet_pids") or []}
+    found = []
+    for entry in Path("/proc").iterdir() if Path("/proc").is_dir() else []:
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        pid = int(entry.name)
+        cmdline = _proc_text(pid, "cmdline")
+        if "ray" not in cmdline.lower():
+            continue
+        if (
+            (session and session in cmdline)
+            or (session and _uses_session(pid, session))
+            or any(r in _proc_text(pid, "environ") + " " for r in raylets)
+        ):
+            found.append(pid)
+    return sorted(found)
+
+
+def cleanup_local_ray(root: str | Path, *, grace: float = 3.0) -> int:
+    """Stop what is left of the local Ray a killed driver of sweep folder ``root`` started
+    (``root/.ray_session.json``): SIGTERM, then SIGKILL after ``grace`` seconds. Called under
+    the folder's lock, so that driver is gone. Returns how many processes were stopped."""
+    path = Path(root) / RAY_SESSION_FILE
+    if not path.is_file():
+        return 0
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        info = {}
+    pids = local_ray_processes(info) if isinstance(info, dict) else []
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline and any(_running(pid) for pid in pids):
+        time.sleep(0.1)
+    for pid in pids:
+        if _running(pid):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+    path.unlink(missing_ok=True)
+    return len(pids)
+
+
+def _running(pid: int) -> bool:
+    state = _proc_text(pid, "stat").split(") ")[-1][:1]
+    return bool(state) and state not in ("Z", "X")
