@@ -119,6 +119,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
     )
     train.add_argument("--verbose", type=int, default=1)
+    search = train.add_argument_group("hyperparameter search (rl-zoo's -optimize, with Optuna)")
+    search.add_argument(
+        "-optimize",
+        "--optimize-hyperparameters",
+        dest="optimize",
+        action="store_true",
+        help="search PPO's hyperparameters instead of training once; -n is each trial's budget",
+    )
+    search.add_argument("--n-trials", type=int, default=10, help="trials to run now")
+    search.add_argument("--n-jobs", type=int, default=1, help="trials in parallel")
+    search.add_argument("--sampler", default="tpe", choices=["tpe", "random"])
+    search.add_argument("--pruner", default="median", choices=["median", "none"])
+    search.add_argument(
+        "--storage", default=None, help="Optuna storage, e.g. sqlite:///study.db (resumable)"
+    )
+    search.add_argument("--study-name", default=None, help="default: <env>_<algo>")
+    search.add_argument(
+        "--n-startup-trials", type=int, default=5, help="random trials before TPE and pruning"
+    )
+    search.add_argument(
+        "--n-evaluations", type=int, default=4, help="intermediate evaluations per trial"
+    )
 
     evaluate = sub.add_parser(
         "evaluate", help="evaluate a saved model over game episodes and noise levels"
@@ -204,6 +226,8 @@ def _run_train(args: argparse.Namespace) -> int:
         hyperparams=hyperparams,
         env_kwargs=_key_values(args.env_kwargs, "--env-kwargs"),
     )
+    if args.optimize:
+        return _run_optimize(args, config)
     result = train(
         config,
         log_folder=args.log_folder,
@@ -316,6 +340,34 @@ def _run_report(args: argparse.Namespace) -> int:
 
     path = write_report(args.folder, args.output)
     print(f"written: {path}")
+    return 0
+
+
+def _run_optimize(args: argparse.Namespace, config: Any) -> int:
+    from sb3_robust_cl.optimize import optimize
+
+    if args.storage and args.storage.startswith("sqlite:///"):
+        folder = Path(args.storage[len("sqlite:///") :]).parent
+        if not folder.is_dir():
+            raise CliError(f"--storage {args.storage!r}: no folder {str(folder)!r}")
+    optimize(
+        config.algo,
+        config.env,
+        config.raw,
+        n_trials=args.n_trials,
+        n_timesteps=config.n_timesteps,
+        n_jobs=args.n_jobs,
+        sampler=args.sampler,
+        pruner=args.pruner,
+        storage=args.storage,
+        study_name=args.study_name,
+        n_startup_trials=args.n_startup_trials,
+        n_evaluations=args.n_evaluations,
+        eval_episodes=args.eval_episodes,
+        seed=0 if args.seed is None else args.seed,
+        output=Path(args.log_folder) / "optimize",
+        verbose=args.verbose,
+    )
     return 0
 
 

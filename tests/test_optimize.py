@@ -1,0 +1,41 @@
+"""`train -optimize`: an Optuna search that resumes from its storage and writes a zoo entry."""
+
+import optuna
+import pytest
+
+from sb3_robust_cl.cli import main
+from sb3_robust_cl.config import load_config
+
+BASE = ["train", "--env", "simple_spread_v3", "-optimize", "-n", "1024"]
+BASE += ["--env-kwargs", "N:1", "max_cycles:10", "success_rule:any", "--eval-episodes", "10"]
+BASE += ["--n-startup-trials", "1", "--n-evaluations", "2", "--verbose", "0"]
+
+
+def test_two_trials_then_a_third_resumed_from_the_storage(tmp_path):
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    args = [*BASE, "--storage", storage, "--study-name", "s", "-f", str(tmp_path)]
+    assert main([*args, "--n-trials", "2"]) == 0
+    assert len(optuna.load_study(study_name="s", storage=storage).trials) == 2
+    assert main([*args, "--n-trials", "1"]) == 0
+    trials = optuna.load_study(study_name="s", storage=storage).trials
+    assert [t.number for t in trials] == [0, 1, 2]  # the first two kept, one more run
+    best = tmp_path / "optimize" / "s" / "best.yml"
+    config = load_config("ppo", "simple_spread_v3", best)  # a ready zoo entry
+    rollout = config.n_envs * 1 * config.algo_kwargs["n_steps"]
+    assert rollout % config.algo_kwargs["batch_size"] == 0
+    assert config.env_kwargs["N"] == 1
+    assert "success" in best.read_text().splitlines()[0]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--n-trials", "0"], "--n-trials"),
+        (["--sampler", "grid"], "--sampler"),
+        (["--storage", "sqlite:////nonexistent/dir/x.db"], "no folder"),
+    ],
+)
+def test_bad_search_input_is_one_line_and_exit_2(tmp_path, capsys, extra, message):
+    assert main([*BASE, "-f", str(tmp_path), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
