@@ -231,7 +231,7 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         check_configs(sweep)
         ids = [r.run_id for r in sweep.runs]
         assert len(ids) == len(set(ids))
-        seeds = {0, 1, 2, 3, 4} if name == "paper_cn" else {0, 1, 2}
+        seeds = {0, 1, 2} if name == "paper_cn_small" else {0, 1, 2, 3, 4}
         assert {r.seed for r in sweep.runs} == seeds
         counts[name] = len(ids)
     cn = load_sweep(SWEEPS / "paper_cn.yml")
@@ -248,7 +248,7 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 115, "paper_ka": 72, "paper_pd": 66, "paper_cn_small": 30}
+    assert counts == {"paper_cn": 115, "paper_ka": 105, "paper_pd": 100, "paper_cn_small": 30}
     methods = {m: sum(r.method == m for r in cn.runs) for m in {r.method for r in cn.runs}}
     assert methods == {
         "pretrain": 5,
