@@ -68,33 +68,69 @@ def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[f
     return out
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Every flag's default in its help; examples kept as written."""
+
+
+def _verb(sub: Any, name: str, summary: str, example: str) -> argparse.ArgumentParser:
+    return sub.add_parser(
+        name,
+        help=summary,
+        description=f"{summary}.\n\nexample:\n  {example}",
+        formatter_class=_Formatter,
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from sb3_robust_cl import __version__
     from sb3_robust_cl.config import ALGOS
 
-    parser = _Parser(prog=PROG, description=__doc__)
+    parser = _Parser(prog=PROG, description=__doc__, formatter_class=_Formatter)
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    train = sub.add_parser("train", help="train from a zoo YAML entry (fixed noise or curriculum)")
-    train.add_argument("--algo", default="ppo", type=str.lower, choices=ALGOS)
-    train.add_argument("--env", help="game id or paper alias, e.g. simple_spread_v3")
-    train.add_argument(
-        "-n", "--n-timesteps", type=int, default=-1, help="agent-steps (default: the entry's)"
+    train = _verb(
+        sub,
+        "train",
+        "train from a zoo YAML entry (fixed noise or curriculum)",
+        f"{PROG} train --env simple_spread_v3 --curriculum obs --skip-ahead -tb logs/tb",
     )
-    train.add_argument("-f", "--log-folder", default="logs")
-    train.add_argument("-tb", "--tensorboard-log", default="")
-    train.add_argument("--seed", type=int, default=None)
+    train.add_argument("--algo", default="ppo", type=str.lower, choices=ALGOS, help="algorithm")
+    train.add_argument("--env", help="game id or paper alias, e.g. simple_spread_v3 or cn")
     train.add_argument(
-        "-conf", "--conf-file", default=None, help="zoo YAML (default zoo_configs/<algo>.yml)"
+        "-n", "--n-timesteps", type=int, default=-1, help="agent-steps; -1: the entry's"
     )
-    train.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE")
-    train.add_argument("--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE")
+    train.add_argument(
+        "-f", "--log-folder", default="logs", help="runs go to LOG_FOLDER/<algo>/<env>_<N>/"
+    )
+    train.add_argument(
+        "-tb", "--tensorboard-log", default="", help="TensorBoard folder; empty: none"
+    )
+    train.add_argument("--seed", type=int, default=None, help="seed; none: a random one, saved")
+    train.add_argument(
+        "-conf", "--conf-file", default=None, help="zoo YAML; none: zoo_configs/<algo>.yml"
+    )
+    train.add_argument(
+        "--hyperparams",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="override entry keys, e.g. n_envs:32 learning_rate:lin_3e-4",
+    )
+    train.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="override game options, e.g. N:2 max_cycles:50 backend:pettingzoo",
+    )
     train.add_argument(
         "--eval-freq", type=int, default=25_000, help="agent-steps between evaluations; -1 off"
     )
     train.add_argument(
         "--eval-episodes", type=int, default=100, help="game episodes per evaluation"
     )
-    train.add_argument("--progress", action="store_true", help="progress bar")
+    train.add_argument("--progress", action="store_true", help="show a progress bar")
     train.add_argument(
         "--noise",
         nargs="+",
@@ -107,18 +143,18 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="KIND",
-        help="run the lookahead curriculum over these kinds",
+        help="run the lookahead curriculum over these kinds (obs, action, reward)",
     )
     train.add_argument(
         "--skip-ahead",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="SkipAhead after each mastered level (default: the entry's curriculum.skip_ahead)",
+        help="SkipAhead after each mastered level; none: the entry's curriculum.skip_ahead",
     )
     train.add_argument(
         "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
     )
-    train.add_argument("--verbose", type=int, default=1)
+    train.add_argument("--verbose", type=int, default=1, help="0 quiet, 1 evaluations and events")
     search = train.add_argument_group("hyperparameter search (rl-zoo's -optimize, with Optuna)")
     search.add_argument(
         "-optimize",
@@ -129,12 +165,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     search.add_argument("--n-trials", type=int, default=10, help="trials to run now")
     search.add_argument("--n-jobs", type=int, default=1, help="trials in parallel")
-    search.add_argument("--sampler", default="tpe", choices=["tpe", "random"])
-    search.add_argument("--pruner", default="median", choices=["median", "none"])
+    search.add_argument(
+        "--sampler", default="tpe", choices=["tpe", "random"], help="Optuna sampler"
+    )
+    search.add_argument(
+        "--pruner", default="median", choices=["median", "none"], help="Optuna pruner"
+    )
     search.add_argument(
         "--storage", default=None, help="Optuna storage, e.g. sqlite:///study.db (resumable)"
     )
-    search.add_argument("--study-name", default=None, help="default: <env>_<algo>")
+    search.add_argument("--study-name", default=None, help="none: <env>_<algo>")
     search.add_argument(
         "--n-startup-trials", type=int, default=5, help="random trials before TPE and pruning"
     )
@@ -142,67 +182,129 @@ def build_parser() -> argparse.ArgumentParser:
         "--n-evaluations", type=int, default=4, help="intermediate evaluations per trial"
     )
 
-    evaluate = sub.add_parser(
-        "evaluate", help="evaluate a saved model over game episodes and noise levels"
+    evaluate = _verb(
+        sub,
+        "evaluate",
+        "evaluate a saved model over game episodes and noise levels",
+        f"{PROG} evaluate logs/ppo/simple_spread_v3_1 --n-episodes 1000 --noise obs=0,0.25,0.5",
     )
     evaluate.add_argument("model", help="a saved .zip or a run folder")
-    evaluate.add_argument("--n-episodes", type=int, default=1000)
+    evaluate.add_argument("--n-episodes", type=int, default=1000, help="game episodes per level")
     evaluate.add_argument(
         "--noise",
         nargs="+",
         default=[],
         metavar="KIND=L1,L2",
-        help="obs=0,0.25,0.5 action=0.1 (grid)",
+        help="levels to evaluate at, a grid: obs=0,0.25,0.5 action=0.1",
     )
-    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     evaluate.add_argument("--n-envs", type=int, default=200, help="game copies stepped at once")
     group = evaluate.add_mutually_exclusive_group()
-    group.add_argument("--deterministic", dest="deterministic", action="store_true", default=True)
-    group.add_argument("--stochastic", dest="deterministic", action="store_false")
-    evaluate.add_argument("--success-rule", choices=("held", "any", "final"), default=None)
-    evaluate.add_argument("--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE")
+    group.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="deterministic actions",
+    )
+    group.add_argument(
+        "--stochastic", dest="deterministic", action="store_false", help="sampled actions"
+    )
+    evaluate.add_argument(
+        "--success-rule",
+        choices=("held", "any", "final"),
+        default=None,
+        help="the rule is_success reports; none: the run's",
+    )
+    evaluate.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="override game options of the run",
+    )
     evaluate.add_argument(
         "-o",
         "--output",
         default=None,
-        help="folder for evaluation.csv/.json (default: the run folder)",
+        help="folder for evaluation.csv/.json; none: the run folder",
     )
 
-    demo = sub.add_parser("demo", help="a short curriculum on cooperative navigation")
-    demo.add_argument("-f", "--log-folder", default="logs")
-    demo.add_argument("-n", "--n-timesteps", type=int, default=None)
+    demo = _verb(sub, "demo", "a short curriculum on cooperative navigation", f"{PROG} demo")
+    demo.add_argument("-f", "--log-folder", default="logs", help="where the run goes")
+    demo.add_argument(
+        "-n", "--n-timesteps", type=int, default=None, help="agent-steps; none: 1,500,000"
+    )
 
-    sweep = sub.add_parser("sweep", help="run a grid of baseline and curriculum runs on Ray")
+    sweep = _verb(
+        sub,
+        "sweep",
+        "run a grid of baseline, curriculum and domain-randomisation runs on Ray",
+        f"{PROG} sweep zoo_configs/sweeps/smoke.yml -f sweeps/smoke --max-concurrent 2",
+    )
     sweep.add_argument("sweep_file", metavar="SWEEP.yml", help="e.g. zoo_configs/sweeps/smoke.yml")
     sweep.add_argument("-f", "--folder", required=True, metavar="DIR", help="results and runs")
-    sweep.add_argument("--address", default=None, help="join this Ray cluster (default: local)")
-    sweep.add_argument("--max-concurrent", type=int, default=None, metavar="N")
+    sweep.add_argument("--address", default=None, help="join this Ray cluster; none: local")
+    sweep.add_argument(
+        "--max-concurrent", type=int, default=None, metavar="N", help="runs at once; none: CPUs"
+    )
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and their state")
 
-    report = sub.add_parser("report", help="tables and plots from a sweep folder")
+    report = _verb(
+        sub,
+        "report",
+        "tables and plots from a sweep folder",
+        f"{PROG} report sweeps/smoke -o sweeps/smoke/report",
+    )
     report.add_argument("folder", metavar="DIR", help="a sweep folder (sweep -f DIR)")
-    report.add_argument("-o", "--output", required=True, metavar="OUT")
+    report.add_argument("-o", "--output", required=True, metavar="OUT", help="report folder")
 
-    enjoy = sub.add_parser(
+    enjoy = _verb(
+        sub,
         "enjoy",
-        help="watch a trained policy play under noise (GIF/MP4, or per-episode success)",
-        description="Example: sb3-robust-cl enjoy logs/ppo/simple_spread_v3_1 --noise obs=0.3 "
-        "--gif obs03.gif --compare logs/ppo/simple_spread_v3_2",
+        "watch a trained policy play under noise (GIF/MP4, or per-episode success)",
+        f"{PROG} enjoy logs/ppo/simple_spread_v3_1 --noise obs=0.3 --gif obs03.gif "
+        "--compare logs/ppo/simple_spread_v3_2",
     )
     enjoy.add_argument("model", metavar="MODEL_OR_RUN", help="a run folder or a .zip inside one")
     enjoy.add_argument("--noise", nargs="*", default=[], metavar="KIND=LEVEL", help="e.g. obs=0.3")
-    enjoy.add_argument("--n-episodes", type=int, default=3, help="episodes to play (default 3)")
+    enjoy.add_argument("--n-episodes", type=int, default=3, help="episodes to play")
     enjoy.add_argument("--seed", type=int, default=0, help="seed of the layouts and the noise")
     output = enjoy.add_mutually_exclusive_group()
     output.add_argument("--gif", default=None, metavar="OUT.gif", help="write a GIF")
     output.add_argument(
         "--mp4", default=None, metavar="OUT.mp4", help="write an MP4 (imageio-ffmpeg)"
     )
-    enjoy.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    enjoy.add_argument("--fps", type=int, default=10, help="frames per second")
     enjoy.add_argument(
         "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
     )
+
+    _verb(sub, "list", "the games, the noise kinds and the zoo entries", f"{PROG} list")
     return parser
+
+
+def _run_list(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.config import default_config_path, read_yaml_mapping
+    from sb3_robust_cl.games import GAMES
+    from sb3_robust_cl.sweep import DEFAULT_STEPS
+
+    print("games (id: paper name, aliases; agents):")
+    for spec in GAMES.values():
+        engine = spec.engine(1, 1)
+        roles = ", ".join(engine.agent_names)
+        print(f"  {spec.id}: {spec.paper_name}, aliases {', '.join(spec.aliases)}; {roles}")
+    print("noise kinds (curriculum step; acts at evaluation):")
+    for kind, step in DEFAULT_STEPS.items():
+        acts = "no (training only)" if kind == "reward" else "yes"
+        print(f"  {kind}: step {step:g}; {acts}")
+    folder = default_config_path("ppo").parent
+    print(f"zoo entries ({folder}):")
+    for path in sorted(folder.glob("*.yml")):
+        entries = read_yaml_mapping(path, "config file")
+        print(f"  {path.name}: {', '.join(map(str, entries))}")
+    print(f"sweep files: {', '.join(p.name for p in sorted((folder / 'sweeps').glob('*.yml')))}")
+    return 0
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -415,6 +517,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "sweep": _run_sweep,
             "report": _run_report,
             "enjoy": _run_enjoy,
+            "list": _run_list,
         }[args.command]
         return handler(args)
     except CliError as error:

@@ -1,0 +1,47 @@
+"""A CLI that explains itself: defaults and an example in every verb's help, --version, list."""
+
+import argparse
+
+import pytest
+
+import sb3_robust_cl
+from sb3_robust_cl.cli import build_parser, main
+
+VERBS = ["train", "evaluate", "demo", "sweep", "report", "enjoy", "list"]
+
+
+@pytest.mark.parametrize("verb", VERBS)
+def test_every_verb_help_has_defaults_and_an_example(verb, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([verb, "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "example:" in text and f"sb3-robust-cl {verb}" in text
+    if verb != "list":  # list has no flags of its own
+        assert "(default:" in text
+
+
+def test_every_flag_says_what_it_does():
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert sorted(sub.choices) == sorted(VERBS)
+    for verb, verb_parser in sub.choices.items():
+        for action in verb_parser._actions:
+            assert action.help, f"{verb} {action.option_strings or action.dest} has no help"
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == f"sb3-robust-cl {sb3_robust_cl.__version__}"
+
+
+def test_list_shows_games_kinds_and_entries(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for game in sb3_robust_cl.GAMES:
+        assert game in out
+    assert "Cooperative Navigation, aliases cooperative_navigation, cn" in out
+    assert "adversary_0, agent_0" in out
+    assert "reward: step 1; no (training only)" in out and "obs: step 0.05; yes" in out
+    assert "ppo.yml: simple_spread_v3, simple_push_v3, simple_adversary_v3" in out
