@@ -18,7 +18,6 @@ Then ``VecMonitor`` (noise-free episode returns) -> action, observation and rewa
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -36,6 +35,7 @@ from sb3_robust_cl.games.render import WorldRenderer
 from sb3_robust_cl.games.shared_vec_env import SharedPolicyVecEnv
 from sb3_robust_cl.games.specs import GameSpec, get_game
 from sb3_robust_cl.games.success import EpisodeSuccess, check_success_rule
+from sb3_robust_cl.noise import check_std
 from sb3_robust_cl.wrappers import NOISE_KINDS, NOISE_WRAPPERS
 
 __all__ = ["BACKENDS", "make_vec_env", "noise_agent_mask", "parse_noise"]
@@ -48,16 +48,6 @@ _STACK_ORDER = ("action", "obs", "reward")
 
 
 Level = float | tuple[float, float]
-
-
-def _level(kind: str, value: Any) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"noise level for {kind!r} must be a number >= 0, got {value!r}") from None
-    if not math.isfinite(number) or number < 0:
-        raise ValueError(f"noise level for {kind!r} must be a finite number >= 0, got {value!r}")
-    return number
 
 
 def parse_noise(noise: Mapping[str, Any] | None) -> dict[str, Level]:
@@ -75,12 +65,15 @@ def parse_noise(noise: Mapping[str, Any] | None) -> dict[str, Level]:
                 raise ValueError(
                     f"a noise range for {kind!r} must be [low, high], got {list(std)!r}"
                 )
-            low, high = _level(kind, std[0]), _level(kind, std[1])
+            low, high = (
+                check_std(std[0], f"noise.{kind} low"),
+                check_std(std[1], f"noise.{kind} high"),
+            )
             if low > high:
                 raise ValueError(f"noise range for {kind!r} needs low <= high, got {list(std)!r}")
             levels[kind] = (low, high)
         else:
-            levels[kind] = _level(kind, std)
+            levels[kind] = check_std(std, f"noise.{kind}")
     return levels
 
 
