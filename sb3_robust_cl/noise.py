@@ -1,4 +1,4 @@
-"""Truncated-normal noise, the uncertainty model of the paper (SPEC section 1).
+"""Truncated-normal noise, the uncertainty model of the paper (Agrawal et al. 2023).
 
 A sample that falls outside ``truncate`` standard deviations is redrawn, not clipped, so the
 noise has the shape of a truncated normal (std ``0.8796 * sigma`` at 2 sigma) and no mass

@@ -33,7 +33,7 @@ __all__ = ["PAPER", "bootstrap_ci", "iqm", "write_report"]
 
 KINDS = ("obs", "action", "reward")
 KIND_NAMES = {"obs": "observation mu", "action": "action nu", "reward": "reward epsilon"}
-#: Highest level mastered in the paper (SPEC.md section 5): (baseline, lookahead CL).
+#: Highest level mastered in the paper (Agrawal et al. 2023, Table 1): (baseline, lookahead CL).
 PAPER = {
     ("simple_spread_v3", "reward"): (9, 47),
     ("simple_spread_v3", "obs"): (0.5, 1.1),

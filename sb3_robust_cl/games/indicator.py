@@ -1,8 +1,9 @@
 """One observation space for every agent: zero-padding plus a one-hot indicator.
 
 SuperSuit's ``pad_observations_v0`` and ``agent_indicator_v0`` do the same, but each converts
-the parallel game to AEC and back, which more than halves the stepping speed here (SPEC
-section 7). This wrapper stays parallel and costs one ``np.concatenate`` per agent.
+the parallel game to AEC and back, which slowed simple_spread stepping from ~3.6k to ~2.1k
+env-steps/s in one measurement here. This wrapper stays parallel and costs one
+``np.concatenate`` per agent; the batched engine uses the same :class:`ObservationLayout`.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ PettingZoo parallel game (mpe2's, or a user's own).
 
 SuperSuit (``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) does the vectorising;
 :class:`~sb3_robust_cl.games.shared_vec_env.SharedPolicyVecEnv` adds what SB3 needs and
-SuperSuit lacks (seeding, time limits, one-hot actions: SPEC section 7);
+SuperSuit lacks (seeding, time limits, one-hot actions);
 ``get_attr``/``set_attr``/``env_method`` reach the game copy that holds each agent.
 """
 

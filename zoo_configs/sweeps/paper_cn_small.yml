@@ -1,7 +1,7 @@
-# The paper's cooperative-navigation comparison (SPEC.md section 5) cut to what the 2-core
+# The paper's cooperative-navigation comparison (its Table 1) cut to what the 2-core
 # machine runs in under two hours: the reduced game of `make demo` (2 agents, 2 landmarks,
 # 50-step episodes; PPO masters it noise-free in ~600k agent-steps, docs/learning.md), each
-# kind of noise alone, 3 seeds, the same budget for baseline and curriculum (SPEC.md section 4),
+# kind of noise alone, 3 seeds, the same budget for baseline and curriculum,
 # baseline levels around where it stopped mastering at 1.5M (docs/curriculum_results.md).
 # What it measured, beside the paper: docs/results.md.
 # The paper's own grid (3 agents, 100 steps, 8-9 levels per kind, pairs): paper_cn.yml (~23 h here).
