@@ -518,3 +518,57 @@ def test_train_on_spends_the_whole_budget_at_the_mastered_levels(train_on):
         assert set(train_holder.seen[done_at + 1 :]) == {0.1}
     else:
         assert model.num_timesteps < budget / 4
+
+
+def test_with_the_plugins_real_envs_and_default_evaluator():
+    """No scripted evaluator: the plugin's VecEnvs (noise wrappers under VecNormalize, the
+    evaluation env with the training env's chain shape) and the callback's own
+    evaluate_success_rate, reading info["is_success"] of whole game episodes."""
+    import sb3_robust_cl
+
+    def make(seed, training):
+        venv = sb3_robust_cl.make_vec_env(
+            "simple_spread_v3", 2, seed=seed, N=1, max_cycles=8, success_rule="any"
+        )
+        return VecNormalize(venv, training=training, norm_reward=training)
+
+    class SeesStatistics(VecEnvWrapper):
+        """Records, at each evaluation's reset, whether the training statistics were synced."""
+
+        synced: list[bool] = []
+
+        def reset(self):
+            self.synced.append(bool(np.array_equal(self.venv.obs_rms.mean, env.obs_rms.mean)))
+            return self.venv.reset()
+
+        def step_wait(self):
+            return self.venv.step_wait()
+
+    env = make(0, True)
+    eval_env = SeesStatistics(make(1, False))
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1, "limit": 0.3}},
+        threshold=0.01,
+        eval_freq=16,
+        n_eval_episodes=10,
+        patience=1,
+        deterministic=False,
+    )
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=16,
+        batch_size=32,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs=dict(net_arch=[8]),
+    )
+    model.learn(400, callback=callback)
+    assert callback.n_evaluations > 0 and callback.history
+    # the eval env ran at the curriculum's levels and with the training statistics
+    (holder,) = find_level_holders(eval_env, "obs")
+    assert holder.std == callback.levels["obs"]
+    assert eval_env.synced and all(eval_env.synced)  # every evaluation saw the training's
+    successes = [e["success"] for e in callback.history if e["success"] is not None]
+    assert all(s in {k / 10 for k in range(11)} for s in successes)  # whole episodes of 10

@@ -1,7 +1,6 @@
 """`report`: the paper's tables and PNG plots from the smoke sweep's results."""
 
 import math
-import re
 import shutil
 from pathlib import Path
 
@@ -40,16 +39,36 @@ def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
     assert "### reward epsilon" in text
     assert "| reward level | baseline | curriculum |" in text
     reward_table = text.split("### reward epsilon")[1].split("###")[0]
-    assert "yes" in reward_table or "no" in reward_table  # reward: converged yes/no
     # the one noise-free baseline run (obs0) is level 0 of the reward table too
     zero = [line for line in reward_table.splitlines() if line.startswith("| 0 |")]
     assert len(zero) == 1, reward_table
-    # converged yes/no with the noise-free success it rests on
-    assert re.fullmatch(
-        r"(\*\*)?(yes|no): \d\.\d\d \+- \d\.\d\d(\*\*)?", zero[0].split("|")[2].strip()
+    # converged yes/no with the noise-free success it rests on, exactly
+    frame = load_results(smoke_results).set_index("run_id")
+    noise_free = frame.loc["simple_spread_v3-baseline-obs0-seed0"]
+    p = noise_free["evaluations"][0]["success_mean"]
+    verdict = "yes" if p > 0.02 else "no"
+    assert (
+        zero[0].split("|")[2].strip().strip("*")
+        == f"{verdict}: {p:.2f} +- {math.sqrt(p * (1 - p)):.2f}"
     )
-    assert " +- " in text.split("### observation mu")[1].split("###")[0]
-    assert "**" in text  # the highest mastered level per method is bold
+    # the obs table bolds exactly the baseline's highest level above the threshold
+    obs_table = text.split("### observation mu")[1].split("###")[0]
+    cells = {
+        line.split("|")[1].strip(): line.split("|")[2].strip()
+        for line in obs_table.splitlines()
+        if line.startswith("| 0")
+    }
+    success = {
+        "0": p,
+        "0.2": frame.loc["simple_spread_v3-baseline-obs0.2-seed0"]["evaluations"][0][
+            "success_mean"
+        ],
+    }
+    mastered = [level for level, q in success.items() if q > 0.02]
+    for level, q in success.items():
+        bold = bool(mastered) and level == max(mastered, key=float)
+        expected = f"{q:.2f} +- {math.sqrt(q * (1 - q)):.2f}"
+        assert cells[level] == (f"**{expected}**" if bold else expected), (level, cells)
     assert "Paper (MADDPG-family learner): baseline 0.5, lookahead CL 1.1." in text
     # two kinds, the (obs, action) grid, bar plot table with CIs over seeds
     assert "#### observation mu + action nu" in text
@@ -117,8 +136,21 @@ def test_bootstrap_and_aggregates_are_seeded_and_exact():
     values = [0.5, 0.6, 0.9, 1.1, 0.7]
     low, high = bootstrap_ci(values)
     assert (low, high) == bootstrap_ci(values)  # seeded Generator
-    assert low <= point_estimate(values) <= high
-    assert min(values) <= low and high <= max(values)
+    # a reference percentile bootstrap written out here: resample, IQM each, 2.5/97.5%
+    resamples = np.random.default_rng(0).choice(values, size=(2000, 5), replace=True)
+    middle = np.sort(resamples, axis=1)[:, 1:4]  # 5 values: IQM drops one at each end
+    reference = np.quantile(middle.mean(axis=1), [0.025, 0.975])
+    assert (low, high) == pytest.approx(tuple(reference), abs=1e-12)
+    assert low < point_estimate(values) < high and low > min(values) and high < max(values)
+    # and agrees with scipy's percentile bootstrap of the mean on a larger sample
+    from scipy import stats
+
+    sample = np.random.default_rng(1).normal(0.6, 0.2, 40)
+    ours = bootstrap_ci(sample, np.mean, n_boot=20000)
+    theirs = stats.bootstrap(
+        (sample,), np.mean, n_resamples=20000, method="percentile", random_state=2
+    ).confidence_interval
+    assert ours == pytest.approx((theirs.low, theirs.high), abs=0.01)
     assert bootstrap_ci([0.4]) == (0.4, 0.4)
     assert all(math.isnan(v) for v in bootstrap_ci([]))
     p, sd, n = pooled(
