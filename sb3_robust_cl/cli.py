@@ -277,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     enjoy.add_argument("--fps", type=int, default=10, help="frames per second")
     enjoy.add_argument(
+        "--every", type=int, default=1, help="draw one step in EVERY (smaller files)"
+    )
+    enjoy.add_argument(
         "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
     )
 
@@ -478,8 +481,8 @@ def _run_enjoy(args: argparse.Namespace) -> int:
 
     if args.n_episodes < 1:
         raise CliError(f"--n-episodes must be >= 1, got {args.n_episodes}")
-    if args.fps < 1:
-        raise CliError(f"--fps must be >= 1, got {args.fps}")
+    if args.fps < 1 or args.every < 1:
+        raise CliError(f"--fps and --every must be >= 1, got {args.fps} and {args.every}")
     out = args.gif or args.mp4
     if out is not None and not Path(out).parent.is_dir():
         raise CliError(f"no folder {str(Path(out).parent)!r} for {out!r}: create it first")
@@ -501,6 +504,7 @@ def _run_enjoy(args: argparse.Namespace) -> int:
             config.env,
             noise,
             hold_steps=int(config.env_kwargs.get("hold_steps", 10)),
+            every=args.every,
         )
         print(f"written: {write_video(frames, out, args.fps)} ({len(frames)} frames)")
     return 0

@@ -54,8 +54,11 @@ def load_policy(model: str | Path) -> Policy:
     algo, env = saved.pop("algo"), saved.pop("env")
     config = build_config(algo, env, saved)
     stats = vecnormalize_stats_path(zip_path, run_dir, env)
+    # a sweep's run folder is runs/<run_id>/<algo>/<env>_1: the run id says which it is
+    in_sweep = run_dir.parent.parent.parent.name == "runs"
+    name = run_dir.parent.parent.name if in_sweep else f"{run_dir.name}/{zip_path.stem}"
     return Policy(
-        name=f"{run_dir.name}/{zip_path.stem}",
+        name=name,
         model=config.algo_class.load(zip_path, device="cpu"),
         config=config,
         stats_path=stats if stats.is_file() else None,
@@ -156,20 +159,25 @@ def render_frames(
     noise: Mapping[str, float],
     *,
     hold_steps: int = 10,
+    every: int = 1,
+    dpi: int = 80,
 ) -> list[np.ndarray]:
-    """One RGB frame per step: the policies' panels side by side, each with its caption."""
+    """One RGB frame per ``every`` steps (and each episode's last): the policies' panels side
+    by side, each with its caption."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     levels = ", ".join(f"{k} {v:g}" for k, v in noise.items() if k != "reward") or "no noise"
-    fig, axes = plt.subplots(1, len(runs), figsize=(3.6 * len(runs), 3.9), squeeze=False)
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.6 * len(runs), 3.9), squeeze=False, dpi=dpi)
     frames: list[np.ndarray] = []
     n_episodes = min(len(episodes) for _, episodes in runs)
     for e in range(n_episodes):
         length = min(len(episodes[e].states) for _, episodes in runs)
         for t in range(length):
+            if t % every and t != length - 1:
+                continue
             for ax, (name, episodes) in zip(axes[0], runs):
                 episode = episodes[e]
                 held = 0
