@@ -276,11 +276,12 @@ class _Report:
     def write(self) -> Path:
         name = self._sweep_name()
         frame, ok = self.all, self.ok
+        n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
         self.lines += [
             f"# Sweep report: {name}",
             "",
-            f"Results: `{self.root}`. Runs: {len(frame)} ({len(ok)} ok, "
-            f"{len(frame) - len(ok)} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
+            f"Results: `{self.root}`. Runs: {len(frame)} ({n_ok} ok, "
+            f"{len(frame) - n_ok} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
             f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
             f"{_duration(frame['wall_seconds'].sum())} (summed over runs).",
             "",

@@ -222,10 +222,16 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
             evals=[("mastered", 0.2, 0.85), ("grid", 0.0, 0.99), ("grid", 0.2, 0.85)],
         ),
     ]
+    rows.append(_row("pre-s0", "pretrain", 0, levels={}, evals=[("fixed", 0.0, 0.958)]))
     for row in rows:
         store.write_row(row)
     store.rebuild_csv()
     text = write_report(tmp_path, tmp_path / "out").read_text()
+    assert "Runs: 7 (7 ok, 0 failed)" in text  # the shared model is a run, not a table cell
+    assert (
+        "one shared\nnoise-free model" in text.replace("shared noise-free", "shared\nnoise-free")
+        or "noise-free model trained for that seed; its final success: seed 0 0.958" in text
+    )
     table = text.split("### observation mu")[1].split("###")[0]
     cells = {
         line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:4]]
