@@ -137,54 +137,23 @@ def read_zip_data(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ValueError(f"{str(path)!r} is not a readable model zip ({error})") from None
 
 
-def load_weights(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The state dicts of an SB3 zip (``policy``, ``policy.optimizer``, ...), each read with
-    ``torch.load(weights_only=True)``: tensors and plain containers only, no code.
-
-    The result goes to ``model.set_parameters(...)``.
-
-    :raises ValueError: when the zip is unreadable or a member holds anything but weights.
-    """
+def _read_pth_members(path: str | os.PathLike[str], skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Every ``.pth`` member of an SB3 zip (but the stems in ``skip``), by stem, each read with
+    ``torch.load(weights_only=True)``; one ``ValueError`` line for anything else."""
     import pickle
 
     import torch
 
-    params: dict[str, Any] = {}
+    members: dict[str, Any] = {}
     try:
         with zipfile.ZipFile(path) as archive:
             for name in archive.namelist():
                 stem, suffix = os.path.splitext(name)
-                if suffix != ".pth" or stem in ("pytorch_variables", "tensors"):
+                if suffix != ".pth" or stem in skip:
                     continue
-                params[stem] = torch.load(
+                members[stem] = torch.load(
                     io.BytesIO(archive.read(name)), map_location="cpu", weights_only=True
                 )
-    except zipfile.BadZipFile as error:
-        raise ValueError(f"{str(path)!r} is not a readable model zip ({error})") from None
-    except pickle.UnpicklingError as error:
-        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise ValueError(
-            f"{str(path)!r} holds more than weights ({first}); refused: loading it could run code"
-        ) from None
-    if not params:
-        raise ValueError(f"{str(path)!r} has no weights (no .pth member)")
-    return params
-
-
-def check_weights_only(path: str | os.PathLike[str]) -> None:
-    """Read every ``.pth`` member of an SB3 zip with ``weights_only=True`` (pytorch variables
-    included); raise ``ValueError`` if one holds anything else."""
-    import pickle
-
-    import torch
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            for name in archive.namelist():
-                if name.endswith(".pth"):
-                    torch.load(
-                        io.BytesIO(archive.read(name)), map_location="cpu", weights_only=True
-                    )
     except zipfile.BadZipFile as error:
         raise ValueError(f"{str(path)!r} is not a readable model zip ({error})") from None
     except pickle.UnpicklingError as error:
@@ -193,6 +162,27 @@ def check_weights_only(path: str | os.PathLike[str]) -> None:
             f"{str(path)!r}: a .pth member holds more than weights ({first}); "
             "refused: loading it could run code"
         ) from None
+    return members
+
+
+def load_weights(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The state dicts of an SB3 zip (``policy``, ``policy.optimizer``, ...), each read with
+    ``torch.load(weights_only=True)``: tensors and plain containers only, no code.
+
+    The result goes to ``model.set_parameters(...)``.
+
+    :raises ValueError: when the zip is unreadable or a member holds anything but weights.
+    """
+    params = _read_pth_members(path, skip=("pytorch_variables", "tensors"))
+    if not params:
+        raise ValueError(f"{str(path)!r} has no weights (no .pth member)")
+    return params
+
+
+def check_weights_only(path: str | os.PathLike[str]) -> None:
+    """Read every ``.pth`` member of an SB3 zip with ``weights_only=True`` (pytorch variables
+    included); raise ``ValueError`` if one holds anything else."""
+    _read_pth_members(path)
 
 
 # --------------------------------------------------------------------------- VecNormalize
