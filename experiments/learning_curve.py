@@ -26,8 +26,10 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_cl_callbacks.persist import save_model, save_vecnormalize
 from sb3_robust_cl.config import load_config
 from sb3_robust_cl.games.success import spread_covered
+from sb3_robust_cl.models import load_model, load_statistics
 from sb3_robust_cl.results import atomic_write_text
 from sb3_robust_cl.train import build_env
 
@@ -86,10 +88,10 @@ class Checkpoints(BaseCallback):
         rate = (self.num_timesteps - self.last_steps) / max(now - self.last_time, 1e-9)
         ckpt = self.out / "checkpoints" / f"{self.num_timesteps}"
         ckpt.mkdir(parents=True, exist_ok=True)
-        self.model.save(ckpt / "model.zip")
+        save_model(self.model, ckpt / "model.zip")
         env = self.model.get_env()
         if isinstance(env, VecNormalize):
-            env.save(str(ckpt / "vecnormalize.pkl"))
+            save_vecnormalize(env, ckpt / "vecnormalize.npz")
         self.k += 1
         seed = 1_000_000 + 1000 * self.args.seed + self.k
         row = {
@@ -106,6 +108,18 @@ class Checkpoints(BaseCallback):
         return True
 
 
+def load_checkpoint(config, ckpt: Path, args):
+    """A checkpoint's model and its training env, loaded without unpickling anything (the
+    ``.pkl`` statistics of this script's earlier versions only with ``--trust-pickle``)."""
+    env = build_env(config, seed=args.seed)
+    if isinstance(env, VecNormalize):
+        load_statistics(env, ckpt / "vecnormalize.npz", trust_pickle=args.trust_pickle)
+    model = load_model(
+        config, ckpt / "model.zip", env=env, attach=True, trust_pickle=args.trust_pickle
+    )
+    return model, env
+
+
 def reevaluate(args, config, out: Path) -> None:
     """Evaluate every checkpoint of ``out`` again into ``curve_reevaluated.jsonl``."""
     rows = {
@@ -113,10 +127,7 @@ def reevaluate(args, config, out: Path) -> None:
     }
     lines = []
     for k, ckpt in enumerate(sorted((out / "checkpoints").iterdir(), key=lambda p: int(p.name))):
-        env = build_env(config, seed=args.seed)
-        if (ckpt / "vecnormalize.pkl").exists():
-            env = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), env.venv)
-        model = config.algo_class.load(ckpt / "model.zip", env=env, device="cpu")
+        model, env = load_checkpoint(config, ckpt, args)
         seed = 1_000_000 + 1000 * args.seed + k + 1
         row = {**rows.get(int(ckpt.name), {"timesteps": int(ckpt.name)})}
         row.update(evaluate(model, config, args.episodes, seed, env))
@@ -143,6 +154,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", required=True)
     parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="read checkpoints of this script's earlier versions, which need unpickling",
+    )
+    parser.add_argument(
         "--reevaluate",
         action="store_true",
         help="evaluate the saved checkpoints again, no training",
@@ -162,20 +178,18 @@ def main() -> None:
         reevaluate(args, config, out)
         return
     out.mkdir(parents=True, exist_ok=True)
-    env = build_env(config, seed=args.seed)
     latest = out / "latest.txt"
     args.resume_at, args.wall_before = 0, 0.0
     if latest.exists():
         ckpt = Path(latest.read_text().strip())
-        if (ckpt / "vecnormalize.pkl").exists():
-            env = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), env.venv)
-        model = config.algo_class.load(ckpt / "model.zip", env=env, device="cpu")
+        model, env = load_checkpoint(config, ckpt, args)
         args.resume_at = model.num_timesteps
         rows = [json.loads(line) for line in (out / "curve.jsonl").read_text().splitlines()]
         args.wall_before = rows[-1]["wall_s"] if rows else 0.0
         env.seed(args.seed + args.resume_at)
         print(f"resuming from {ckpt} at {args.resume_at}", flush=True)
     else:
+        env = build_env(config, seed=args.seed)
         model = config.algo_class(
             config.policy, env, seed=args.seed, verbose=0, device="cpu", **config.algo_kwargs
         )
