@@ -33,7 +33,7 @@ from sb3_robust_cl.games.parallel_mpe import DirectParallelMPE
 from sb3_robust_cl.games.pettingzoo_vec_env import MultiAgentVecEnv
 from sb3_robust_cl.games.render import WorldRenderer
 from sb3_robust_cl.games.shared_vec_env import SharedPolicyVecEnv
-from sb3_robust_cl.games.specs import GameSpec, get_game
+from sb3_robust_cl.games.specs import GameSpec, get_game, is_adversary
 from sb3_robust_cl.games.success import EpisodeSuccess, check_success_rule
 from sb3_robust_cl.noise import check_std
 from sb3_robust_cl.wrappers import NOISE_KINDS, NOISE_WRAPPERS
@@ -168,10 +168,6 @@ def _pettingzoo_vec_env(
     )
 
 
-def _is_adversary(agent_name: str) -> bool:
-    return agent_name.startswith("adversary")
-
-
 def noise_agent_mask(
     spec: GameSpec | None,
     agent_names: Sequence[str],
@@ -191,9 +187,9 @@ def noise_agent_mask(
         if choice == "all":
             return np.ones(len(names), dtype=bool)
         if choice == "good":
-            return np.array([not _is_adversary(n) for n in names])
+            return np.array([not is_adversary(n) for n in names])
         if choice == "adversary":
-            return np.array([_is_adversary(n) for n in names])
+            return np.array([is_adversary(n) for n in names])
         noise_agents = [noise_agents]
     unknown = sorted(set(noise_agents) - set(names))
     if unknown:

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
+from sb3_robust_cl.games.specs import is_adversary
+
 __all__ = ["EpisodeStats", "evaluate_games", "good_agent_rows"]
 
 
@@ -55,7 +57,7 @@ def good_agent_rows(venv: VecEnv) -> np.ndarray:
     names = getattr(venv, "agent_names", None)
     if names is None:
         return np.ones(venv.num_envs, dtype=bool)
-    return np.array([not str(n).startswith("adversary") for n in names])
+    return np.array([not is_adversary(n) for n in names])
 
 
 def evaluate_games(

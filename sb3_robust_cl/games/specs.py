@@ -17,7 +17,12 @@ from typing import Any
 from sb3_robust_cl.games.engine import ENGINES, BatchedMPE
 from sb3_robust_cl.games.success import GoalFn, good_agent_at_goal, spread_occupied
 
-__all__ = ["GAMES", "GameSpec", "get_game", "resolve_game"]
+__all__ = ["GAMES", "GameSpec", "get_game", "is_adversary", "resolve_game"]
+
+
+def is_adversary(agent_name: str) -> bool:
+    """mpe2 names the adversaries ``adversary_<i>``; every other agent plays the good side."""
+    return str(agent_name).startswith("adversary")
 
 
 @dataclass(frozen=True)
@@ -41,7 +46,7 @@ class GameSpec:
         return importlib.import_module(self.module).raw_env
 
     def is_adversary(self, agent_name: str) -> bool:
-        return agent_name.startswith("adversary")
+        return is_adversary(agent_name)
 
 
 GAMES: dict[str, GameSpec] = {
