@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 import supersuit as ss
 from gymnasium import spaces
-from pettingzoo.utils.wrappers import BaseParallelWrapper
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_robust_cl.games.batched_vec_env import BatchedMPEVecEnv
@@ -34,7 +33,7 @@ from sb3_robust_cl.games.pettingzoo_vec_env import MultiAgentVecEnv
 from sb3_robust_cl.games.render import WorldRenderer
 from sb3_robust_cl.games.shared_vec_env import SharedPolicyVecEnv
 from sb3_robust_cl.games.specs import GameSpec, get_game, is_adversary
-from sb3_robust_cl.games.success import EpisodeSuccess, check_success_rule
+from sb3_robust_cl.games.success import EpisodeSuccess, TrueReward, check_success_rule
 from sb3_robust_cl.noise import check_std
 from sb3_robust_cl.wrappers import NOISE_KINDS, NOISE_WRAPPERS
 
@@ -334,17 +333,6 @@ def make_vec_env(
     return venv
 
 
-class _TrueReward(BaseParallelWrapper):
-    """A user's game: ``true_reward`` in every info (its own infos pass through)."""
-
-    def step(self, actions: dict) -> Any:
-        obs, rewards, terms, truncs, infos = self.env.step(actions)
-        infos = {agent: dict(infos.get(agent, {})) for agent in rewards}
-        for agent, reward in rewards.items():
-            infos[agent]["true_reward"] = float(reward)
-        return obs, rewards, terms, truncs, infos
-
-
 def _user_game(env_fn: Callable[[], Any]) -> Any:
     par = env_fn()
     if not hasattr(par, "possible_agents") or not hasattr(par, "step"):
@@ -352,4 +340,4 @@ def _user_game(env_fn: Callable[[], Any]) -> Any:
             f"the game factory returned {type(par).__name__}, not a PettingZoo ParallelEnv; "
             "for an AEC game, convert it with pettingzoo.utils.conversions.aec_to_parallel"
         )
-    return _TrueReward(par)
+    return TrueReward(par)

@@ -30,6 +30,7 @@ __all__ = [
     "SUCCESS_RULES",
     "EpisodeSuccess",
     "SuccessTracker",
+    "TrueReward",
     "check_success_rule",
     "good_agent_at_goal",
     "spread_covered",
@@ -131,7 +132,19 @@ class SuccessTracker:
         return verdicts
 
 
-class EpisodeSuccess(BaseParallelWrapper):
+class TrueReward(BaseParallelWrapper):
+    """Put ``true_reward`` (the game's own reward, before any reward noise) in every agent's
+    ``info``; the game's own infos pass through. Wraps any PettingZoo parallel game."""
+
+    def step(self, actions: dict) -> Any:
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        infos = {agent: dict(infos.get(agent, {})) for agent in rewards}
+        for agent, reward in rewards.items():
+            infos[agent]["true_reward"] = float(reward)
+        return obs, rewards, terms, truncs, infos
+
+
+class EpisodeSuccess(TrueReward):
     """Record whether the episode met the game's goal, by three rules (see module doc).
 
     :param env: a PettingZoo parallel MPE game.
@@ -160,11 +173,8 @@ class EpisodeSuccess(BaseParallelWrapper):
         return self.env.reset(seed=seed, options=options)
 
     def step(self, actions: dict) -> Any:
-        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        obs, rewards, terms, truncs, infos = super().step(actions)
         self._tracker.update(self._goal_met(world_state_of([self.env.unwrapped.world])))
-        infos = {agent: dict(infos.get(agent, {})) for agent in rewards}
-        for agent, reward in rewards.items():
-            infos[agent]["true_reward"] = float(reward)
         if all(terms[a] or truncs[a] for a in rewards):
             verdicts = self._tracker.verdicts(0)
             for agent in infos:
