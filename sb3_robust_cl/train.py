@@ -540,10 +540,6 @@ def _save_final(
         curriculum_callback.save_state()
 
 
-#: The name older code imports (the statistics of a model: :func:`statistics_path`).
-vecnormalize_stats_path = statistics_path
-
-
 def _start_from(
     model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str, trust_pickle: bool = False
 ) -> None:

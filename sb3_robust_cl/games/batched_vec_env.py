@@ -9,7 +9,6 @@ indicator included), rewards, ends, ``info["true_reward"]``, the success rules,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -109,17 +108,6 @@ class BatchedMPEVecEnv(SharedPolicyVecEnv):
             obs = self._observations()
         dones = np.repeat(terminated | truncated, self.n_agents)
         return obs, rewards.reshape(-1).astype(np.float32), dones, infos
-
-    def close(self) -> None:
-        if self.renderer is not None:
-            self.renderer.close()
-
-    def get_images(self, copies: Sequence[int] | None = None) -> Sequence[np.ndarray | None]:
-        if self.renderer is None:
-            return [None for _ in range(self.n_copies)]
-        state = self.world_state()
-        copies = range(self.n_copies) if copies is None else copies
-        return [self.renderer.draw(state, c) for c in copies]
 
     # every sub-env shares one engine: attributes and methods are the engine's
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:

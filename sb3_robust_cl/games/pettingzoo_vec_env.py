@@ -101,15 +101,10 @@ class MultiAgentVecEnv(SharedPolicyVecEnv):
 
     def close(self) -> None:
         self.concat_env.close()
-        if self.renderer is not None:
-            self.renderer.close()
+        super().close()
 
-    def get_images(self, copies: Sequence[int] | None = None) -> Sequence[np.ndarray | None]:
-        copies = range(self.n_copies) if copies is None else copies
-        if self.renderer is None:
-            return [self.games[c].render() for c in copies]
-        state = self.world_state()
-        return [self.renderer.draw(state, c) for c in copies]
+    def _images_without_renderer(self, copies: Sequence[int]) -> list[np.ndarray | None]:
+        return [self.games[c].render() for c in copies]  # a user's game draws itself
 
     def _targets(self, indices: VecEnvIndices) -> list[Any]:
         games = self.games

@@ -122,9 +122,23 @@ class SharedPolicyVecEnv(VecEnv):
         images = self.get_images(copies=[0])
         return images[0] if images else None
 
+    #: draws a copy's world from :meth:`world_state` (``games.render``); None draws nothing
+    renderer: Any = None
+
     def get_images(self, copies: Sequence[int] | None = None) -> Sequence[np.ndarray | None]:
         """One picture per game copy (not per sub-env: the agents of a copy share a world)."""
-        raise NotImplementedError
+        copies = range(self.n_copies) if copies is None else copies
+        if self.renderer is None:
+            return self._images_without_renderer(copies)
+        state = self.world_state()
+        return [self.renderer.draw(state, c) for c in copies]
+
+    def _images_without_renderer(self, copies: Sequence[int]) -> list[np.ndarray | None]:
+        return [None for _ in copies]
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
