@@ -945,22 +945,14 @@ def _warn_changed(store: ResultsStore, finished: Sequence[RunSpec], console: Any
         )
 
 
-def _next_ready(
-    queue: deque[RunSpec], pending: Mapping[Any, tuple[RunSpec, float]], store: ResultsStore
-) -> RunSpec | None:
-    """Take the first queued run that can start: one whose shared model has finished."""
-    running = {run.run_id for run, _ in pending.values()}
-    queued = {run.run_id for run in queue}
+def _next_ready(queue: deque[RunSpec], store: ResultsStore) -> RunSpec | None:
+    """Take the first queued run that can start: one whose shared model has finished (runs
+    whose shared model failed stay queued; the caller records them when nothing else runs)."""
     for run in list(queue):
-        if run.init_run is None:
+        row = None if run.init_run is None else store.read_row(run.init_run)
+        if run.init_run is None or (row is not None and row.get("status") == "ok"):
             queue.remove(run)
             return run
-        row = store.read_row(run.init_run)
-        if row is not None and row.get("status") == "ok":
-            queue.remove(run)
-            return run
-        if run.init_run not in running and run.init_run not in queued:
-            continue  # its shared model failed: left for the caller to record
     return None
 
 
@@ -995,7 +987,7 @@ def _run_on_ray(
         done = 0
         while queue or pending:
             while len(pending) < limit:
-                run = _next_ready(queue, pending, store)
+                run = _next_ready(queue, store)
                 if run is None:
                     break
                 pending[task.remote(run, str(root))] = (run, time.perf_counter())
