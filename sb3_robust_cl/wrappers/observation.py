@@ -62,8 +62,7 @@ class VecObservationNoise(VecNoiseWrapper):
         return noisy
 
     def reset(self) -> np.ndarray:
-        self.redraw_levels(np.arange(self.n_copies))
-        obs = self.venv.reset()
+        obs = super().reset()  # fresh levels for every copy under a range
         return self._perturb(obs) if self.active else obs
 
     def step_wait(self) -> VecEnvStepReturn:
