@@ -95,12 +95,20 @@ def timed_run(args: list[str], run: Path) -> float:
     return time.monotonic() - began
 
 
-def kill_during_training(args: list[str], run: Path, seconds: float) -> None:
-    """Start ``args`` as a process, wait for its first save (training has started), let it
-    train for ``seconds``, and kill -9 it while it still runs."""
+def kill_during_training(args: list[str], run: Path, fraction: float, seconds: float) -> None:
+    """Start ``args`` as a process, wait until its saved model holds ``fraction`` of the
+    budget (progress, not the clock: a loaded machine must not move the kill past the end),
+    let it train a seeded moment more (up to a tenth of the uninterrupted run's ``seconds``)
+    and kill -9 it while it still trains."""
     proc = start(*args)
-    wait_for(run / f"{ENV}.zip", proc)
-    time.sleep(seconds)
+    model = run / f"{ENV}.zip"
+    wait_for(model, proc)
+    deadline = time.monotonic() + 240
+    while saved_timesteps(model) < fraction * BUDGET:
+        assert proc.poll() is None, "the run ended before the kill: the moment came too late"
+        assert time.monotonic() < deadline, f"{model} never reached {fraction:.2f} of the budget"
+        time.sleep(0.02)
+    time.sleep(0.1 * fraction * seconds)
     assert proc.poll() is None, "the run ended before the kill: the moment came too late"
     kill_9(proc)
 
@@ -155,7 +163,7 @@ def test_kill_9_a_curriculum_at_seeded_moments_then_resume_loses_nothing(tmp_pat
     for i, fraction in enumerate(kill_moments(3)):
         logs = tmp_path / f"killed{i}"
         run = logs / "ppo" / f"{ENV}_1"
-        kill_during_training([*args, "-f", str(logs)], run, fraction * seconds)
+        kill_during_training([*args, "-f", str(logs)], run, fraction, seconds)
         assert_whole(run, temp_files_allowed=True)
         at_kill = history(run)
         state = json.loads((run / "curriculum" / "curriculum_state.json").read_text())
@@ -200,7 +208,7 @@ def test_kill_9_a_plain_run_at_seeded_moments_then_resume_loses_nothing(tmp_path
     for i, fraction in enumerate(kill_moments(2)):
         logs = tmp_path / f"killed{i}"
         run = logs / "ppo" / f"{ENV}_1"
-        kill_during_training([*args, "-f", str(logs)], run, fraction * seconds)
+        kill_during_training([*args, "-f", str(logs)], run, fraction, seconds)
         assert_whole(run, temp_files_allowed=True)
         saved = saved_timesteps(run / f"{ENV}.zip")
         assert saved < BUDGET
