@@ -232,7 +232,10 @@ class LookaheadCurriculumCallback(BaseCallback):
         masters on the first evaluation, as the paper does.
     :param train_on: when every kind has saturated, keep training at the mastered levels
         until ``learn``'s budget is spent (so a curriculum and a baseline use the same
-        agent-steps) instead of stopping.
+        agent-steps) instead of stopping. Evaluations go on every ``eval_freq`` at the
+        mastered levels; each that beats the threshold (and its confirmation) keeps the model
+        as the mastered one, and training ends with the last such model, so the masteries a
+        run declares hold in the model it returns.
     :param video_steps: with a number, every confirmed mastery (and passed probe) logs a video
         of one evaluation episode of that many steps at the newly mastered levels to
         TensorBoard (``curriculum/mastery_video``, SB3's ``Video``; frames from
@@ -331,6 +334,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         )
 
         self.n_evaluations = 0
+        self.n_held = 0  # evaluations while training on that held the mastered levels
         self.last_model_path: str | None = None
         self.latest_model_path: str | None = None
         self._mastered_params: dict[str, Any] | None = None
@@ -392,14 +396,24 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.save_state()
 
     def _on_step(self) -> bool:
-        if self.schedule.done:
-            return self.train_on
+        if self.schedule.done and not self.train_on:
+            return False
         # calls counted from num_timesteps: a resumed run keeps the uninterrupted run's grid
         calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
         if calls % self.eval_freq != 0:
             return True
+        if self.schedule.done:
+            self._evaluate_held()
+            return True
         self._evaluate_and_update()
         return self.train_on or not self.schedule.done
+
+    def _on_training_end(self) -> None:
+        """Training on ends with the last model that was confirmed at the mastered levels:
+        what a run returns is a model whose masteries hold, however the extra training went."""
+        if self.train_on and self.schedule.done and self.restore_mastered():
+            if self.verbose >= 1:
+                print(f"Curriculum: ended with the last model that held {self.schedule.mastered}")
 
     # ------------------------------------------------------------------ curriculum
     def _evaluate(self, n_episodes: int) -> float:
@@ -443,6 +457,33 @@ class LookaheadCurriculumCallback(BaseCallback):
             self._save_model(latest)
             self.latest_model_path = str(latest)
         self.save_state()  # last: the state names only files already on disk
+
+    def _evaluate_held(self) -> None:
+        """While training on after saturation: evaluate at the mastered levels, and keep the
+        model as the mastered one when it beats the threshold again (confirmed like a
+        mastery). The schedule's history is not touched: nothing new was mastered."""
+        schedule = self.schedule
+        if all(level is None for level in schedule.mastered.values()):
+            return  # nothing was mastered: nothing to hold
+        self._set_levels(schedule.levels, eval_only=True)
+        success = self._evaluate(self.n_eval_episodes)
+        self.n_evaluations += 1
+        held = success > schedule.threshold
+        if held and self.confirm_episodes is not None:
+            confirmation = self._evaluate(self.confirm_episodes)
+            self.logger.record("curriculum/confirmation_success", confirmation)
+            held = confirmation > schedule.threshold
+        if held:
+            self._keep_mastered()
+        self.n_held += int(held)
+        self.logger.record("curriculum/held", int(held))
+        self.logger.record("curriculum/held_count", self.n_held)
+        self._record(success)
+        if self.save_path is not None:
+            latest = self.save_path / LATEST_MODEL_FILE
+            self._save_model(latest)
+            self.latest_model_path = str(latest)
+        self.save_state()
 
     def _confirm(self) -> float:
         """The confirmation evaluation at the levels the schedule names (set on the eval env)."""
@@ -602,6 +643,7 @@ class LookaheadCurriculumCallback(BaseCallback):
             "schedule": self.schedule.to_dict(),
             "num_timesteps": int(self.num_timesteps),
             "n_evaluations": self.n_evaluations,
+            "n_held": self.n_held,
             "skip_ahead_jumps": self.schedule.skip_ahead_jumps,
             "last_model_path": self.last_model_path,
             "latest_model_path": self.latest_model_path,
@@ -636,6 +678,7 @@ class LookaheadCurriculumCallback(BaseCallback):
             )
         self.schedule = saved
         self.n_evaluations = int(state["n_evaluations"])
+        self.n_held = int(state.get("n_held", 0))
         self.last_model_path = state["last_model_path"]
         self.latest_model_path = state["latest_model_path"]
         self.resumed = True

@@ -525,6 +525,43 @@ def test_train_on_spends_the_whole_budget_at_the_mastered_levels(train_on):
         assert model.num_timesteps < budget / 4
 
 
+def test_training_on_ends_with_the_last_model_that_held_its_confirmation():
+    """After saturation the callback keeps evaluating at the mastered levels: a pass whose
+    confirmation fails keeps nothing, a confirmed pass keeps the model, later failures do not
+    replace it, and the run ends with that kept model, not the last one trained."""
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    before = ScriptedEval(eval_env, obs=0.1)
+    after = [1.0, 0.0, 1.0, 1.0] + [0.0] * 1000  # eval, failed confirm, eval, confirm, fails
+    seen: list[tuple[int, dict]] = []
+
+    def evaluate(model, venv, n_episodes, deterministic):
+        if not callback.done:
+            return before(model, venv, n_episodes, deterministic)
+        seen.append((n_episodes, copy.deepcopy(model.policy.state_dict())))
+        return after[len(seen) - 1]
+
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        patience=1,
+        confirm_episodes=7,
+        train_on=True,
+        evaluate_fn=evaluate,
+    )
+    model = make_model(PPO, env)
+    model.learn(30 * E, callback=callback)
+    assert callback.done and callback.mastered == {"obs": 0.1}
+    assert [n for n, _ in seen[:4]] == [100, 7, 100, 7]  # each pass is confirmed
+    assert len(seen) > 6 and all(n == 100 for n, _ in seen[4:])  # failures: no confirmation
+    assert callback.n_held == 1
+    kept, last = seen[3][1], seen[-1][1]
+    final = model.policy.state_dict()
+    assert all(torch.equal(final[k], kept[k]) for k in kept)
+    assert not all(torch.equal(last[k], kept[k]) for k in kept)  # training went on after it
+    assert model.num_timesteps >= 30 * E
+
+
 def test_with_the_plugins_real_envs_and_default_evaluator():
     """No scripted evaluator: the plugin's VecEnvs (noise wrappers under VecNormalize, the
     evaluation env with the training env's chain shape) and the callback's own
