@@ -25,9 +25,9 @@ import torch
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import sb3_robust_cl
-from sb3_robust_cl.config import load_config
-from sb3_robust_cl.evaluate import evaluate_games
-from sb3_robust_cl.train import build_env
+from sb3_robust_cl.config.zoo import load_config
+from sb3_robust_cl.run.envs import build_env
+from sb3_robust_cl.run.episodes import evaluate_games
 
 GAMES = ("simple_spread_v3", "simple_push_v3", "simple_adversary_v3")
 

@@ -18,7 +18,7 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from stable_baselines3 import PPO
 
 import sb3_robust_cl
-import sb3_robust_cl.envs as envs
+import sb3_robust_cl.envs.build as envs
 
 
 @contextmanager

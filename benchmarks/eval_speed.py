@@ -17,7 +17,7 @@ import torch
 from stable_baselines3 import PPO
 
 import sb3_robust_cl
-from sb3_robust_cl.evaluate import evaluate_games
+from sb3_robust_cl.run.episodes import evaluate_games
 
 
 def main() -> None:
@@ -31,7 +31,7 @@ def main() -> None:
         "simple_spread_v3", args.n_envs, seed=0, agent_ids=True, noise_kinds=("action", "obs")
     )
     if args.model:
-        from sb3_robust_cl.evaluate_run import find_run
+        from sb3_robust_cl.run.layout import find_run
 
         model = PPO.load(find_run(args.model)[0], device="cpu")
     else:

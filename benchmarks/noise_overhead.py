@@ -32,8 +32,8 @@ def agent_steps_per_second(venv, actions: np.ndarray, steps: int) -> float:
 def ppo_speed(noise: dict, steps: int) -> float:
     import torch
 
-    from sb3_robust_cl.config import load_config
-    from sb3_robust_cl.train import build_env
+    from sb3_robust_cl.config.zoo import load_config
+    from sb3_robust_cl.run.envs import build_env
 
     torch.set_num_threads(1)
     config = load_config("ppo", "simple_spread_v3", hyperparams={"noise": noise})

@@ -17,16 +17,17 @@ import json
 import time
 from pathlib import Path
 
-from sb3_robust_cl.config import load_config
-from sb3_robust_cl.evaluate_run import evaluate_run
-from sb3_robust_cl.train import CURRICULUM_STEPS, train
+from sb3_robust_cl.config.zoo import load_config
+from sb3_robust_cl.noise.registry import get_kind
+from sb3_robust_cl.run.evaluation import evaluate_run
+from sb3_robust_cl.run.training import train
 
 
 def config_for(kind: str | None, args: argparse.Namespace, fixed: float = 0.0, skip: bool = False):
     hyperparams: dict = {"n_timesteps": args.budget}
     if kind is not None and fixed == 0.0 and args.mode != "baseline":
         hyperparams["curriculum"] = {
-            "kinds": {kind: {"step": CURRICULUM_STEPS[kind]}},
+            "kinds": {kind: {"step": get_kind(kind).step}},
             "threshold": args.threshold,
             "skip_ahead": skip,
             "eval_freq": args.eval_freq,

@@ -27,11 +27,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_cl_callbacks.persist import save_model, save_vecnormalize
-from sb3_robust_cl.config import load_config
-from sb3_robust_cl.games.success import spread_covered
-from sb3_robust_cl.models import load_model, load_statistics
-from sb3_robust_cl.results import atomic_write_text
-from sb3_robust_cl.train import build_env
+from sb3_robust_cl.config.zoo import load_config
+from sb3_robust_cl.envs.games.success import spread_covered
+from sb3_robust_cl.run.envs import build_env
+from sb3_robust_cl.run.models import load_model, load_statistics
+from sb3_robust_cl.run.results import atomic_write_text
 
 RULES = ("any", "held", "final")
 

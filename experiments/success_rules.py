@@ -12,7 +12,11 @@ import argparse
 import numpy as np
 
 import sb3_robust_cl
-from sb3_robust_cl.scripted import random_actions, spread_assignment_actions, still_actions
+from sb3_robust_cl.envs.games.scripted import (
+    random_actions,
+    spread_assignment_actions,
+    still_actions,
+)
 
 RULES = ("any", "held", "final")
 

@@ -4,9 +4,10 @@ The MPE games as shared-policy SB3 VecEnvs with truncated-normal noise wrappers,
 lookahead curriculum of Agrawal et al. (2023) as a reusable SB3 callback (``sb3_cl_callbacks``).
 """
 
-from sb3_robust_cl.envs import make_vec_env, parse_noise
-from sb3_robust_cl.games import GAMES, get_game, resolve_game
-from sb3_robust_cl.wrappers import (
+from sb3_robust_cl.envs.build import make_vec_env
+from sb3_robust_cl.envs.games import GAMES, get_game, resolve_game
+from sb3_robust_cl.noise.levels import parse_noise
+from sb3_robust_cl.noise.wrappers import (
     VecActionNoise,
     VecObservationNoise,
     VecRewardNoise,

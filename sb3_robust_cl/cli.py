@@ -100,7 +100,7 @@ def check_folder(path: str | Path, flag: str) -> Path:
 
 def _key_values(values: Sequence[str], flag: str) -> dict[str, Any]:
     """rl-zoo's ``key:value`` pairs (values parsed as safe Python literals)."""
-    from sb3_robust_cl.config import parse_hyperparam_value
+    from sb3_robust_cl.config.zoo import parse_hyperparam_value
 
     out = {}
     for item in values:
@@ -115,9 +115,11 @@ def _key_values(values: Sequence[str], flag: str) -> dict[str, Any]:
 
 
 def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[float]]:
-    """``obs=0.5 action=0.2`` (or, with ``many``, ``obs=0,0.25,0.5``) into levels per kind."""
-    from sb3_robust_cl.config import MAX_NOISE_LEVEL, WHY
-    from sb3_robust_cl.wrappers import NOISE_KINDS
+    """``obs=0.5 action=0.2`` (or, with ``many``, ``obs=0,0.25,0.5``) into levels per kind,
+    checked at the door by the one level check
+    (:func:`sb3_robust_cl.noise.levels.check_level`), so the message names the flag."""
+    from sb3_robust_cl.noise.levels import check_level
+    from sb3_robust_cl.noise.registry import get_kind
 
     out: dict[str, list[float]] = {}
     given: dict[str, str] = {}
@@ -125,33 +127,34 @@ def parse_noise_levels(values: Sequence[str], *, many: bool) -> dict[str, list[f
         kind, sep, text = item.partition("=")
         if not sep:
             raise CliError(f"--noise expects kind=level, got {item!r} (e.g. obs=0.5)")
-        if kind not in NOISE_KINDS:
-            raise CliError(
-                f"--noise: unknown kind {kind!r} in {item!r}: use {', '.join(NOISE_KINDS)}"
-            )
+        try:
+            get_kind(kind)
+        except ValueError as error:
+            raise CliError(f"--noise {item!r}: {error}") from None
         if kind in given:
             raise CliError(
                 f"--noise gives {kind} twice ({given[kind]} and {item}): give each kind once"
                 + (f", with its levels as a list ({kind}=0,0.5)" if many else "")
             )
         given[kind] = item
-        parts = text.split(",") if many else [text]
         levels = []
-        for part in parts:
+        for part in text.split(",") if many else [text]:
             try:
-                level = float(part)
-            except ValueError:
-                raise CliError(f"--noise {item!r}: {part!r} is not a number") from None
-            if not math.isfinite(level) or level < 0:
-                raise CliError(f"--noise {item!r}: levels must be finite numbers >= 0, got {part}")
-            if level > MAX_NOISE_LEVEL[kind]:
-                raise CliError(
-                    f"--noise {item!r}: the highest {kind} level is {MAX_NOISE_LEVEL[kind]:g} "
-                    f"({WHY[kind]})"
-                )
-            levels.append(level)
+                levels.append(check_level(kind, part, f"--noise {item}"))
+            except ValueError as error:
+                raise CliError(f"{PROG}: error: {error}") from None
         out[kind] = levels
     return out
+
+
+def _refuse_training_only(levels: Any, verb: str) -> None:
+    """Kinds that do not act at evaluation (reward) have no place in evaluating or watching."""
+    from sb3_robust_cl.noise.registry import evaluable
+
+    for kind in set(levels) - set(evaluable(levels)):
+        raise CliError(
+            f"{verb}: {kind} noise is never applied at evaluation; drop {kind}=... from --noise"
+        )
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -169,8 +172,13 @@ def _verb(sub: Any, name: str, summary: str, example: str) -> argparse.ArgumentP
 
 def build_parser() -> argparse.ArgumentParser:
     from sb3_robust_cl import __version__
-    from sb3_robust_cl.config import ALGOS
-    from sb3_robust_cl.train import DEFAULT_EVAL_FREQ, DEFAULT_SAVE_FREQ, DEFAULT_SAVE_MINUTES
+    from sb3_robust_cl.config.zoo import ALGOS
+    from sb3_robust_cl.noise.registry import NOISE_KINDS
+    from sb3_robust_cl.run.training import (
+        DEFAULT_EVAL_FREQ,
+        DEFAULT_SAVE_FREQ,
+        DEFAULT_SAVE_MINUTES,
+    )
 
     verbose = {"type": int, "default": 1, "help": "0 quiet, 1 normal, 2 also tracebacks"}
     trust = {
@@ -258,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="KIND",
-        help="run the lookahead curriculum over these kinds (obs, action, reward)",
+        help=f"run the lookahead curriculum over these kinds ({', '.join(NOISE_KINDS)})",
     )
     train.add_argument(
         "--skip-ahead",
@@ -434,9 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run_list(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.config import default_config_path, read_yaml_mapping
-    from sb3_robust_cl.games import GAMES
-    from sb3_robust_cl.sweep import DEFAULT_STEPS
+    from sb3_robust_cl.config.zoo import default_config_path, read_yaml_mapping
+    from sb3_robust_cl.envs.games import GAMES
+    from sb3_robust_cl.noise.registry import KINDS
 
     print("games (id: paper name, aliases; agents):")
     for spec in GAMES.values():
@@ -444,9 +452,9 @@ def _run_list(args: argparse.Namespace) -> int:
         roles = ", ".join(engine.agent_names)
         print(f"  {spec.id}: {spec.paper_name}, aliases {', '.join(spec.aliases)}; {roles}")
     print("noise kinds (curriculum step; acts at evaluation):")
-    for kind, step in DEFAULT_STEPS.items():
-        acts = "no (training only)" if kind == "reward" else "yes"
-        print(f"  {kind}: step {step:g}; {acts}")
+    for kind in KINDS.values():
+        acts = "yes" if kind.acts_at_evaluation else "no (training only)"
+        print(f"  {kind.name}: step {kind.step:g}; {acts}")
     folder = default_config_path("ppo").parent
     print(f"zoo entries ({folder}):")
     for path in sorted(folder.glob("*.yml")):
@@ -457,8 +465,8 @@ def _run_list(args: argparse.Namespace) -> int:
 
 
 def _run_train(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.config import load_config
-    from sb3_robust_cl.train import train
+    from sb3_robust_cl.config.zoo import load_config
+    from sb3_robust_cl.run.training import train
 
     if args.resume:
         args = _resume_args(args)
@@ -505,8 +513,8 @@ def _run_train(args: argparse.Namespace) -> int:
 
 
 def _entry_noise(args: argparse.Namespace) -> dict | None:
-    from sb3_robust_cl.config import default_config_path, read_yaml
-    from sb3_robust_cl.games import get_game
+    from sb3_robust_cl.config.zoo import default_config_path, read_yaml
+    from sb3_robust_cl.envs.games import get_game
 
     data = read_yaml(args.conf_file or default_config_path(args.algo))
     entry = data.get(get_game(args.env).id) or {}
@@ -515,7 +523,7 @@ def _entry_noise(args: argparse.Namespace) -> dict | None:
 
 def _same(key: str, given: Any, saved: Any) -> bool:
     if key == "env" and given and saved:
-        from sb3_robust_cl.games import get_game
+        from sb3_robust_cl.envs.games import get_game
 
         return get_game(str(given)).id == get_game(str(saved)).id
     if isinstance(given, (list, tuple)) and isinstance(saved, (list, tuple)):
@@ -590,13 +598,10 @@ def _print_result(result: Any) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.evaluate_run import evaluate_run
+    from sb3_robust_cl.run.evaluation import evaluate_run
 
     levels = parse_noise_levels(args.noise, many=True)
-    if "reward" in levels:
-        raise CliError(
-            "evaluate: reward noise is never applied at evaluation; drop reward=... from --noise"
-        )
+    _refuse_training_only(levels, "evaluate")
     if args.output is not None:
         check_folder(args.output, "-o/--output")
     evaluate_run(
@@ -615,7 +620,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.demo import run_demo
+    from sb3_robust_cl.commands.demo import run_demo
 
     check_folder(args.log_folder, "-f/--log-folder")
     run_demo(args.log_folder, n_timesteps=args.n_timesteps)
@@ -623,7 +628,7 @@ def _run_demo(args: argparse.Namespace) -> int:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.sweep import check_configs, load_sweep, plan, run_sweep
+    from sb3_robust_cl.commands.sweep import check_configs, load_sweep, plan, run_sweep
 
     check_folder(args.folder, "-f/--folder")
     sweep = load_sweep(args.sweep_file)
@@ -641,7 +646,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
 def _run_report(args: argparse.Namespace) -> int:
     """``report.md`` and its plots are made in a temporary folder inside OUT, then each file
     is fsynced and renamed into OUT: a reader never sees half a report file."""
-    from sb3_robust_cl.report import write_report
+    from sb3_robust_cl.commands.report import write_report
 
     if not Path(args.folder).is_dir():
         raise CliError(f"report: sweep folder {args.folder!r} not found")
@@ -672,7 +677,7 @@ def _run_report(args: argparse.Namespace) -> int:
 
 
 def _run_optimize(args: argparse.Namespace, config: Any) -> int:
-    from sb3_robust_cl.optimize import optimize
+    from sb3_robust_cl.commands.optimize import optimize
 
     if args.storage and args.storage.startswith("sqlite:///"):
         folder = Path(args.storage[len("sqlite:///") :]).parent
@@ -700,7 +705,7 @@ def _run_optimize(args: argparse.Namespace, config: Any) -> int:
 
 
 def _run_enjoy(args: argparse.Namespace) -> int:
-    from sb3_robust_cl.enjoy import load_policy, play, render_frames, write_video
+    from sb3_robust_cl.commands.enjoy import load_policy, play, render_frames, write_video
 
     out = args.gif or args.mp4
     if out is not None and not Path(out).parent.is_dir():
@@ -708,8 +713,7 @@ def _run_enjoy(args: argparse.Namespace) -> int:
     if out is not None and Path(out).is_dir():
         raise CliError(f"{out!r} is a folder: name the file to write")
     noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
-    if "reward" in noise:
-        raise CliError("--noise reward=...: reward noise plays no part in watching a policy")
+    _refuse_training_only(noise, "enjoy")
     policies = [load_policy(args.model, trust_pickle=args.trust_pickle)]
     if args.compare:
         policies.append(load_policy(args.compare, trust_pickle=args.trust_pickle))

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-import sb3_robust_cl.demo as demo
+import sb3_robust_cl.commands.demo as demo
 from sb3_cl_callbacks import CurriculumSchedule
 from sb3_robust_cl.cli import main
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import sb3_robust_cl
-from sb3_robust_cl.scripted import spread_assignment_actions
+from sb3_robust_cl.envs.games.scripted import spread_assignment_actions
 
 CASES = [
     ("simple_spread_v3", {"N": 2}),

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.enjoy import load_policy, play
+from sb3_robust_cl.commands.enjoy import load_policy, play
 
 MAX_CYCLES = 6
 

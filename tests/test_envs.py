@@ -4,7 +4,11 @@ from conftest import positions
 from stable_baselines3.common.vec_env import VecEnv
 
 import sb3_robust_cl
-from sb3_robust_cl.scripted import random_actions, spread_assignment_actions, still_actions
+from sb3_robust_cl.envs.games.scripted import (
+    random_actions,
+    spread_assignment_actions,
+    still_actions,
+)
 
 GAME_SHAPES = {  # game -> (agents per copy, obs dim after padding + role indicator)
     "simple_spread_v3": (3, 18),
@@ -150,7 +154,7 @@ TRACKED = [
 
 @pytest.mark.parametrize("steps, expected", TRACKED)
 def test_success_tracker_rules_on_a_scripted_goal_sequence(steps, expected):
-    from sb3_robust_cl.games.success import SuccessTracker
+    from sb3_robust_cl.envs.games.success import SuccessTracker
 
     tracker = SuccessTracker(2, success_rule="final", hold_steps=3)
     for step in steps:
@@ -354,7 +358,7 @@ def test_a_users_own_pettingzoo_game_through_a_factory():
 
 
 def _layout(agents, landmarks):
-    from sb3_robust_cl.games.state import WorldState
+    from sb3_robust_cl.envs.games.state import WorldState
 
     n, m = len(agents), len(landmarks)
     return WorldState(
@@ -389,7 +393,7 @@ def _layout(agents, landmarks):
     ],
 )
 def test_navigation_needs_distinct_agents_on_the_landmarks(agents, landmarks, covered, occupied):
-    from sb3_robust_cl.games.success import spread_covered, spread_occupied
+    from sb3_robust_cl.envs.games.success import spread_covered, spread_occupied
 
     state = _layout(agents, landmarks)
     assert spread_covered(state).tolist() == [covered]

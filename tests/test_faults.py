@@ -24,7 +24,7 @@ import yaml
 
 from sb3_cl_callbacks.persist import load_weights, read_vecnormalize
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.models import saved_timesteps
+from sb3_robust_cl.run.models import saved_timesteps
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "zoo_configs" / "sweeps" / "smoke.yml"
@@ -451,7 +451,7 @@ BAD_INPUT = [
     ("train --env cn --eval-episodes 0", "must be a positive integer"),
     ("train --env cn --save-minutes nan", "must be a finite number"),
     ("train --env cn --curriculum obs obs", "lists 'obs' twice"),
-    ("train --env cn -conf noise_above_max.yml", "above the highest obs level 100"),
+    ("train --env cn -conf noise_above_max.yml", "the highest obs level is 100"),
     ("train --env cn -conf limit_above_max.yml --curriculum obs", "curriculum.kinds.obs.limit"),
     ("train --resume run --seed 5", "--seed 5 (the run has 0)"),
     ("train --resume afile", "not a run folder"),

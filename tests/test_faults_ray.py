@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sb3_robust_cl.results import COLUMNS, ResultsStore, load_results
-from sb3_robust_cl.sweep import RAY_SESSION_FILE, local_ray_processes
+from sb3_robust_cl.commands.sweep import RAY_SESSION_FILE, local_ray_processes
+from sb3_robust_cl.run.results import COLUMNS, ResultsStore, load_results
 
 ray = pytest.importorskip("ray")
 

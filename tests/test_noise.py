@@ -2,7 +2,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sb3_robust_cl.noise import check_std, check_truncate, truncated_normal, truncated_normal_std
+from sb3_robust_cl.noise.sampling import (
+    check_std,
+    check_truncate,
+    truncated_normal,
+    truncated_normal_std,
+)
 
 
 def test_bounds_std_and_mean():

@@ -4,7 +4,7 @@ import optuna
 import pytest
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.config import load_config
+from sb3_robust_cl.config.zoo import load_config
 
 BASE = ["train", "--env", "simple_spread_v3", "-optimize", "-n", "1024"]
 BASE += ["--env-kwargs", "N:1", "max_cycles:10", "success_rule:any", "--eval-episodes", "10"]

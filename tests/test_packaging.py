@@ -34,16 +34,18 @@ def test_wheel_ships_zoo_configs_and_a_plain_install_finds_them(tmp_path):
     for shipped in ("ppo.yml", "a2c.yml", "sweeps/smoke.yml", "sweeps/paper_cn.yml"):
         assert f"sb3_robust_cl/zoo_configs/{shipped}" in names, shipped
     assert "sb3_cl_callbacks/lookahead.py" in names
-    for module in ("__init__", "engine", "batched_vec_env", "pettingzoo_vec_env", "success"):
-        assert f"sb3_robust_cl/games/{module}.py" in names, module  # every sub-package ships
+    modules = [str(p.relative_to(ROOT)) for p in (ROOT / "sb3_robust_cl").rglob("*.py")]
+    assert len(modules) > 40
+    missing = sorted(m for m in modules if m not in names)
+    assert not missing, missing  # every module of every sub-package ships
 
     target = tmp_path / "site"
     subprocess.run([*pip, "install", "--no-deps", "--target", str(target), str(wheel)], check=True)
     probe = (
-        "import sb3_robust_cl.config as c; p = c.default_config_path('ppo'); "
+        "import sb3_robust_cl.config.zoo as c; p = c.default_config_path('ppo'); "
         "print(c.__file__); print(p); "
         "print(c.load_config('ppo', 'simple_spread_v3').n_timesteps); "
-        "import sb3_robust_cl.games.engine as e; print(e.__file__)"
+        "import sb3_robust_cl.envs.games.engine as e; print(e.__file__)"
     )
     out = subprocess.run(
         [sys.executable, "-c", probe],

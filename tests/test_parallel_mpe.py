@@ -5,8 +5,8 @@ import pytest
 from pettingzoo.utils.conversions import aec_to_parallel
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from sb3_robust_cl.games import GAMES, get_game
-from sb3_robust_cl.games.parallel_mpe import DirectParallelMPE
+from sb3_robust_cl.envs.games import GAMES, get_game
+from sb3_robust_cl.envs.games.parallel_mpe import DirectParallelMPE
 
 
 def assert_same(a, b, what):

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sb3_robust_cl.noise import truncated_normal_std
+from sb3_robust_cl.noise.sampling import truncated_normal_std
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

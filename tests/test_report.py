@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.report import bootstrap_ci, iqm, point_estimate, pooled, write_report
-from sb3_robust_cl.results import ResultsStore, load_results
-from sb3_robust_cl.sweep import execute_run, load_sweep
+from sb3_robust_cl.commands.report import bootstrap_ci, iqm, point_estimate, pooled, write_report
+from sb3_robust_cl.commands.sweep import execute_run, load_sweep
+from sb3_robust_cl.run.results import ResultsStore, load_results
 
 SMOKE = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps" / "smoke.yml"
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -11,8 +11,7 @@ import pytest
 import yaml
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.results import ResultsStore, load_results
-from sb3_robust_cl.sweep import (
+from sb3_robust_cl.commands.sweep import (
     base_row,
     build_run_config,
     check_configs,
@@ -21,6 +20,7 @@ from sb3_robust_cl.sweep import (
     plan,
     run_sweep,
 )
+from sb3_robust_cl.run.results import ResultsStore, load_results
 
 ray = pytest.importorskip("ray")
 

@@ -6,13 +6,13 @@ from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.vec_env import unwrap_vec_normalize
 from tbparse import SummaryReader
 
-import sb3_robust_cl.evaluate_run as evaluate_run
+import sb3_robust_cl.run.evaluation as evaluate_run
 from sb3_cl_callbacks.persist import read_vecnormalize
 from sb3_robust_cl import find_noise_wrappers
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.config import load_config
-from sb3_robust_cl.scripted import spread_assignment_actions
-from sb3_robust_cl.train import build_env
+from sb3_robust_cl.config.zoo import load_config
+from sb3_robust_cl.envs.games.scripted import spread_assignment_actions
+from sb3_robust_cl.run.envs import build_env
 
 TINY = """
 {game}:
@@ -417,7 +417,7 @@ def test_bad_config_files_exit_2_with_one_line(tmp_path, capsys, case):
         (["train", "--env", "cn", "--algo", "ppp"], "invalid choice: 'ppp'"),
         (["train", "--env", "cn", "--noise", "obs=-0.5"], "obs=-0.5"),
         (["train", "--env", "cn", "--noise", "obs"], "kind=level"),
-        (["train", "--env", "cn", "--noise", "state=1"], "unknown kind 'state'"),
+        (["train", "--env", "cn", "--noise", "state=1"], "unknown noise kind 'state'"),
         (["train", "--env", "cn", "-conf", "/nonexistent.yml"], "not found"),
         (["train", "--env", "cn", "--hyperparams", "gamma"], "key:value"),
         (["evaluate", "/nonexistent"], "not found"),

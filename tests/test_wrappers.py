@@ -5,8 +5,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_robust_cl
 from sb3_robust_cl import VecActionNoise, VecObservationNoise, VecRewardNoise, find_noise_wrappers
-from sb3_robust_cl.noise import truncated_normal_std
-from sb3_robust_cl.scripted import random_actions
+from sb3_robust_cl.envs.games.scripted import random_actions
+from sb3_robust_cl.noise.sampling import truncated_normal_std
 
 KINDS = {"obs": VecObservationNoise, "action": VecActionNoise, "reward": VecRewardNoise}
 SPREAD = truncated_normal_std(2.0)  # std of the noise over its level at 2 sigma: 0.8796

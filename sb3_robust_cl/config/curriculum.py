@@ -1,0 +1,126 @@
+"""The ``curriculum:`` block of a zoo entry: its keys, and the settings for the kinds a run
+puts on the curriculum, each checked once here."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from sb3_robust_cl.config.checks import check_count, check_real, suggest
+from sb3_robust_cl.config.zoo import RunConfig
+from sb3_robust_cl.noise.levels import check_level
+from sb3_robust_cl.noise.registry import NOISE_KINDS, get_kind
+
+__all__ = ["CURRICULUM_KEYS", "curriculum_settings"]
+
+
+CURRICULUM_KEYS = (
+    "kinds",
+    "threshold",
+    "skip_ahead",
+    "eval_freq",
+    "n_eval_episodes",
+    "probe_episodes",
+    "patience",
+    "stage0_patience",
+    "confirm_episodes",
+    "train_on",
+    "video_steps",
+    "deterministic",
+)
+
+
+_CURRICULUM_COUNTS = (
+    "eval_freq",
+    "n_eval_episodes",
+    "probe_episodes",
+    "patience",
+    "stage0_patience",
+    "confirm_episodes",
+)
+
+
+_KIND_SPEC_KEYS = ("step", "start", "limit", "skip_ahead", "patience")
+
+
+_MAX_EPISODES = 1_000_000
+
+
+def _check_kind_spec(kind: str, spec: Any) -> dict[str, Any]:
+    where = f"curriculum.kinds.{kind}"
+    defaults = get_kind(kind).curriculum_spec()
+    if spec is None:
+        return defaults
+    if not isinstance(spec, Mapping):
+        raise ValueError(
+            f"`{where}` must be a mapping like {{step: 0.05, limit: 2.0}}, got {spec!r}"
+        )
+    spec = dict(spec)
+    for key in spec:
+        if key not in _KIND_SPEC_KEYS:
+            raise ValueError(
+                f"unknown key {key!r} in `{where}`: {suggest(key, _KIND_SPEC_KEYS)}"
+                f"use {', '.join(_KIND_SPEC_KEYS)}"
+            )
+    if spec.get("skip_ahead") and not defaults["skip_ahead"]:
+        raise ValueError(
+            f"`{where}.skip_ahead` is true, but {kind} noise does not act at evaluation: a "
+            "probe without training would tell nothing about its level; remove it"
+        )
+    spec = {**defaults, **spec}
+    spec["step"] = check_real(spec["step"], f"{where}.step", low=0.0, low_open=True)
+    check_level(kind, spec["step"], f"{where}.step")
+    for key in ("start", "limit"):
+        if spec.get(key) is not None:
+            spec[key] = check_level(kind, spec[key], f"{where}.{key}")
+    if spec.get("patience") is not None:
+        spec["patience"] = check_count(spec["patience"], f"{where}.patience")
+    return spec
+
+
+def curriculum_settings(
+    config: RunConfig, kinds: Sequence[str] | None, skip_ahead: bool | None
+) -> dict[str, Any] | None:
+    """The entry's curriculum settings for ``kinds`` (CLI ``--curriculum``), or None without
+    kinds: the YAML block only supplies settings, so a baseline run never runs a curriculum.
+    Every value is checked here (types, ranges, the highest noise levels)."""
+    if config.curriculum is not None and not isinstance(config.curriculum, Mapping):
+        raise ValueError(f"`curriculum` must be a mapping of settings, got {config.curriculum!r}")
+    block = dict(config.curriculum or {})
+    for key in block:
+        if key not in CURRICULUM_KEYS:
+            raise ValueError(
+                f"unknown key {key!r} in `curriculum`: {suggest(key, CURRICULUM_KEYS)}"
+                f"use {', '.join(CURRICULUM_KEYS)}"
+            )
+    if not kinds:
+        return None
+    chosen = list(kinds)
+    for kind in chosen:
+        if kind not in NOISE_KINDS:
+            raise ValueError(f"unknown curriculum kind {kind!r}: use {', '.join(NOISE_KINDS)}")
+    if len(set(chosen)) != len(chosen):
+        twice = next(k for k in chosen if chosen.count(k) > 1)
+        raise ValueError(f"--curriculum lists {twice!r} twice: give each kind once")
+    spec = block.get("kinds") or {}
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"`curriculum.kinds` must be a mapping of kinds, got {spec!r}")
+    block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
+    if "threshold" in block:
+        block["threshold"] = check_real(
+            block["threshold"], "curriculum.threshold", low=0.0, high=1.0, low_open=True
+        )
+    for key in _CURRICULUM_COUNTS:
+        if block.get(key) is not None:
+            high = _MAX_EPISODES if "episodes" in key else None
+            block[key] = check_count(block[key], f"curriculum.{key}", high=high)
+    if block.get("video_steps") is not None:
+        block["video_steps"] = check_count(
+            block["video_steps"], "curriculum.video_steps", low=0, high=100_000
+        )
+    for key in ("skip_ahead", "train_on", "deterministic"):
+        if key in block and not isinstance(block[key], bool):
+            raise ValueError(f"`curriculum.{key}` must be true or false, got {block[key]!r}")
+    if skip_ahead is not None:
+        block["skip_ahead"] = skip_ahead
+    return block

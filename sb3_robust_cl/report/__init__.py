@@ -1,0 +1,1 @@
+"""The sweep report: statistics over seeds, markdown tables, matplotlib plots."""

@@ -1,0 +1,251 @@
+"""SB3 callbacks of the plugin: noise levels in TensorBoard, and game-episode evaluation.
+
+Both follow SB3's conventions (``BaseCallback``, ``self.logger.record("ns/key")``,
+``evaluations.npz`` as ``EvalCallback`` writes it).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
+
+from sb3_cl_callbacks import vecnormalize_path
+from sb3_cl_callbacks.persist import (
+    atomic_write_bytes,
+    atomic_write_text,
+    save_model,
+    save_vecnormalize,
+)
+from sb3_robust_cl.noise.wrappers import find_noise_wrappers
+from sb3_robust_cl.run.episodes import evaluate_games, good_agent_rows
+
+__all__ = ["GameEvalCallback", "NoiseLoggerCallback", "RunInfoCallback"]
+
+
+class NoiseLoggerCallback(BaseCallback):
+    """Log ``noise/<kind>`` (the training env's current levels) and the true game-episode
+    return ``rollout/true_return_mean`` (noise-free, good agents) at every rollout end."""
+
+    def __init__(self, window: int = 100) -> None:
+        super().__init__()
+        self._returns: deque[float] = deque(maxlen=window)
+        self._good: np.ndarray | None = None
+
+    def _on_training_start(self) -> None:
+        self._good = good_agent_rows(self.training_env)
+
+    def _on_step(self) -> bool:
+        dones = self.locals.get("dones")
+        infos = self.locals.get("infos")
+        if dones is None or infos is None or self._good is None:
+            return True
+        ended = [
+            infos[i]["episode"]["r"]
+            for i in np.flatnonzero(dones & self._good)
+            if "episode" in infos[i]
+        ]
+        if ended:
+            self._returns.append(float(np.mean(ended)))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        for wrapper in find_noise_wrappers(self.training_env):
+            level = wrapper.std
+            if isinstance(level, tuple):  # a range: its top, and its bottom beside it
+                self.logger.record(f"noise/{wrapper.noise_kind}_low", level[0])
+                level = level[1]
+            self.logger.record(f"noise/{wrapper.noise_kind}", level)
+        if self._returns:
+            self.logger.record("rollout/true_return_mean", float(np.mean(self._returns)))
+
+
+class GameEvalCallback(BaseCallback):
+    """Every ``eval_freq`` calls, evaluate ``n_eval_episodes`` game episodes on ``eval_env``.
+
+    Logs ``eval/success_rate``, ``eval/success_std``, ``eval/mean_reward`` (true return) and
+    ``eval/mean_ep_length``; appends to ``log_path/evaluations.npz`` (EvalCallback's layout,
+    with ``successes``) and ``evaluations.csv``; with ``save_best``, saves ``best_model.zip`` on a
+    new best success (off under a curriculum: successes at different levels do not compare),
+    with the training env's ``VecNormalize`` statistics beside it
+    (``best_model_vecnormalize.npz``) when it normalises. Every file is rewritten atomically.
+
+    Evaluations fall on a grid of agent-steps counted from the model's ``num_timesteps``; when
+    a resumed run starts, the records after its model's ``num_timesteps`` (made after the
+    save it resumes from) are dropped, so the history is the one of the run it continues.
+    """
+
+    def __init__(
+        self,
+        eval_env: VecEnv,
+        *,
+        eval_freq: int,
+        n_eval_episodes: int = 100,
+        log_path: str | Path | None = None,
+        deterministic: bool = True,
+        save_best: bool = True,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        self.save_best = save_best
+        self.eval_env = eval_env
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.log_path = Path(log_path) if log_path is not None else None
+        self.deterministic = deterministic
+        self.best_success = -np.inf
+        self.records: list[dict[str, Any]] = []
+
+    def _on_training_start(self) -> None:
+        """Keep the history up to the model's ``num_timesteps`` (a resumed run's save) and its
+        best success so far."""
+        if self.log_path is None:
+            return
+        saved = self.model.num_timesteps
+        npz = self.log_path / "evaluations.npz"
+        if npz.exists():
+            with np.load(npz, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+            keep = arrays["timesteps"] <= saved
+            if not keep.all():
+                self._write_npz({k: v[keep] for k, v in arrays.items()})
+        path = self.log_path / "evaluations.csv"
+        if not path.exists():
+            return
+        with path.open(newline="") as handle:
+            reader = csv.DictReader(handle)
+            fields, rows = reader.fieldnames or [], list(reader)
+        kept = [row for row in rows if int(float(row["timesteps"])) <= saved]
+        if len(kept) != len(rows):
+            self._write_csv(fields, kept)
+        self.best_success = max((float(r["success_mean"]) for r in kept), default=-np.inf)
+
+    def _on_step(self) -> bool:
+        calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
+        if self.eval_freq > 0 and calls % self.eval_freq == 0:
+            self.evaluate()
+        return True
+
+    def _write_csv(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(self.log_path / "evaluations.csv", buffer.getvalue())
+
+    def _write_npz(self, arrays: dict[str, np.ndarray]) -> None:
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        atomic_write_bytes(self.log_path / "evaluations.npz", buffer.getvalue())
+
+    def evaluate(self) -> dict[str, Any]:
+        stats = evaluate_games(
+            self.model,
+            self.eval_env,
+            self.n_eval_episodes,
+            deterministic=self.deterministic,
+            train_env=self.training_env,
+        )
+        summary = stats.summary()
+        self.logger.record("eval/success_rate", summary["success_mean"])
+        self.logger.record("eval/success_std", summary["success_std"])
+        self.logger.record("eval/mean_reward", summary["return_mean"])
+        self.logger.record("eval/mean_ep_length", float(np.mean(stats.length)))
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        record = {"timesteps": self.num_timesteps, **summary}
+        self.records.append(record)
+        if self.verbose:
+            print(
+                f"eval at {self.num_timesteps}: success {summary['success_mean']:.3f} "
+                f"+- {summary['success_std']:.3f}, true return {summary['return_mean']:.2f}"
+            )
+        if self.log_path is not None:
+            self._write(stats, record)
+        return record
+
+    def _write(self, stats: Any, record: dict[str, Any]) -> None:
+        self.log_path.mkdir(parents=True, exist_ok=True)
+        npz = self.log_path / "evaluations.npz"
+        previous = {}
+        if npz.exists():
+            with np.load(npz, allow_pickle=False) as data:
+                previous = {k: data[k] for k in data.files}
+
+        def stack(key: str, row: np.ndarray) -> np.ndarray:
+            if key in previous and previous[key].shape[1:] == row.shape:
+                return np.concatenate([previous[key], row[None]])
+            return row[None]
+
+        self._write_npz(
+            {
+                "timesteps": np.append(
+                    previous.get("timesteps", np.array([], int)), self.num_timesteps
+                ),
+                "results": stack("results", stats.true_return),
+                "ep_lengths": stack("ep_lengths", stats.length),
+                "successes": stack("successes", stats.success),
+            }
+        )
+        path = self.log_path / "evaluations.csv"
+        rows: list[dict[str, Any]] = []
+        if path.exists():
+            with path.open(newline="") as handle:
+                rows = list(csv.DictReader(handle))
+        self._write_csv(list(record), [*rows, record])
+        if self.save_best and record["success_mean"] > self.best_success:
+            self.best_success = record["success_mean"]
+            best = self.log_path / "best_model.zip"
+            norm = unwrap_vec_normalize(self.training_env)
+            if norm is not None:
+                save_vecnormalize(norm, vecnormalize_path(best), num_timesteps=self.num_timesteps)
+            save_model(self.model, best)
+
+
+class RunInfoCallback(BaseCallback):
+    """At the start of training, write the run's hyperparameters and noise setup to
+    TensorBoard: as HParams (``hparams``, with ``eval/success_rate`` and
+    ``curriculum/success_rate`` as the metrics) and as text (``run/config``: the entry as
+    YAML), so a run can be read from its logs alone.
+
+    :param config: the run's resolved entry (plain data: numbers, strings, lists, mappings).
+    """
+
+    def __init__(self, config: dict) -> None:
+        super().__init__()
+        self.config = config
+
+    def _on_training_start(self) -> None:
+        import yaml
+        from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
+
+        flat: dict[str, Any] = {}
+
+        def walk(prefix: str, value: Any) -> None:
+            if isinstance(value, dict):
+                for key, item in value.items():
+                    walk(f"{prefix}{key}/", item)
+            elif isinstance(value, (bool, int, float, str)):
+                flat[prefix.rstrip("/")] = value
+            elif value is not None:
+                flat[prefix.rstrip("/")] = str(value)
+
+        walk("", self.config)
+        metrics = {"eval/success_rate": 0.0, "curriculum/success_rate": 0.0}
+        self.logger.record(
+            "hparams", HParam(flat, metrics), exclude=("stdout", "log", "json", "csv")
+        )
+        for output in self.logger.output_formats:
+            if isinstance(output, TensorBoardOutputFormat):
+                text = yaml.safe_dump(self.config, sort_keys=False)
+                output.writer.add_text("run/config", f"```\n{text}\n```", 0)
+                output.writer.flush()
+
+    def _on_step(self) -> bool:
+        return True

@@ -1,0 +1,109 @@
+"""Evaluate a policy by whole game episodes: success mean and std, and the true return.
+
+Many game copies run at once and the policy is called once per step on all their agents, so
+evaluation costs little more than stepping the games (``benchmarks/eval_speed.py``).
+Reward noise never acts here: evaluation envs are built without it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
+
+from sb3_robust_cl.envs.games.specs import is_adversary
+
+__all__ = ["EpisodeStats", "evaluate_games", "good_agent_rows"]
+
+
+@dataclass
+class EpisodeStats:
+    """Per-game-episode results of one evaluation."""
+
+    success: np.ndarray  # bool, one per game episode
+    true_return: np.ndarray  # noise-free return of the good agents, averaged over them
+    length: np.ndarray
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.success)
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.success)) if len(self.success) else float("nan")
+
+    def summary(self) -> dict[str, Any]:
+        """Success mean +- std over episodes (the paper's "0.94 +- 0.2") and the true return."""
+        return {
+            "success_mean": self.success_rate,
+            "success_std": float(np.std(self.success)) if len(self.success) else float("nan"),
+            "return_mean": float(np.mean(self.true_return))
+            if len(self.true_return)
+            else float("nan"),
+            "return_std": float(np.std(self.true_return))
+            if len(self.true_return)
+            else float("nan"),
+            "episodes": self.n_episodes,
+        }
+
+    def as_dict(self) -> dict[str, list]:
+        return {k: np.asarray(v).tolist() for k, v in asdict(self).items()}
+
+
+def good_agent_rows(venv: VecEnv) -> np.ndarray:
+    """Bool mask of the sub-envs that play the good side (every agent in cooperative games)."""
+    names = getattr(venv, "agent_names", None)
+    if names is None:
+        return np.ones(venv.num_envs, dtype=bool)
+    return np.array([not is_adversary(n) for n in names])
+
+
+def evaluate_games(
+    model: Any,
+    venv: VecEnv,
+    n_episodes: int,
+    *,
+    deterministic: bool = True,
+    train_env: VecEnv | None = None,
+) -> EpisodeStats:
+    """Run ``model`` on ``venv`` until ``n_episodes`` game episodes have ended.
+
+    Each copy contributes about ``n_episodes / n_copies`` episodes (fixed targets, as in SB3's
+    ``evaluate_policy``, so short episodes are not over-represented). A copy's verdict is read
+    from its first good agent's ``info["is_success"]``; its return is the mean ``VecMonitor``
+    return of its good agents.
+
+    :param train_env: with ``VecNormalize``, its statistics are copied to ``venv`` first.
+    """
+    if n_episodes < 1:
+        raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes}")
+    if train_env is not None and isinstance(venv, VecNormalize):
+        sync_envs_normalization(train_env, venv)
+    copy_index = np.asarray(getattr(venv, "copy_index", np.arange(venv.num_envs)))
+    good = good_agent_rows(venv)
+    n_copies = int(copy_index.max()) + 1
+    reporters = np.array([np.flatnonzero((copy_index == c) & good)[0] for c in range(n_copies)])
+    targets = np.array([(n_episodes + c) // n_copies for c in range(n_copies)])
+    counts = np.zeros(n_copies, dtype=int)
+    success, returns, lengths = [], [], []
+    obs = venv.reset()
+    states, starts = None, np.ones(venv.num_envs, dtype=bool)
+    while (counts < targets).any():
+        actions, states = model.predict(
+            obs, state=states, episode_start=starts, deterministic=deterministic
+        )
+        obs, _, dones, infos = venv.step(actions)
+        starts = dones
+        for c in np.flatnonzero(dones[reporters]):
+            if counts[c] >= targets[c]:
+                continue
+            info = infos[reporters[c]]
+            rows = np.flatnonzero((copy_index == c) & good)
+            success.append(bool(info.get("is_success", False)))
+            episode_returns = [infos[r]["episode"]["r"] for r in rows if "episode" in infos[r]]
+            returns.append(float(np.mean(episode_returns)) if episode_returns else float("nan"))
+            lengths.append(int(info["episode"]["l"]) if "episode" in info else -1)
+            counts[c] += 1
+    return EpisodeStats(np.array(success), np.array(returns), np.array(lengths))

@@ -1,0 +1,127 @@
+"""``sb3-robust-cl evaluate``: a saved model over a grid of noise levels, as a table, CSV and JSON.
+
+The game and its settings come from the run folder's ``<env>/config.yml``; flags override
+them. Reward noise never acts at evaluation. The model is loaded without unpickling anything
+(:mod:`sb3_robust_cl.run.models`) unless ``trust_pickle``; ``evaluation.csv``/``.json`` are written
+atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_cl_callbacks.persist import atomic_write_text
+from sb3_robust_cl.config.checks import MAX_COPIES, check_count
+from sb3_robust_cl.config.zoo import build_config
+from sb3_robust_cl.noise.levels import check_level
+from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
+from sb3_robust_cl.run.envs import build_env
+from sb3_robust_cl.run.episodes import evaluate_games
+from sb3_robust_cl.run.layout import find_run, statistics_path
+from sb3_robust_cl.run.models import load_model, load_statistics
+
+__all__ = ["evaluate_run"]
+
+
+def evaluate_run(
+    model: str | Path,
+    levels: Mapping[str, Sequence[float]],
+    *,
+    n_episodes: int = 1000,
+    seed: int = 0,
+    n_envs: int = 200,
+    deterministic: bool = True,
+    success_rule: str | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    output: str | Path | None = None,
+    print_table: bool = True,
+    trust_pickle: bool = False,
+) -> list[dict[str, Any]]:
+    """Evaluate ``model`` at every combination of ``levels`` (kinds left out are at 0).
+
+    :param trust_pickle: load the model and statistics the SB3 way, unpickling them (only
+        for files you trust; this project's own runs never need it).
+    """
+    n_episodes = check_count(n_episodes, "--n-episodes", high=10**7)
+    n_envs = check_count(n_envs, "--n-envs", high=MAX_COPIES, reason="copies")
+    for kind, values in levels.items():
+        for value in values:
+            check_level(kind, value, f"--noise {kind}")
+    zip_path, run_dir, saved = find_run(model)
+    algo, env = saved.pop("algo"), saved.pop("env")
+    overrides = dict(env_kwargs or {})
+    if success_rule:
+        overrides["success_rule"] = success_rule
+    config = build_config(algo, env, saved, env_kwargs=overrides)
+    kinds = [k for k in evaluable(dict.fromkeys(NOISE_KINDS)) if k in levels] or ["obs"]
+    grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
+    stats_path = statistics_path(zip_path, run_dir, env)
+    copies = min(n_envs, n_episodes)
+    model_obj = None
+    rows = []
+    for combo in grid:
+        noise = dict(zip(kinds, combo))
+        venv = build_env(config, seed=seed, evaluation=True, n_envs=copies, noise=noise)
+        if model_obj is None:  # its spaces are the ones the run's config builds
+            model_obj = load_model(config, zip_path, env=venv, trust_pickle=trust_pickle)
+        if isinstance(venv, VecNormalize):
+            load_statistics(venv, stats_path, trust_pickle=trust_pickle)
+            venv.training, venv.norm_reward = False, False
+        start = time.perf_counter()
+        stats = evaluate_games(model_obj, venv, n_episodes, deterministic=deterministic)
+        venv.close()
+        rows.append(
+            {
+                **{f"noise_{k}": v for k, v in noise.items()},
+                **stats.summary(),
+                "seconds": round(time.perf_counter() - start, 2),
+            }
+        )
+    out_dir = Path(output) if output else run_dir
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(out_dir / "evaluation.csv", buffer.getvalue())
+    meta = {
+        "model": str(zip_path),
+        "env": env,
+        "algo": algo,
+        "n_episodes": n_episodes,
+        "seed": seed,
+        "deterministic": deterministic,
+        "success_rule": config.env_kwargs.get("success_rule", "held"),
+    }
+    atomic_write_text(out_dir / "evaluation.json", json.dumps({**meta, "rows": rows}, indent=2))
+    if print_table:
+        _print(rows, meta, out_dir)
+    return rows
+
+
+def _print(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{meta['env']} ({meta['algo']}): success rule {meta['success_rule']!r}")
+    noise_cols = [k for k in rows[0] if k.startswith("noise_")]
+    for col in [*noise_cols, "success", "true return", "episodes"]:
+        table.add_column(col, justify="right")
+    for row in rows:
+        table.add_row(
+            *[f"{row[c]:g}" for c in noise_cols],
+            f"{row['success_mean']:.3f} +- {row['success_std']:.3f}",
+            f"{row['return_mean']:.2f} +- {row['return_std']:.2f}",
+            str(row["episodes"]),
+        )
+    console = Console()
+    console.print(table)
+    console.print(f"written: {out_dir / 'evaluation.csv'}, {out_dir / 'evaluation.json'}")

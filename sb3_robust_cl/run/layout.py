@@ -1,0 +1,96 @@
+"""A run's folder: where each file of a run lives and what it is called (rl-zoo's layout,
+plus the curriculum's folder). Every command finds a run's files through here.
+
+::
+
+    <log_folder>/<algo>/<env>_<N>/
+        <env>.zip                the final (or latest saved) model
+        best_model.zip           the best evaluation's model (``best_model_vecnormalize.npz``)
+        evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
+        <env>/config.yml         the entry as used (hyperparameters after overrides)
+        <env>/args.yml           the command's arguments
+        <env>/vecnormalize.npz   VecNormalize statistics of <env>.zip, with ``normalize``
+        command.txt              the command line
+        curriculum/              mastered_<levels>.zip (+ ``_vecnormalize.npz``),
+                                 latest_model.zip, curriculum_state.json
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_cl_callbacks.persist import legacy_vecnormalize_path, vecnormalize_path
+
+__all__ = [
+    "ARGS_FILE",
+    "COMMAND_FILE",
+    "CONFIG_FILE",
+    "CURRICULUM_DIR",
+    "STATISTICS_FILE",
+    "find_run",
+    "next_run_dir",
+    "statistics_path",
+]
+
+CONFIG_FILE = "config.yml"
+ARGS_FILE = "args.yml"
+STATISTICS_FILE = "vecnormalize.npz"
+COMMAND_FILE = "command.txt"
+CURRICULUM_DIR = "curriculum"
+
+
+def next_run_dir(log_folder: str | Path, algo: str, env: str) -> Path:
+    """``log_folder/algo/env_N`` with N one more than the highest existing (rl-zoo's rule)."""
+    root = Path(log_folder) / algo
+    pattern = re.compile(rf"^{re.escape(env)}_(\d+)$")
+    ids = [int(m.group(1)) for p in root.glob(f"{env}_*") if (m := pattern.match(p.name))]
+    return root / f"{env}_{max(ids, default=0) + 1}"
+
+
+def find_run(model: str | Path) -> tuple[Path, Path, dict[str, Any]]:
+    """``(model_zip, run_dir, saved_config)`` for a model ``.zip`` or a run folder."""
+    path = Path(model)
+    if path.is_dir():
+        run_dir = path
+        configs = list(run_dir.glob("*/config.yml"))
+        if len(configs) != 1:
+            raise ValueError(
+                f"{str(path)!r} is not a run folder: expected one <env>/config.yml inside"
+            )
+        zip_path = run_dir / f"{configs[0].parent.name}.zip"
+    elif path.suffix == ".zip" and path.is_file():
+        zip_path = path
+        run_dir = path.parent
+        configs = list(run_dir.glob("*/config.yml"))
+        if len(configs) != 1 and run_dir.name == "curriculum":  # a curriculum checkpoint
+            run_dir = run_dir.parent
+            configs = list(run_dir.glob("*/config.yml"))
+        if len(configs) != 1:
+            raise ValueError(
+                f"no <env>/config.yml beside {str(path)!r}: evaluate a model inside its run folder"
+            )
+    else:
+        raise ValueError(f"model {str(path)!r} not found: pass a saved .zip or a run folder")
+    if not zip_path.is_file():
+        raise ValueError(f"no model {zip_path.name} in {str(run_dir)!r}")
+    try:
+        saved = yaml.safe_load(configs[0].read_text()) or {}
+    except yaml.YAMLError:
+        raise ValueError(f"{str(configs[0])!r} is not valid YAML") from None
+    if not isinstance(saved, dict) or "algo" not in saved or "env" not in saved:
+        raise ValueError(f"{str(configs[0])!r} is not a run's config (no algo and env in it)")
+    return zip_path, run_dir, saved
+
+
+def statistics_path(model_path: Path, run_dir: Path, env_id: str) -> Path:
+    """The VecNormalize statistics that go with ``model_path``: a checkpoint's own (saved
+    beside it, ``<name>_vecnormalize.npz``), else the run's ``<env>/vecnormalize.npz``. Either
+    may exist only as the ``.pkl`` of older versions (see :func:`load_statistics`)."""
+    own = vecnormalize_path(model_path)
+    if own.exists() or legacy_vecnormalize_path(own).exists():
+        return own
+    return run_dir / env_id / "vecnormalize.npz"

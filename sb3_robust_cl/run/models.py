@@ -1,0 +1,188 @@
+"""Build the model of a run, and load saved models and statistics without running their code.
+
+Stable-Baselines3's ``BaseAlgorithm.load`` unpickles (with cloudpickle) every field of a zip's
+``data`` marked ``:serialized:``: spaces, schedules, the policy class, buffers, ... and
+``VecNormalize.load`` unpickles a whole wrapper. A crafted file runs any code it likes. Here a
+run's own models are loaded like this instead:
+
+- every serialized field is passed to SB3 as a ``custom_objects`` entry, rebuilt from the
+  run's ``config.yml`` (the value a model built from that config has), so nothing in
+  ``data`` is unpickled;
+- every ``.pth`` member (the weights) is read with ``torch.load(weights_only=True)`` first;
+- ``VecNormalize`` statistics come from ``.npz`` files of plain arrays (``allow_pickle=False``).
+
+A zip with a serialized field that the run's config does not rebuild (a model from elsewhere)
+is refused with one line naming ``--trust-pickle``; with it, the file is loaded the SB3 way.
+``docs/config.md`` ("Loading models safely") says what that means for you.
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_cl_callbacks.persist import (
+    check_weights_only,
+    legacy_vecnormalize_path,
+    load_vecnormalize,
+    read_zip_data,
+)
+from sb3_robust_cl.config.zoo import RunConfig
+
+__all__ = [
+    "TRUST_PICKLE",
+    "build_model",
+    "load_model",
+    "load_statistics",
+    "saved_timesteps",
+    "serialized_fields",
+]
+
+#: The flag that lets a command unpickle what it loads.
+TRUST_PICKLE = "--trust-pickle"
+_SPACES = ("observation_space", "action_space")
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def build_model(
+    config: RunConfig,
+    env: VecEnv | None,
+    *,
+    seed: int | None = None,
+    tensorboard_log: str | None = None,
+    quiet: bool = False,
+) -> BaseAlgorithm:
+    """``config.algo``'s model on ``env`` from the entry's hyperparameters; an error of SB3's
+    constructor (an ``assert`` on ``batch_size``, a bad ``policy_kwargs``, ...) becomes one
+    ``ValueError`` line naming the algorithm and game.
+
+    :param quiet: hide SB3's warnings (e.g. a batch size that does not divide this env's rollout).
+    """
+    try:
+        with warnings.catch_warnings():
+            if quiet:
+                warnings.simplefilter("ignore")
+            return config.algo_class(
+                config.policy,
+                env,
+                seed=seed,
+                verbose=0,
+                device="cpu",
+                tensorboard_log=tensorboard_log,
+                **config.algo_kwargs,
+            )
+    except (AssertionError, ValueError, TypeError, KeyError, RuntimeError) as error:
+        raise ValueError(
+            f"{config.algo} cannot be built from the entry for {config.env}: "
+            f"{type(error).__name__}: {_first_line(error)}"
+        ) from None
+
+
+def serialized_fields(data: dict[str, Any]) -> list[str]:
+    """The fields of an SB3 zip's ``data`` that SB3 would unpickle."""
+    return [k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v]
+
+
+def saved_timesteps(path: str | Path) -> int:
+    """``num_timesteps`` of a saved model, read from its JSON (nothing unpickled)."""
+    value = read_zip_data(path).get("num_timesteps", 0)
+    return int(value) if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
+def _check_space(path: Path, key: str, saved: dict[str, Any], space: Any) -> None:
+    """Compare the readable parts SB3 keeps beside a serialized space with ``space``."""
+    checks = [(":type:", str(type(space))), ("_shape", str(list(space.shape or ())))]
+    if hasattr(space, "n"):
+        checks.append(("n", str(space.n)))
+    for field, rebuilt in checks:
+        if field in saved and str(saved[field]) != rebuilt:
+            raise ValueError(
+                f"{path.name} was trained with {key} {field.strip(':_')} {saved[field]}, but the "
+                f"run's config builds {rebuilt}: evaluate it with the env_kwargs it was trained with"
+            )
+
+
+def _rebuilt_objects(
+    config: RunConfig, env: VecEnv, path: Path, data: dict[str, Any]
+) -> dict[str, Any]:
+    import torch
+
+    fields = serialized_fields(data)
+    with torch.random.fork_rng(devices=[]):  # building it leaves the caller's random streams be
+        fresh = build_model(config, env, quiet=True)
+    own = vars(fresh)
+    unknown = [k for k in fields if k not in own]
+    if unknown:
+        raise ValueError(
+            f"{path.name}: field(s) {', '.join(unknown)} can only be read by unpickling, which can "
+            f"run any code, and this run's {config.algo} config does not rebuild them; pass "
+            f"{TRUST_PICKLE} to load it anyway, only if you trust where the file came from"
+        )
+    for key in _SPACES:
+        if key in fields:
+            _check_space(path, key, data[key], own[key])
+    return {k: copy.copy(own[k]) if isinstance(own[k], dict) else own[k] for k in fields}
+
+
+def load_model(
+    config: RunConfig,
+    path: str | Path,
+    *,
+    env: VecEnv,
+    attach: bool = False,
+    trust_pickle: bool = False,
+) -> BaseAlgorithm:
+    """Load the model zip ``path`` of the run whose config is ``config``, running no code.
+
+    :param env: an env built from ``config`` (its spaces rebuild the model's); with
+        ``attach`` the model is loaded onto it (to train on), else for prediction only.
+    :param trust_pickle: load the SB3 way (unpickling ``data``); only for trusted files.
+    :raises ValueError: one line, for an unreadable file, weights that are not only weights, a
+        field only unpickling could read, or a model that does not fit the config.
+    """
+    path = Path(path)
+    data = read_zip_data(path)
+    if not trust_pickle:
+        check_weights_only(path)
+        custom = _rebuilt_objects(config, env, path, data)
+    else:
+        custom = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return config.algo_class.load(
+                path, env=env if attach else None, device="cpu", custom_objects=custom
+            )
+    except (AssertionError, ValueError, TypeError, KeyError, RuntimeError) as error:
+        raise ValueError(
+            f"{path.name} does not load with its run's {config.algo} config: "
+            f"{type(error).__name__}: {_first_line(error)}"
+        ) from None
+
+
+def load_statistics(norm: VecNormalize, path: Path, *, trust_pickle: bool = False) -> bool:
+    """Put the statistics of ``path`` (``.npz``) into ``norm``; the pickled ``.pkl`` of older
+    versions is read only with ``trust_pickle``. Returns whether there were any."""
+    if path.is_file():
+        load_vecnormalize(path, norm)
+        return True
+    legacy = legacy_vecnormalize_path(path)
+    if not legacy.is_file():
+        return False
+    if not trust_pickle:
+        raise ValueError(
+            f"{str(legacy)!r} holds VecNormalize statistics as a pickle (an older version wrote "
+            f"it), and unpickling can run code; pass {TRUST_PICKLE} to read it if you trust it"
+        )
+    saved = VecNormalize.load(str(legacy), norm.venv)
+    norm.obs_rms, norm.ret_rms = saved.obs_rms, saved.ret_rms
+    return True

@@ -1,0 +1,422 @@
+"""``sb3-robust-cl train``: one run from a zoo entry, in rl-zoo's layout.
+
+Reads top to bottom like the experiment it runs: resolve the config, build the training and
+evaluation envs, build the model, attach callbacks (nothing is written until here, so a bad
+entry leaves no run folder), make the run folder, learn, save.
+
+Run folder ``<log_folder>/<algo>/<env>_<N>/``::
+
+    <env>.zip                the model: saved every ``save_freq`` agent-steps or
+                             ``save_minutes`` (whichever comes first), and at the end
+    best_model.zip           best evaluation success (not under a curriculum), with
+                             best_model_vecnormalize.npz when ``normalize`` is on
+    evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
+    <env>/config.yml         the entry as used (hyperparameters after overrides)
+    <env>/args.yml           the command's arguments
+    <env>/vecnormalize.npz   VecNormalize statistics of <env>.zip, when ``normalize`` is on
+    command.txt              the command line
+    curriculum/              checkpoints per mastered level set (each with its
+                             <name>_vecnormalize.npz when ``normalize`` is on), latest_model.zip
+                             and curriculum_state.json
+
+Every file is written atomically (temporary file, fsync, rename; ``sb3_cl_callbacks.persist``),
+so ``kill -9`` at any moment leaves whole files, and ``--resume`` continues from the newest
+saved model (``<env>.zip`` or ``curriculum/latest_model.zip``, by their ``num_timesteps``).
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_cl_callbacks import (
+    LATEST_MODEL_FILE,
+    LookaheadCurriculumCallback,
+    PeriodicCheckpointCallback,
+)
+from sb3_cl_callbacks.persist import (
+    atomic_write_text,
+    load_weights,
+    remove_stale_temp_files,
+    save_model,
+    save_vecnormalize,
+)
+from sb3_robust_cl.config.curriculum import curriculum_settings
+from sb3_robust_cl.config.zoo import (
+    RunConfig,
+)
+from sb3_robust_cl.run.callbacks import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
+from sb3_robust_cl.run.envs import build_env
+from sb3_robust_cl.run.episodes import evaluate_games
+from sb3_robust_cl.run.layout import next_run_dir, statistics_path
+from sb3_robust_cl.run.models import build_model, load_model, load_statistics, saved_timesteps
+
+__all__ = [
+    "DEFAULT_EVAL_FREQ",
+    "DEFAULT_SAVE_FREQ",
+    "DEFAULT_SAVE_MINUTES",
+    "TrainResult",
+    "check_run",
+    "train",
+]
+
+#: Agent-steps between evaluations when neither ``--eval-freq`` nor the curriculum block says.
+DEFAULT_EVAL_FREQ = 25_000
+#: Agent-steps between saves of the model (and its statistics and curriculum state).
+DEFAULT_SAVE_FREQ = 500_000
+#: Minutes between saves: whichever of the two comes first.
+DEFAULT_SAVE_MINUTES = 5.0
+
+
+@dataclass
+class TrainResult:
+    """Where a run went and what it reached."""
+
+    run_dir: Path
+    model_path: Path
+    model: BaseAlgorithm
+    interrupted: bool = False
+    mastered: dict[str, float | None] | None = None
+    mastered_model_path: Path | None = None  # the checkpoint that mastered the final levels
+    final_eval: dict[str, Any] = field(default_factory=dict)
+    tensorboard_dir: Path | None = None
+
+
+def eval_cadence(eval_freq: int | None, curriculum: Mapping[str, Any] | None) -> tuple[int, int]:
+    """Agent-steps between the plain evaluations (0: off) and between the curriculum's.
+
+    ``--eval-freq`` sets both; without it the plain evaluation runs every
+    :data:`DEFAULT_EVAL_FREQ` and the curriculum at its block's ``eval_freq`` (else the same
+    default). ``--eval-freq -1`` turns the plain evaluation off; the curriculum, which cannot
+    run without evaluations, keeps its block's cadence.
+    """
+    plain = DEFAULT_EVAL_FREQ if eval_freq is None else max(int(eval_freq), 0)
+    block = dict(curriculum or {})
+    if eval_freq is not None and eval_freq > 0:
+        return plain, int(eval_freq)
+    return plain, int(block.get("eval_freq") or DEFAULT_EVAL_FREQ)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return repr(value)
+
+
+def _dump_yaml(path: Path, data: Any) -> None:
+    atomic_write_text(path, yaml.safe_dump(_plain(data), sort_keys=False, default_flow_style=None))
+
+
+def _curriculum_callback(
+    curriculum: Mapping[str, Any],
+    eval_env: VecEnv,
+    *,
+    eval_freq: int,
+    eval_episodes: int,
+    n_sub_envs: int,
+    save_path: Path,
+    resume: bool,
+    trust_pickle: bool,
+    verbose: int,
+) -> LookaheadCurriculumCallback:
+    optional = {k: curriculum.get(k) for k in ("stage0_patience", "confirm_episodes")}
+    return LookaheadCurriculumCallback(
+        eval_env,
+        curriculum["kinds"],
+        threshold=float(curriculum.get("threshold", 0.9)),
+        eval_freq=max(eval_freq // n_sub_envs, 1),
+        n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
+        skip_ahead=bool(curriculum.get("skip_ahead", False)),
+        probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
+        patience=int(curriculum.get("patience", 10)),
+        stage0_patience=optional["stage0_patience"],
+        confirm_episodes=optional["confirm_episodes"],
+        train_on=bool(curriculum.get("train_on", False)),
+        video_steps=int(curriculum.get("video_steps", 0)),
+        deterministic=bool(curriculum.get("deterministic", True)),
+        save_path=save_path,
+        evaluate_fn=lambda m, venv, n, det: (
+            evaluate_games(m, venv, n, deterministic=det, train_env=m.get_env()).success_rate
+        ),
+        resume=resume,
+        trust_pickle=trust_pickle,
+        verbose=verbose,
+    )
+
+
+def _user_callbacks(config: RunConfig) -> list[BaseCallback]:
+    out = []
+    for cls, kwargs in config.callbacks:
+        try:
+            out.append(cls(**kwargs))
+        except (TypeError, ValueError, AssertionError) as error:
+            raise ValueError(
+                f"callback {cls.__name__}{kwargs}: {type(error).__name__}: {error}"
+            ) from None
+    return out
+
+
+def check_run(
+    config: RunConfig,
+    *,
+    curriculum_kinds: Sequence[str] | None = None,
+    skip_ahead: bool | None = None,
+    eval_freq: int | None = None,
+    eval_episodes: int = 100,
+) -> None:
+    """Build what :func:`train` would (envs, model, curriculum, callbacks) and throw it away:
+    a config that would fail in ``train`` fails here, in one line, without training or
+    writing anything (``sweep --dry-run`` runs it for every run of a sweep)."""
+    curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
+    _, cl_freq = eval_cadence(eval_freq, curriculum)
+    env = build_env(config, seed=0)
+    eval_env = build_env(config, seed=1, evaluation=True)
+    try:
+        build_model(config, env, seed=0, quiet=True)
+        if curriculum is not None:
+            _curriculum_callback(
+                curriculum,
+                eval_env,
+                eval_freq=cl_freq,
+                eval_episodes=eval_episodes,
+                n_sub_envs=env.num_envs,
+                save_path=Path("unused"),
+                resume=False,
+                trust_pickle=False,
+                verbose=0,
+            )
+        _user_callbacks(config)
+    finally:
+        env.close()
+        eval_env.close()
+
+
+def _claim_run_dir(run_dir: Path) -> None:
+    try:
+        run_dir.mkdir(parents=True, exist_ok=False)
+    except FileExistsError:
+        raise ValueError(
+            f"another run took {str(run_dir)!r} meanwhile: run the command again"
+        ) from None
+
+
+def train(
+    config: RunConfig,
+    *,
+    log_folder: str | Path = "logs",
+    tensorboard_log: str | Path | None = None,
+    seed: int | None = None,
+    eval_freq: int | None = None,
+    eval_episodes: int = 100,
+    final_eval_episodes: int = 0,
+    progress: bool = False,
+    curriculum_kinds: Sequence[str] | None = None,
+    skip_ahead: bool | None = None,
+    resume: str | Path | None = None,
+    init_model: str | Path | None = None,
+    args: Mapping[str, Any] | None = None,
+    verbose: int = 1,
+    save_freq: int = DEFAULT_SAVE_FREQ,
+    save_minutes: float = DEFAULT_SAVE_MINUTES,
+    trust_pickle: bool = False,
+) -> TrainResult:
+    """Train ``config.algo`` on ``config.env``; see the module doc for what is written where.
+
+    :param eval_freq: agent-steps between evaluations, for the plain evaluation and the
+        curriculum (divided by the sub-env count, as rl-zoo does); ``None``: 25000 for the
+        plain one, the curriculum block's ``eval_freq`` for the curriculum (see
+        :func:`eval_cadence`); 0 or less turns the plain evaluation off.
+    :param final_eval_episodes: game episodes of a last evaluation after training (0: none).
+    :param curriculum_kinds: run the lookahead curriculum over these kinds.
+    :param resume: a run folder to continue (same folder, same curriculum state).
+    :param init_model: a model zip of this project's own (e.g. a shared noise-free model) whose
+        weights the new model starts from, with the VecNormalize statistics saved beside it;
+        the optimiser, schedules and budget are this run's own.
+    :param save_freq: agent-steps between saves of ``<env>.zip``, its VecNormalize statistics
+        and the curriculum state (0 or less: none by steps).
+    :param save_minutes: minutes between the same saves (0 or less: none by time); whichever of
+        the two comes first. A model is also saved when training starts and when it ends.
+    :param trust_pickle: on ``resume``, let the saved files be unpickled (only for files you
+        trust; this project's own runs never need it).
+    """
+    import torch
+
+    torch.set_num_threads(1)  # measured no slower here, and leaves the other core free
+    if seed is None:
+        seed = int(np.random.SeedSequence().entropy % (2**31))
+    curriculum = curriculum_settings(config, curriculum_kinds, skip_ahead)
+    plain_freq, cl_freq = eval_cadence(eval_freq, curriculum)
+    tb_dir = Path(tensorboard_log) / config.env if tensorboard_log else None
+
+    # build everything first: a bad entry fails here, before a run folder exists
+    env = build_env(config, seed=seed)
+    eval_env = build_env(config, seed=seed + 10_000, evaluation=True)
+    if resume:
+        run_dir = Path(resume)
+        model = _load_for_resume(run_dir, config, env, trust_pickle)
+        model.tensorboard_log = str(tb_dir) if tb_dir else None
+        env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
+        eval_env.seed(seed + 10_000 + model.num_timesteps)
+    else:
+        run_dir = next_run_dir(log_folder, config.algo, config.env)
+        model = build_model(config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None)
+        if init_model is not None:
+            _start_from(model, env, Path(init_model), config.env, trust_pickle)
+
+    n_sub_envs = env.num_envs
+    callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
+    if tb_dir is not None:
+        callbacks.append(
+            RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
+        )
+    if plain_freq > 0:
+        callbacks.append(
+            GameEvalCallback(
+                eval_env,
+                eval_freq=max(plain_freq // n_sub_envs, 1),
+                n_eval_episodes=eval_episodes,
+                log_path=run_dir,
+                save_best=curriculum is None,
+                verbose=verbose,
+            )
+        )
+    curriculum_callback = None
+    if curriculum is not None:
+        curriculum_callback = _curriculum_callback(
+            curriculum,
+            eval_env,
+            eval_freq=cl_freq,
+            eval_episodes=eval_episodes,
+            n_sub_envs=n_sub_envs,
+            save_path=run_dir / "curriculum",
+            resume=bool(resume),
+            trust_pickle=trust_pickle,
+            verbose=verbose,
+        )
+        callbacks.append(curriculum_callback)
+    callbacks.extend(_user_callbacks(config))
+    model_path = run_dir / f"{config.env}.zip"
+    stats_path = run_dir / config.env / "vecnormalize.npz"
+    saver = PeriodicCheckpointCallback(
+        model_path,
+        stats_path=stats_path,
+        save_freq=save_freq,
+        save_seconds=60.0 * save_minutes,
+        on_save=[curriculum_callback.save_state] if curriculum_callback else [],
+    )
+    callbacks.append(saver)  # last: it saves after the curriculum has set up
+
+    if resume:
+        remove_stale_temp_files(run_dir)  # a killed writer's leftovers
+    else:
+        _claim_run_dir(run_dir)
+        _dump_yaml(
+            run_dir / config.env / "config.yml",
+            {"algo": config.algo, "env": config.env, **config.raw},
+        )
+        _dump_yaml(run_dir / config.env / "args.yml", {**(args or {}), "seed": seed})
+        atomic_write_text(
+            run_dir / "command.txt", " ".join(shlex.quote(a) for a in sys.argv) + "\n"
+        )
+
+    remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
+    interrupted = False
+    try:
+        model.learn(
+            max(remaining, 0),
+            callback=callbacks,
+            progress_bar=progress,
+            tb_log_name=config.algo.upper(),
+            reset_num_timesteps=not resume,
+        )
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        _save_final(model, model_path, stats_path, curriculum_callback)
+    result = TrainResult(
+        run_dir,
+        model_path,
+        model,
+        interrupted=interrupted,
+        tensorboard_dir=tb_dir,
+        mastered=curriculum_callback.mastered if curriculum_callback else None,
+    )
+    if curriculum_callback is not None and curriculum_callback.last_model_path:
+        result.mastered_model_path = Path(curriculum_callback.last_model_path)
+    if final_eval_episodes > 0 and not interrupted:
+        result.final_eval = evaluate_games(
+            model, eval_env, final_eval_episodes, train_env=model.get_env()
+        ).summary()
+    env.close()
+    eval_env.close()
+    return result
+
+
+def _save_final(
+    model: BaseAlgorithm,
+    model_path: Path,
+    stats_path: Path,
+    curriculum_callback: LookaheadCurriculumCallback | None,
+) -> None:
+    """The last save of a run (also on Ctrl-C): statistics, model, curriculum state."""
+    norm = model.get_env()
+    if isinstance(norm, VecNormalize):
+        save_vecnormalize(norm, stats_path, num_timesteps=model.num_timesteps)
+    save_model(model, model_path)
+    if curriculum_callback is not None:
+        curriculum_callback.save_state()
+
+
+def _start_from(
+    model: BaseAlgorithm, env: VecEnv, init_model: Path, env_id: str, trust_pickle: bool = False
+) -> None:
+    """Put ``init_model``'s weights in ``model`` and its VecNormalize statistics in ``env``
+    (weights read with ``weights_only=True``; statistics from ``.npz``)."""
+    if not init_model.is_file():
+        raise ValueError(f"no model to start from at {str(init_model)!r}")
+    model.set_parameters(load_weights(init_model), exact_match=True, device="cpu")
+    if isinstance(env, VecNormalize):
+        stats = statistics_path(init_model, init_model.parent, env_id)
+        if not load_statistics(env, stats, trust_pickle=trust_pickle):
+            raise ValueError(
+                f"{str(init_model)!r} has no VecNormalize statistics beside it ({stats.name}); "
+                "a normalised run cannot start from it"
+            )
+
+
+def _load_for_resume(
+    run_dir: Path, config: RunConfig, env: VecEnv, trust_pickle: bool = False
+) -> BaseAlgorithm:
+    """The newest saved model of an interrupted or killed run (``<env>.zip`` or the
+    curriculum's ``latest_model.zip``, whichever has more ``num_timesteps``), loaded onto
+    ``env`` without unpickling, with its VecNormalize statistics put into ``env``."""
+    candidates = [run_dir / f"{config.env}.zip", run_dir / "curriculum" / LATEST_MODEL_FILE]
+    saved = []
+    for order, path in enumerate(candidates):
+        if path.is_file():
+            saved.append((saved_timesteps(path), -order, path))
+    if not saved:
+        raise ValueError(
+            f"nothing to resume in {str(run_dir)!r}: no model was saved yet ({candidates[0].name} "
+            f"or curriculum/{LATEST_MODEL_FILE}); start the run again without --resume"
+        )
+    newest = max(saved)[2]
+    if isinstance(env, VecNormalize):
+        load_statistics(
+            env, statistics_path(newest, run_dir, config.env), trust_pickle=trust_pickle
+        )
+    return load_model(config, newest, env=env, attach=True, trust_pickle=trust_pickle)
