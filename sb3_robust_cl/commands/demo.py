@@ -10,8 +10,10 @@ It prints the levels mastered and where the model and TensorBoard logs are.
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
+from sb3_robust_cl.commands.arguments import check_folder
 from sb3_robust_cl.config.zoo import load_config
 from sb3_robust_cl.run.evaluation import evaluate_run
 from sb3_robust_cl.run.training import train
@@ -77,3 +79,10 @@ def run_demo(
     print(f"model: {result.model_path}")
     print(f"curriculum checkpoints and state: {result.run_dir / 'curriculum'}")
     print(f"TensorBoard: tensorboard --logdir {result.tensorboard_dir}")
+
+
+def run(args: argparse.Namespace) -> int:
+
+    check_folder(args.log_folder, "-f/--log-folder")
+    run_demo(args.log_folder, n_timesteps=args.n_timesteps)
+    return 0

@@ -15,6 +15,7 @@ Without an output file it prints each episode's success and true return.
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_cl_callbacks.persist import legacy_vecnormalize_path
+from sb3_robust_cl.commands.arguments import CliError, parse_noise_levels, refuse_training_only
 from sb3_robust_cl.config.zoo import build_config
 from sb3_robust_cl.noise.registry import evaluable
 from sb3_robust_cl.run.envs import build_env
@@ -225,3 +227,32 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: int) -> Pat
         imageio.mimsave(tmp, list(frames), duration=1000 / fps, loop=0)
     tmp.replace(path)
     return path
+
+
+def run(args: argparse.Namespace) -> int:
+    out = args.gif or args.mp4
+    if out is not None and not Path(out).parent.is_dir():
+        raise CliError(f"no folder {str(Path(out).parent)!r} for {out!r}: create it first")
+    if out is not None and Path(out).is_dir():
+        raise CliError(f"{out!r} is a folder: name the file to write")
+    noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
+    refuse_training_only(noise, "enjoy")
+    policies = [load_policy(args.model, trust_pickle=args.trust_pickle)]
+    if args.compare:
+        policies.append(load_policy(args.compare, trust_pickle=args.trust_pickle))
+    runs = [(p.name, play(p, noise, args.n_episodes, args.seed)) for p in policies]
+    for name, episodes in runs:
+        for e, episode in enumerate(episodes, 1):
+            outcome = "success" if episode.success else "failure"
+            print(f"{name} episode {e}: {outcome}, true return {episode.true_return:.2f}")
+    if out is not None:
+        config = policies[0].config
+        frames = render_frames(
+            runs,
+            config.env,
+            noise,
+            hold_steps=int(config.env_kwargs.get("hold_steps", 10)),
+            every=args.every,
+        )
+        print(f"written: {write_video(frames, out, args.fps)} ({len(frames)} frames)")
+    return 0

@@ -14,6 +14,7 @@ entry (the game's entry with the trial's values) and printed.
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -24,6 +25,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_robust_cl.commands.arguments import CliError, check_folder, config_from_args
 from sb3_robust_cl.config.zoo import build_config
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
@@ -206,3 +208,34 @@ def optimize(
         print(path.read_text(), end="")
         print(f"written: {path}")
     return study, path
+
+
+def run(args: argparse.Namespace) -> int:
+    """``train -optimize``: search the hyperparameters of the entry ``args`` names."""
+    if not args.env:
+        raise CliError("train -optimize: --env is required (e.g. --env simple_spread_v3)")
+    check_folder(args.log_folder, "-f/--log-folder")
+    config = config_from_args(args)
+    if args.storage and args.storage.startswith("sqlite:///"):
+        folder = Path(args.storage[len("sqlite:///") :]).parent
+        if not folder.is_dir():
+            raise CliError(f"--storage {args.storage!r}: no folder {str(folder)!r}")
+    optimize(
+        config.algo,
+        config.env,
+        config.raw,
+        n_trials=args.n_trials,
+        n_timesteps=config.n_timesteps,
+        n_jobs=args.n_jobs,
+        sampler=args.sampler,
+        pruner=args.pruner,
+        storage=args.storage,
+        study_name=args.study_name,
+        n_startup_trials=args.n_startup_trials,
+        n_evaluations=args.n_evaluations,
+        eval_episodes=args.eval_episodes,
+        seed=0 if args.seed is None else args.seed,
+        output=Path(args.log_folder) / "optimize",
+        verbose=args.verbose,
+    )
+    return 0

@@ -17,15 +17,20 @@ over episodes); the confidence intervals are over seeds. matplotlib is imported 
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
+import os
 import re
+import shutil
+import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sb3_robust_cl.commands.arguments import CliError, check_folder
 from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.noise.registry import KINDS as NOISE_REGISTRY
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
@@ -820,3 +825,35 @@ def write_report(root: str | Path, out: str | Path) -> Path:
         raise ValueError(f"sweep folder {str(root)!r} not found")
     out.mkdir(parents=True, exist_ok=True)
     return _Report(root, out).write()
+
+
+def run(args: argparse.Namespace) -> int:
+    """``report.md`` and its plots are made in a temporary folder inside OUT, then each file
+    is fsynced and renamed into OUT: a reader never sees half a report file."""
+
+    if not Path(args.folder).is_dir():
+        raise CliError(f"report: sweep folder {args.folder!r} not found")
+    out = check_folder(args.output, "-o/--output")
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
+    try:
+        write_report(args.folder, staging)
+        for path in sorted(staging.iterdir()):
+            if path.is_file():
+                with open(path, "rb") as handle:
+                    os.fsync(handle.fileno())
+                os.replace(path, out / path.name)
+        dir_fd = os.open(out, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if made and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    shutil.rmtree(staging, ignore_errors=True)
+    print(f"written: {out / 'report.md'}")
+    return 0

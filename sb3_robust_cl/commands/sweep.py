@@ -18,6 +18,7 @@ Example::
 
 from __future__ import annotations
 
+import argparse
 import atexit
 import contextlib
 import json
@@ -34,8 +35,9 @@ from pathlib import Path
 from typing import Any
 
 from sb3_cl_callbacks.persist import remove_stale_temp_files
+from sb3_robust_cl.commands.arguments import check_folder
 from sb3_robust_cl.config.checks import suggest
-from sb3_robust_cl.config.zoo import read_yaml_mapping
+from sb3_robust_cl.config.zoo import merge_overrides, read_yaml_mapping
 from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
 from sb3_robust_cl.run.results import ROWS_DIR, ResultsStore, atomic_write_text
@@ -567,29 +569,30 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
 
 # --------------------------------------------------------------------------- one run
 def build_run_config(run: RunSpec) -> Any:
-    """The :class:`~sb3_robust_cl.config.zoo.RunConfig` of ``run``: its zoo entry, the sweep's
-    overrides, the budget, and the fixed noise levels or the curriculum block.
+    """The :class:`~sb3_robust_cl.config.zoo.RunConfig` of ``run``: its zoo entry (read once),
+    the sweep's overrides, the budget, and the fixed noise levels or the curriculum block.
 
     The overrides go in as hyperparameters (not ``env_kwargs=``), so the run folder's
     ``config.yml`` holds them and ``evaluate`` rebuilds the same env from it.
     """
-    from sb3_robust_cl.config.zoo import load_config
+    from sb3_robust_cl.config.zoo import build_config, read_entry
 
+    entry = read_entry(run.algo, run.game, run.conf_file)
     hyper = dict(run.hyperparams)
-    raw = load_config(run.algo, run.game, run.conf_file, hyperparams=hyper).raw
     hyper["n_timesteps"] = run.budget
-    hyper["env_kwargs"] = {**(raw.get("env_kwargs") or {}), **run.env_kwargs}
-    noise = dict(raw.get("noise") or {})
+    hyper["env_kwargs"] = dict(run.env_kwargs)
+    noise = {}
     for kind in KINDS:
         level = run.levels.get(kind, 0.0)
         noise[kind] = [float(x) for x in level] if isinstance(level, list) else float(level)
     hyper["noise"] = noise
     if run.method == "curriculum":
-        entry = dict(raw.get("curriculum") or {})
-        entry_kinds = dict(entry.pop("kinds", None) or {})
         block = dict(run.curriculum or {})
-        kinds = {k: {**dict(entry_kinds.get(k) or {}), **v} for k, v in block.pop("kinds").items()}
-        merged = {**entry, **block, "threshold": run.threshold, "kinds": kinds}
+        merged = merge_overrides(
+            {"curriculum": dict(entry.get("curriculum") or {})},
+            {"curriculum": {**block, "threshold": run.threshold}},
+        )["curriculum"]
+        merged["kinds"] = {k: merged["kinds"][k] for k in block["kinds"]}  # this run's kinds
         if run.skip_ahead is not None:
             merged["skip_ahead"] = run.skip_ahead
         eval_freq = int(merged.get("eval_freq", 25_000))
@@ -601,7 +604,7 @@ def build_run_config(run: RunSpec) -> Any:
             if steps is not None:
                 merged[patience_key] = max(1, math.ceil(steps / eval_freq))
         hyper["curriculum"] = merged
-    return load_config(run.algo, run.game, run.conf_file, hyperparams=hyper)
+    return build_config(run.algo, run.game, merge_overrides(entry, hyper))
 
 
 def _evaluations(
@@ -1156,3 +1159,18 @@ def cleanup_local_ray(root: str | Path, *, grace: float = 3.0) -> int:
 def _running(pid: int) -> bool:
     state = _proc_text(pid, "stat").split(") ")[-1][:1]
     return bool(state) and state not in ("Z", "X")
+
+
+def run(args: argparse.Namespace) -> int:
+
+    check_folder(args.folder, "-f/--folder")
+    sweep = load_sweep(args.sweep_file)
+    if args.dry_run:
+        check_configs(sweep, build=True)
+        for run, state in plan(sweep, args.folder):
+            print(f"{state:8} {run.run_id}  ({run.budget} agent-steps)")
+        return 0
+    summary = run_sweep(
+        sweep, args.folder, address=args.address, max_concurrent=args.max_concurrent
+    )
+    return 1 if summary.failed else 0

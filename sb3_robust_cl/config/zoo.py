@@ -58,6 +58,8 @@ __all__ = [
     "check_real",
     "default_config_path",
     "load_config",
+    "read_entry",
+    "merge_overrides",
     "parse_hyperparam_value",
     "resolve_dotted",
 ]
@@ -76,6 +78,8 @@ ZOO_KEYS = (
     "monitor_kwargs",
 )
 OUR_KEYS = ("noise", "curriculum")
+#: Blocks whose overrides merge into the entry's instead of replacing them.
+MERGED_KEYS = ("env_kwargs", "noise", "curriculum")
 NOISE_KEYS = (*NOISE_KINDS, "truncate", "agents")
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf", "delta_std")
 ENV_KWARGS = tuple(
@@ -519,6 +523,33 @@ def _schedules(kwargs: dict[str, Any]) -> None:
             raise ValueError(f"invalid value for `{key}`: {value!r}")
 
 
+def merge_overrides(entry: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``entry`` with ``overrides`` on top, the one merge of a run's settings: an
+    ``env_kwargs:``, ``noise:`` or ``curriculum:`` override merges into the entry's block
+    (``curriculum.kinds`` kind by kind) instead of replacing it, so ``--noise obs=0.3``
+    keeps the entry's ``truncate``."""
+    params = dict(entry)
+    for key, value in overrides.items():
+        base = params.get(key)
+        if key in MERGED_KEYS and isinstance(base, Mapping) and isinstance(value, Mapping):
+            merged = {**base, **value}
+            if isinstance(base.get("kinds"), Mapping) and isinstance(value.get("kinds"), Mapping):
+                merged["kinds"] = _merge_kinds(base["kinds"], value["kinds"])
+            params[key] = merged
+        else:
+            params[key] = value
+    return params
+
+
+def _merge_kinds(base: Mapping[str, Any], new: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for kind, spec in new.items():
+        old = base.get(kind)
+        both = isinstance(old, Mapping) and isinstance(spec, Mapping)
+        out[kind] = {**old, **spec} if both else spec
+    return out
+
+
 def build_config(
     algo: str,
     env: str,
@@ -534,8 +565,7 @@ def build_config(
             f"unknown algorithm {algo!r}: {suggest(algo, ALGOS)}use one of {', '.join(ALGOS)}"
         )
     game = get_game(env).id
-    params = dict(entry)
-    params.update(hyperparams or {})
+    params = merge_overrides(entry, hyperparams or {})
     algo_class = _algos()[algo]
     algo_params = set(inspect.signature(algo_class.__init__).parameters) - {
         "self",
@@ -647,6 +677,28 @@ def build_config(
     )
 
 
+def read_entry(algo: str, env: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The entry for game ``env`` (id or alias) in ``path`` (default ``zoo_configs/<algo>.yml``),
+    as written: the one read of a zoo file."""
+    algo_key = str(algo).lower()
+    if algo_key not in ALGOS:
+        raise ValueError(
+            f"unknown algorithm {algo!r}: {suggest(algo_key, ALGOS)}use one of {', '.join(ALGOS)}"
+        )
+    where = str(path or default_config_path(algo_key))
+    data = read_yaml(where)
+    game = get_game(env).id
+    entries = {get_game(key).id if _is_game(key) else key: value for key, value in data.items()}
+    if game not in entries:
+        raise ValueError(f"no entry for {game} in {where!r}: it has {', '.join(map(str, data))}")
+    entry = entries[game]
+    if not isinstance(entry, Mapping):
+        raise ValueError(
+            f"the entry for {game} must be a mapping of hyperparameters, got {entry!r}"
+        )
+    return dict(entry)
+
+
 def load_config(
     algo: str,
     env: str,
@@ -655,25 +707,11 @@ def load_config(
     hyperparams: Mapping[str, Any] | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> RunConfig:
-    """The entry for game ``env`` (id or alias) in ``path`` (default ``zoo_configs/<algo>.yml``)."""
-    algo_key = str(algo).lower()
-    if algo_key not in ALGOS:
-        raise ValueError(
-            f"unknown algorithm {algo!r}: {suggest(algo_key, ALGOS)}use one of {', '.join(ALGOS)}"
-        )
-    data = read_yaml(path or default_config_path(algo_key))
-    game = get_game(env).id
-    entries = {get_game(key).id if _is_game(key) else key: value for key, value in data.items()}
-    if game not in entries:
-        raise ValueError(
-            f"no entry for {game} in {str(path or default_config_path(algo_key))!r}: it has {', '.join(map(str, data))}"
-        )
-    entry = entries[game]
-    if not isinstance(entry, Mapping):
-        raise ValueError(
-            f"the entry for {game} must be a mapping of hyperparameters, got {entry!r}"
-        )
-    return build_config(algo_key, game, entry, hyperparams=hyperparams, env_kwargs=env_kwargs)
+    """The resolved entry for game ``env`` in ``path``, with the overrides merged in."""
+    entry = read_entry(algo, env, path)
+    return build_config(
+        str(algo).lower(), env, entry, hyperparams=hyperparams, env_kwargs=env_kwargs
+    )
 
 
 def _is_game(name: Any) -> bool:

@@ -1,0 +1,135 @@
+"""``sb3-robust-cl train``: one run from a zoo entry, with fixed noise or a curriculum, or
+``--resume`` of a saved run with its own settings."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_robust_cl.commands.arguments import CliError, check_folder, config_from_args
+
+__all__ = ["RESUME_MAY_CHANGE", "run"]
+
+
+#: ``train --resume`` flags that may differ from the saved run's; any other must match it.
+RESUME_MAY_CHANGE = (
+    "n_timesteps",
+    "progress",
+    "verbose",
+    "save_freq",
+    "save_minutes",
+    "trust_pickle",
+)
+
+
+def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """Train (or resume) the run ``args`` names; ``parser`` is ``train``'s own, whose defaults
+    tell a flag given now from one left out when resuming."""
+    from sb3_robust_cl.run.training import train
+
+    if args.resume:
+        args = _resume_args(args, parser)
+    if not args.env:
+        raise CliError("train: --env is required (e.g. --env simple_spread_v3)")
+    if not args.resume:
+        check_folder(args.log_folder, "-f/--log-folder")
+    if args.tensorboard_log:
+        check_folder(args.tensorboard_log, "-tb/--tensorboard-log")
+    config = config_from_args(args)
+    result = train(
+        config,
+        log_folder=args.log_folder,
+        tensorboard_log=args.tensorboard_log or None,
+        seed=args.seed,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        progress=args.progress,
+        curriculum_kinds=args.curriculum,
+        skip_ahead=args.skip_ahead,
+        resume=args.resume,
+        args={k: v for k, v in vars(args).items() if k != "command"},
+        verbose=args.verbose,
+        save_freq=args.save_freq,
+        save_minutes=args.save_minutes,
+        trust_pickle=args.trust_pickle,
+    )
+    _print_result(result)
+    return 130 if result.interrupted else 0
+
+
+def _same(key: str, given: Any, saved: Any) -> bool:
+    if key == "env" and given and saved:
+        from sb3_robust_cl.envs.games import get_game
+
+        return get_game(str(given)).id == get_game(str(saved)).id
+    if isinstance(given, (list, tuple)) and isinstance(saved, (list, tuple)):
+        return list(given) == list(saved)
+    return given == saved
+
+
+def _resume_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
+    """The saved run's arguments; a flag given now must agree with them (except
+    :data:`RESUME_MAY_CHANGE`, e.g. ``-n`` to extend the budget)."""
+    run_dir = Path(args.resume)
+    files = list(run_dir.glob("*/args.yml")) if run_dir.is_dir() else []
+    if len(files) != 1:
+        raise CliError(
+            f"--resume {str(run_dir)!r}: not a run folder (expected one <env>/args.yml inside)"
+        )
+    try:
+        saved = yaml.safe_load(files[0].read_text()) or {}
+    except yaml.YAMLError:
+        saved = None
+    if not isinstance(saved, dict):
+        raise CliError(f"--resume {str(run_dir)!r}: {str(files[0])!r} is not a run's arguments")
+    defaults = vars(parser.parse_args([]))
+    flags = {a.dest: a.option_strings[-1] for a in parser._actions if a.option_strings}
+    clashes = []
+    for key, value in vars(args).items():
+        if key in (*RESUME_MAY_CHANGE, "resume", "command") or key not in saved:
+            continue
+        if _same(key, value, defaults.get(key)) or _same(key, value, saved[key]):
+            continue
+        shown = " ".join(map(str, value)) if isinstance(value, list) else value
+        was = " ".join(map(str, saved[key])) if isinstance(saved[key], list) else saved[key]
+        clashes.append(f"{flags.get(key, key)} {shown} (the run has {was})")
+    if clashes:
+        raise CliError(
+            f"--resume {str(run_dir)!r}: {'; '.join(clashes)}: a run resumes with its own "
+            "settings; drop the flag(s), or start a new run"
+        )
+    merged = argparse.Namespace(
+        **{**vars(args), **{k: v for k, v in saved.items() if k in vars(args)}}
+    )
+    merged.resume = str(run_dir)
+    for key in RESUME_MAY_CHANGE:  # these are the command's now
+        if key != "n_timesteps" or args.n_timesteps is not None:
+            setattr(merged, key, getattr(args, key))
+    if isinstance(merged.n_timesteps, bool) or not isinstance(merged.n_timesteps, int):
+        merged.n_timesteps = None
+    elif merged.n_timesteps < 1:  # older versions saved -1 for "the entry's"
+        merged.n_timesteps = None
+    return merged
+
+
+def _print_result(result: Any) -> None:
+    from rich.console import Console
+
+    console = Console()
+    state = "interrupted; saved" if result.interrupted else "done"
+    console.print(f"[bold]{state}[/bold]: model {result.model_path}")
+    if result.mastered is not None:
+        levels = ", ".join(f"{k} {'none' if v is None else v}" for k, v in result.mastered.items())
+        console.print(f"levels mastered: {levels}")
+        console.print(f"curriculum checkpoints and state: {result.run_dir / 'curriculum'}")
+    if result.final_eval:
+        e = result.final_eval
+        console.print(
+            f"final evaluation: success {e['success_mean']:.3f} +- {e['success_std']:.3f} "
+            f"over {e['episodes']} episodes, true return {e['return_mean']:.2f}"
+        )
+    if result.tensorboard_dir:
+        console.print(f"TensorBoard: tensorboard --logdir {result.tensorboard_dir}")
