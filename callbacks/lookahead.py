@@ -220,7 +220,8 @@ class LookaheadCurriculumCallback(BaseCallback):
         continues.
     :param n_eval_episodes: episodes per evaluation.
     :param skip_ahead: enable SkipAhead probes; a kind may still opt out with
-        ``"skip_ahead": False``, and ``reward`` never probes.
+        ``"skip_ahead": False``. The callback names no kind: a kind that does not act at
+        evaluation (reward noise) must be given ``"skip_ahead": False`` by the caller.
     :param probe_episodes: episodes per SkipAhead probe.
     :param patience: evaluations at one level set without mastering before the kind being
         raised saturates; a kind may override it with ``"patience"``.

@@ -10,7 +10,13 @@ MARL using Curriculum Learning" (Agrawal et al., 2023) to any number of kinds: a
 start at their ``start`` level; once that is mastered, kinds are raised one at a time by
 their ``step`` in round-robin order, each trained until mastered or saturated, until every
 kind is saturated. SkipAhead probes (evaluation without training at higher levels) follow
-each mastery for the kinds that allow them.
+each mastery for the kinds whose ``skip_ahead`` flag allows them.
+
+The schedule names no kind: whether a kind may be probed is the caller's word
+(:attr:`KindSchedule.skip_ahead`). A probe evaluates the model at a higher level without
+training there, so it only says something about a kind that acts at evaluation; the caller
+must pass ``skip_ahead=False`` for a kind that does not (e.g. reward noise, which the
+evaluation env does not apply).
 """
 
 from __future__ import annotations
@@ -40,9 +46,6 @@ EVENTS = (
 )
 
 _DECIMALS = 10
-# Kind that never skips ahead: reward noise does not act at evaluation, so an evaluation
-# at a higher reward-noise level says nothing about that level.
-_REWARD = "reward"
 
 
 def _check_number(name: str, value: Any, kind: str) -> float:
@@ -60,9 +63,9 @@ class KindSchedule:
     :param start: the level at stage 0.
     :param limit: the highest level ever trained or probed (>= ``start``); ``None`` means no
         limit, so the kind saturates only when patience runs out.
-    :param skip_ahead: whether SkipAhead probes this kind after a mastery. ``None`` (default)
-        means yes, except for the kind named ``"reward"``, which never skips ahead because
-        reward noise does not act at evaluation.
+    :param skip_ahead: whether SkipAhead may probe this kind after a mastery (default yes).
+        It is the caller's duty to pass ``False`` for a kind that does not act at evaluation
+        (such as reward noise): a probe at a higher level of it would measure nothing.
     :param patience: evaluations at one level without mastering before this kind saturates;
         ``None`` uses the schedule's ``patience``.
     """
@@ -71,7 +74,7 @@ class KindSchedule:
     step: float
     start: float = 0.0
     limit: float | None = None
-    skip_ahead: bool | None = None
+    skip_ahead: bool = True
     patience: int | None = None
 
     def __post_init__(self) -> None:
@@ -91,16 +94,9 @@ class KindSchedule:
                     f"kind {self.name!r}: `limit` must be >= start ({self.start!r}), "
                     f"got {self.limit!r}; raise the limit or lower the start"
                 )
-        if self.skip_ahead is None:
-            self.skip_ahead = self.name != _REWARD
-        elif not isinstance(self.skip_ahead, bool):
+        if not isinstance(self.skip_ahead, bool):
             raise ValueError(
                 f"kind {self.name!r}: `skip_ahead` must be True or False, got {self.skip_ahead!r}"
-            )
-        elif self.skip_ahead and self.name == _REWARD:
-            raise ValueError(
-                "kind 'reward': `skip_ahead` must be False, got True; reward noise does not "
-                "act at evaluation, so probing a higher reward level tells nothing"
             )
         if self.patience is not None:
             _check_patience(self.patience, f"kind {self.name!r}: `patience`")

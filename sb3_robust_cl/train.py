@@ -293,9 +293,12 @@ def _curriculum_callback(
     verbose: int,
 ) -> LookaheadCurriculumCallback:
     optional = {k: curriculum.get(k) for k in ("stage0_patience", "confirm_episodes")}
+    kinds = dict(curriculum["kinds"])
+    if "reward" in kinds:
+        kinds["reward"] = {**kinds["reward"], "skip_ahead": False}  # registry: acts at evaluation
     return LookaheadCurriculumCallback(
         eval_env,
-        curriculum["kinds"],
+        kinds,
         threshold=float(curriculum.get("threshold", 0.9)),
         eval_freq=max(eval_freq // n_sub_envs, 1),
         n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),

@@ -277,13 +277,17 @@ def test_reward_never_probes_and_kinds_alternate_over_a_wrapper_chain(tmp_path):
     env = make_venv("reward", "obs", "action")
     eval_env = make_venv("obs", "action")  # no reward noise at evaluation
     evaluate = ScriptedEval(eval_env, obs=0.1, action=0.1)
-    kinds = {"reward": {"step": 1.0, "limit": 1.0}, "obs": {"step": 0.1}, "action": {"step": 0.1}}
+    kinds = {
+        "reward": {"step": 1.0, "limit": 1.0, "skip_ahead": False},  # the caller says so
+        "obs": {"step": 0.1, "skip_ahead": False},
+        "action": {"step": 0.1, "skip_ahead": False},
+    }
     callback = LookaheadCurriculumCallback(
         eval_env,
         kinds,
         eval_freq=E,
         patience=1,
-        skip_ahead=False,
+        skip_ahead=True,  # on, yet no kind of this curriculum may probe
         evaluate_fn=evaluate,
         save_path=tmp_path,
     )

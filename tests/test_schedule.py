@@ -107,8 +107,10 @@ def test_skip_ahead_then_saturation_steps_back_to_highest_passing_probe():
     assert s.skip_ahead_jumps == 3
 
 
-def test_reward_and_obs_alternate_and_reward_never_probes():
-    s = CurriculumSchedule({"reward": {"step": 1.0}, "obs": {"step": 0.1}}, patience=1)
+def test_reward_and_obs_alternate_and_a_kind_with_skip_ahead_false_never_probes():
+    s = CurriculumSchedule(
+        {"reward": {"step": 1.0, "skip_ahead": False}, "obs": {"step": 0.1}}, patience=1
+    )
     assert [k.skip_ahead for k in s.kinds] == [False, True]
     drive(s, passes_below(reward=1.0, obs=0.2))
     assert trace(s) == [
@@ -128,6 +130,18 @@ def test_reward_and_obs_alternate_and_reward_never_probes():
     ]
     assert s.mastered == {"reward": 1.0, "obs": 0.2}
     assert not [e for e in s.history if e["event"].startswith("probe") and e["kind"] == "reward"]
+
+
+def test_the_schedule_names_no_kind_a_kind_called_reward_probes_by_default():
+    """Whether a kind acts at evaluation is the caller's knowledge, not the schedule's."""
+    s = CurriculumSchedule({"reward": {"step": 1.0, "limit": 2.0}}, patience=1)
+    assert s.kinds[0].skip_ahead is True
+    drive(s, passes_below(reward=1.0))
+    assert trace(s)[:3] == [
+        ("mastered", None, 0.0),
+        ("probe_passed", "reward", 1.0),
+        ("probe_failed", "reward", 2.0),
+    ]
 
 
 def test_obs_and_action_alternate_then_the_other_kind_keeps_rising():
@@ -390,7 +404,11 @@ def test_float_steps_are_exact():
 
 @pytest.mark.parametrize("snapshot_after", [1, 3, 4, 7])
 def test_round_trip_mid_run_continues_identically(snapshot_after):
-    kinds = {"reward": {"step": 1.0}, "obs": {"step": 0.1, "limit": 0.5}, "action": {"step": 0.2}}
+    kinds = {
+        "reward": {"step": 1.0, "skip_ahead": False},
+        "obs": {"step": 0.1, "limit": 0.5},
+        "action": {"step": 0.2},
+    }
     success_of = passes_below(reward=2.0, obs=0.3, action=0.4)
     s = CurriculumSchedule(kinds, threshold=0.8, patience=2)
     calls = 0
@@ -445,7 +463,8 @@ def test_misuse_raises():
         ({"": {"step": 0.1}}, {}, r"non-empty string, got ''"),
         ({"obs": {"limit": 1.0}}, {}, r"`step` is required"),
         ({"obs": 0.1}, {}, r"expected a mapping.*got 0\.1"),
-        ({"reward": {"step": 1.0, "skip_ahead": True}}, {}, r"'reward'.*got True"),
+        ({"obs": {"step": 0.1, "skip_ahead": "no"}}, {}, r"`skip_ahead` must be True or False"),
+        ({"obs": {"step": 0.1, "skip_ahead": None}}, {}, r"True or False, got None"),
     ],
 )
 def test_bad_schedules_raise_value_error(kinds, kwargs, match):
