@@ -27,7 +27,7 @@ import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 __all__ = ["KindSchedule", "CurriculumSchedule", "EVENTS"]
 
@@ -181,7 +181,14 @@ class CurriculumSchedule:
         masters a level.
 
     Success must be strictly above ``threshold`` ("> 90%", as the paper says).
+
+    It implements :class:`~sb3_cl_callbacks.Schedule` with the optional
+    :class:`~sb3_cl_callbacks.SupportsProbes` and
+    :class:`~sb3_cl_callbacks.SupportsConfirmation`.
     """
+
+    #: The name :class:`~sb3_cl_callbacks.LookaheadCurriculumCallback` writes in its state file.
+    algorithm: ClassVar[str] = "lookahead"
 
     def __init__(
         self,
