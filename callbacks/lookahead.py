@@ -1,15 +1,20 @@
-"""Stable-Baselines3 callback that runs the lookahead curriculum during ``model.learn``.
+"""Stable-Baselines3 callback that runs a curriculum during ``model.learn``.
 
-The curriculum logic lives in :class:`~sb3_cl_callbacks.schedule.CurriculumSchedule`; this
-module is the glue: it evaluates the model, moves the difficulty levels of the training and
-evaluation environments, keeps and restores the models that mastered each level set, and
-saves enough state to resume an interrupted run.
+The curriculum logic lives in a schedule: by default the lookahead curriculum,
+:class:`~sb3_cl_callbacks.schedule.CurriculumSchedule`, or any object implementing
+:class:`~sb3_cl_callbacks.protocol.Schedule` (such as
+:class:`~sb3_cl_callbacks.ramp.LinearRampSchedule`). This module is the glue: it evaluates
+the model, moves the difficulty levels of the training and evaluation environments, keeps
+and restores the models that mastered each level set, and saves enough state to resume an
+interrupted run.
 """
 
 from __future__ import annotations
 
 import copy
+import difflib
 import importlib
+import inspect
 import json
 import os
 import re
@@ -37,6 +42,14 @@ from .persist import (
     save_vecnormalize,
     vecnormalize_path,
 )
+from .protocol import (
+    Schedule,
+    SupportsConfirmation,
+    SupportsProbes,
+    SupportsTimesteps,
+    missing_members,
+)
+from .registry import schedule_class
 from .schedule import CurriculumSchedule, KindSchedule
 
 __all__ = [
@@ -54,6 +67,10 @@ STATE_FILE = "curriculum_state.json"
 #: Name of the model saved at every evaluation in ``save_path``.
 LATEST_MODEL_FILE = "latest_model.zip"
 _STATE_VERSION = 1
+
+#: The callback's arguments that only build the lookahead schedule (with ``kinds``): a ready
+#: ``schedule`` has its own settings, so they must stay at their defaults then.
+_LOOKAHEAD_ARGS = ("threshold", "patience", "stage0_patience", "skip_ahead")
 
 EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
 Setter = Callable[[float], None]
@@ -179,12 +196,33 @@ def resolve_setter(setter: Setter | str, kind: str = "?") -> Setter:
     return obj
 
 
+def _take_setters(kinds: Any) -> tuple[Any, dict[str, Any]]:
+    """``kinds`` without the ``"setter"`` of their specs, and those setters by kind name (a
+    schedule is pure: setters belong to the callback)."""
+    if not isinstance(kinds, Mapping):
+        return kinds, {}  # the schedule's from_config says what is wrong with it
+    specs, setters = {}, {}
+    for name, spec in kinds.items():
+        if isinstance(spec, Mapping) and "setter" in spec:
+            spec = dict(spec)
+            setters[name] = spec.pop("setter")
+        specs[name] = spec
+    return specs, setters
+
+
+def _class_path(obj: Any) -> str:
+    """``module.Class`` of a class or of an object's class, for messages and the state file."""
+    cls = obj if isinstance(obj, type) else type(obj)
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
 def _file_part(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]", "_", text)
 
 
 class LookaheadCurriculumCallback(BaseCallback):
-    """Lookahead curriculum learning: raise difficulty levels as the model masters them.
+    """Curriculum learning: move difficulty levels as a schedule says, by default the
+    lookahead curriculum, which raises them as the model masters them.
 
     Every ``eval_freq`` calls the model is evaluated on ``eval_env`` at the current levels.
     A success rate above ``threshold`` (and, with ``confirm_episodes``, a confirmation
@@ -197,8 +235,15 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     By default a kind's level is set by assigning ``std`` on every object in the
     VecEnvWrapper chains of the training env and of ``eval_env`` whose ``noise_kind`` equals
-    the kind's name. A kind spec may carry ``"setter"`` instead: a callable
-    ``setter(level)`` or a dotted name ``"pkg.module:func"``, for any other knob.
+    the kind's name. A kind spec may carry ``"setter"`` instead (or ``setters`` name one): a
+    callable ``setter(level)`` or a dotted name ``"pkg.module:func"``, for any other knob.
+
+    Any other curriculum algorithm plugs in as ``schedule=``, an object implementing
+    :class:`~sb3_cl_callbacks.protocol.Schedule`; the callback uses SkipAhead probes,
+    confirmations and levels that move between evaluations only when the schedule has the
+    matching capability (:mod:`sb3_cl_callbacks.protocol`). Keeping the model at each
+    ``"mastered"``, restoring it at ``"saturated"`` and when done, ``train_on``, videos,
+    ``latest_model.zip`` and the state file work with every schedule.
 
     Example::
 
@@ -208,16 +253,32 @@ class LookaheadCurriculumCallback(BaseCallback):
         model.learn(1_000_000, callback=callback)
         callback.mastered  # {'obs': 0.35}
 
+        ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=500_000)
+        callback = LookaheadCurriculumCallback(eval_env, schedule=ramp, eval_freq=5_000)
+
     :param eval_env: the evaluation env (a VecEnv, or a gym.Env that is wrapped in a
         DummyVecEnv); may be ``None`` only when ``evaluate_fn`` is given.
     :param kinds: ordered mapping from kind name to its schedule, e.g.
         ``{"obs": {"step": 0.05, "limit": 2.0}, "action": {"step": 0.1}}``; keys are those of
-        :class:`~sb3_cl_callbacks.schedule.KindSchedule` plus ``setter``.
+        :class:`~sb3_cl_callbacks.schedule.KindSchedule` plus ``setter``. Builds the lookahead
+        :class:`~sb3_cl_callbacks.schedule.CurriculumSchedule`; give ``kinds`` or ``schedule``.
+    :param schedule: a ready schedule object instead of ``kinds``: any curriculum algorithm
+        implementing :class:`~sb3_cl_callbacks.protocol.Schedule`. Its settings are its own,
+        so ``threshold``, ``patience``, ``stage0_patience`` and ``skip_ahead`` must then be
+        left at their defaults; ``confirm_episodes`` is required exactly when the schedule
+        asks for confirmations (:class:`~sb3_cl_callbacks.protocol.SupportsConfirmation`).
+    :param setters: kind name -> setter (callable or dotted name), for kinds without a noise
+        wrapper; the same as a kind spec's ``"setter"``, and the way to give one with
+        ``schedule``.
     :param threshold: success rate in (0, 1) that a level set's success must beat.
     :param eval_freq: evaluate every ``eval_freq`` callback calls (as in ``EvalCallback``;
         one call is one step of the whole VecEnv). Calls are counted from the model's
         ``num_timesteps``, so a resumed run evaluates at the same agent-steps as the run it
         continues.
+    :param update_freq: for a schedule whose levels move with the timesteps
+        (:class:`~sb3_cl_callbacks.protocol.SupportsTimesteps`, e.g. the ramp): tell it the
+        timesteps and set its levels on the envs every ``update_freq`` calls (and before
+        each evaluation); other schedules move levels only at evaluations and ignore it.
     :param n_eval_episodes: episodes per evaluation.
     :param skip_ahead: enable SkipAhead probes; a kind may still opt out with
         ``"skip_ahead": False``. The callback names no kind: a kind that does not act at
@@ -231,12 +292,13 @@ class LookaheadCurriculumCallback(BaseCallback):
         passed) only when a second evaluation of that many episodes (>= 500 recommended)
         also beats ``threshold``: one lucky evaluation no longer masters a level. ``None``
         masters on the first evaluation, as the paper does.
-    :param train_on: when every kind has saturated, keep training at the mastered levels
-        until ``learn``'s budget is spent (so a curriculum and a baseline use the same
-        agent-steps) instead of stopping. Evaluations go on every ``eval_freq`` at the
-        mastered levels; each that beats the threshold (and its confirmation) keeps the model
-        as the mastered one, and training ends with the last such model, so the masteries a
-        run declares hold in the model it returns.
+    :param train_on: when the schedule is done (lookahead: every kind has saturated), keep
+        training at its levels (lookahead: the mastered ones; ramp: the targets) until
+        ``learn``'s budget is spent (so a curriculum and a baseline use the same agent-steps)
+        instead of stopping. Evaluations go on every ``eval_freq`` at the mastered levels;
+        each that beats the threshold (and its confirmation) keeps the model as the mastered
+        one, and training ends with the last such model, so the masteries a run declares
+        hold in the model it returns.
     :param video_steps: with a number, every confirmed mastery (and passed probe) logs a video
         of one evaluation episode of that many steps at the newly mastered levels to
         TensorBoard (``curriculum/mastery_video``, SB3's ``Video``; frames from
@@ -260,10 +322,13 @@ class LookaheadCurriculumCallback(BaseCallback):
     def __init__(
         self,
         eval_env: VecEnv | gym.Env | None,
-        kinds: Mapping[str, Mapping[str, Any] | KindSchedule],
+        kinds: Mapping[str, Mapping[str, Any] | KindSchedule] | None = None,
         *,
+        schedule: Schedule | None = None,
+        setters: Mapping[str, Setter | str] | None = None,
         threshold: float = 0.9,
         eval_freq: int = 10_000,
+        update_freq: int = 1,
         n_eval_episodes: int = 100,
         skip_ahead: bool = False,
         probe_episodes: int = 100,
@@ -282,6 +347,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         super().__init__(verbose=verbose)
         for name, value in (
             ("eval_freq", eval_freq),
+            ("update_freq", update_freq),
             ("n_eval_episodes", n_eval_episodes),
             ("probe_episodes", probe_episodes),
             *([("confirm_episodes", confirm_episodes)] if confirm_episodes is not None else []),
@@ -298,6 +364,7 @@ class LookaheadCurriculumCallback(BaseCallback):
             eval_env = DummyVecEnv([lambda env=eval_env: env])  # type: ignore[misc]
         self.eval_env = eval_env
         self.eval_freq = eval_freq
+        self.update_freq = update_freq
         self.n_eval_episodes = n_eval_episodes
         self.skip_ahead = bool(skip_ahead)
         self.probe_episodes = probe_episodes
@@ -311,9 +378,60 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.save_path = None if save_path is None else Path(save_path)
         self.trust_pickle = bool(trust_pickle)
 
+        if (kinds is None) == (schedule is None):
+            raise ValueError(
+                "give either `kinds` (the lookahead curriculum, e.g. {'obs': {'step': 0.05}}) "
+                "or `schedule` (a ready schedule object), "
+                + ("not both" if kinds is not None else "got neither")
+            )
+        self.setters: dict[str, Setter] = {}
+        if kinds is not None:
+            self.schedule: Schedule = self._lookahead(
+                kinds, threshold, patience, stage0_patience, confirm_episodes
+            )
+        else:
+            given = dict(
+                threshold=threshold,
+                patience=patience,
+                stage0_patience=stage0_patience,
+                skip_ahead=skip_ahead,
+            )
+            self.schedule = self._check_schedule(schedule, confirm_episodes, given)
+        for name, setter in (setters or {}).items():
+            if name in self.setters:
+                raise ValueError(
+                    f"kind {name!r} has a setter in its spec and in `setters`: keep one"
+                )
+            if name not in self.schedule.levels:
+                raise ValueError(
+                    f"`setters` names kind {name!r}, which the schedule does not have "
+                    f"({', '.join(self.schedule.levels)})"
+                )
+            self.setters[name] = resolve_setter(setter, name)
+
+        self.n_evaluations = 0
+        self.n_held = 0  # evaluations while training on that held the mastered levels
+        self.last_model_path: str | None = None
+        self.latest_model_path: str | None = None
+        self._mastered_params: dict[str, Any] | None = None
+        self._mastered_norm: tuple[Any, Any] | None = None  # VecNormalize obs_rms, ret_rms
+        self._train_levels: dict[str, float] | None = None  # last levels set for training
+        self._timed = False  # whether the schedule's levels move with the timesteps
+        self.resumed = False
+        if resume:
+            self._load_state()
+
+    def _lookahead(
+        self,
+        kinds: Mapping[str, Mapping[str, Any] | KindSchedule],
+        threshold: float,
+        patience: int,
+        stage0_patience: int | None,
+        confirm_episodes: int | None,
+    ) -> CurriculumSchedule:
+        """The lookahead curriculum of ``kinds`` (their setters taken out and kept)."""
         if not isinstance(kinds, Mapping):
             raise ValueError(f"`kinds` must be a mapping of kind name to spec, got {kinds!r}")
-        self.setters: dict[str, Setter] = {}
         specs: dict[str, Mapping[str, Any] | KindSchedule] = {}
         for name, spec in kinds.items():
             if isinstance(spec, Mapping):
@@ -326,7 +444,7 @@ class LookaheadCurriculumCallback(BaseCallback):
                 spec = copy.copy(spec)
                 spec.skip_ahead = False
             specs[name] = spec
-        self.schedule = CurriculumSchedule(
+        return CurriculumSchedule(
             specs,
             threshold=threshold,
             patience=patience,
@@ -334,15 +452,93 @@ class LookaheadCurriculumCallback(BaseCallback):
             confirm=confirm_episodes is not None,
         )
 
-        self.n_evaluations = 0
-        self.n_held = 0  # evaluations while training on that held the mastered levels
-        self.last_model_path: str | None = None
-        self.latest_model_path: str | None = None
-        self._mastered_params: dict[str, Any] | None = None
-        self._mastered_norm: tuple[Any, Any] | None = None  # VecNormalize obs_rms, ret_rms
-        self.resumed = False
-        if resume:
-            self._load_state()
+    @classmethod
+    def _check_schedule(
+        cls, schedule: Any, confirm_episodes: int | None, given: Mapping[str, Any]
+    ) -> Schedule:
+        """``schedule`` if it implements the protocol and fits the callback's arguments
+        (``given``: the values of :data:`_LOOKAHEAD_ARGS`)."""
+        missing = missing_members(schedule, Schedule)
+        if missing:
+            raise ValueError(
+                f"`schedule` must implement sb3_cl_callbacks.Schedule; {type(schedule).__name__} "
+                f"lacks {', '.join(missing)}"
+            )
+        name = type(schedule).__name__
+        parameters = inspect.signature(cls).parameters
+        for key, value in given.items():
+            if value != parameters[key].default:
+                raise ValueError(
+                    f"`{key}={value!r}` is a setting of the schedule, and {name} is given ready: "
+                    f"set it when building the schedule, and leave the callback's `{key}` out"
+                )
+        asks = isinstance(schedule, SupportsConfirmation) and bool(schedule.confirm)
+        if asks and confirm_episodes is None:
+            raise ValueError(
+                f"{name} asks for confirmation evaluations (confirm=True): give "
+                "`confirm_episodes`, their number of episodes (>= 500 recommended)"
+            )
+        if not asks and confirm_episodes is not None:
+            raise ValueError(
+                f"`confirm_episodes={confirm_episodes!r}` is given but {name} never asks for a "
+                "confirmation: leave it out (or build the schedule with confirmations, if it "
+                "has them)"
+            )
+        return schedule
+
+    @classmethod
+    def from_config(
+        cls, eval_env: VecEnv | gym.Env | None, config: Mapping[str, Any], **kwargs: Any
+    ) -> LookaheadCurriculumCallback:
+        """Build the callback from one YAML-style block: ``algorithm`` (default
+        ``"lookahead"``) picks the schedule class in :data:`~sb3_cl_callbacks.SCHEDULES`,
+        the schedule's keys build it (for the lookahead, every key is the callback's
+        argument, as today) and the other keys are the callback's arguments. A kind spec's
+        ``"setter"`` goes to the callback whatever the algorithm.
+
+        Example::
+
+            LookaheadCurriculumCallback.from_config(eval_env, {
+                "algorithm": "ramp", "kinds": {"obs": {"target": 0.5}},
+                "ramp_steps": 1_000_000, "eval_freq": 10_000, "threshold": 0.8,
+            })
+
+        :param config: the block; unknown keys raise ``ValueError`` (with "did you mean").
+        :param kwargs: further callback arguments (``evaluate_fn``, ``save_path``, ...).
+        """
+        if not isinstance(config, Mapping):
+            raise ValueError(f"a curriculum config must be a mapping, got {config!r}")
+        rest = {**config, **kwargs}
+        schedule_cls = schedule_class(rest.pop("algorithm", CurriculumSchedule.algorithm))
+        lookahead = schedule_cls is CurriculumSchedule
+        own: tuple[str, ...] = () if lookahead else tuple(schedule_cls.config_keys)  # type: ignore[attr-defined]
+        builds_lookahead = ("kinds", *_LOOKAHEAD_ARGS)
+        allowed = [
+            key
+            for key in inspect.signature(cls).parameters
+            if key not in ("eval_env", "schedule") and (lookahead or key not in builds_lookahead)
+        ]
+        allowed += own
+        for key in rest:
+            if key not in allowed:
+                close = difflib.get_close_matches(str(key), allowed, n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise ValueError(
+                    f"unknown key {key!r} in a {schedule_cls.algorithm} curriculum config: "
+                    f"{hint}use {', '.join(allowed)}"
+                )
+        if lookahead:
+            return cls(eval_env, **rest)
+        setters = dict(rest.pop("setters", None) or {})
+        if "kinds" in rest:
+            rest["kinds"], in_specs = _take_setters(rest["kinds"])
+            for name in set(in_specs) & set(setters):
+                raise ValueError(
+                    f"kind {name!r} has a setter in its spec and in `setters`: keep one"
+                )
+            setters.update(in_specs)
+        schedule = schedule_cls.from_config({k: rest.pop(k) for k in own if k in rest})
+        return cls(eval_env, schedule=schedule, setters=setters, **rest)
 
     # ------------------------------------------------------------------ public state
     @property
@@ -362,13 +558,13 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     @property
     def done(self) -> bool:
-        """Whether every kind is saturated."""
+        """Whether the schedule is done (lookahead: every kind is saturated)."""
         return self.schedule.done
 
     @property
     def skip_ahead_jumps(self) -> int:
-        """Total number of levels jumped by SkipAhead probes."""
-        return self.schedule.skip_ahead_jumps
+        """Total number of levels jumped by SkipAhead probes (0 for a schedule without)."""
+        return int(getattr(self.schedule, "skip_ahead_jumps", 0))
 
     @property
     def state_path(self) -> Path | None:
@@ -383,7 +579,7 @@ class LookaheadCurriculumCallback(BaseCallback):
     def _on_training_start(self) -> None:
         missing = [
             name
-            for name in self.schedule.names
+            for name in self.schedule.levels
             if name not in self.setters and not find_level_holders(self.training_env, name)
         ]
         if missing:
@@ -393,6 +589,10 @@ class LookaheadCurriculumCallback(BaseCallback):
                 f"and the kind has no 'setter'; wrap the env in a noise wrapper for that kind "
                 "or give the kind a setter"
             )
+        # checked once here, not at every step (a runtime Protocol check costs microseconds)
+        self._timed = isinstance(self.schedule, SupportsTimesteps)
+        if self._timed:
+            self.schedule.set_timesteps(self.num_timesteps)  # type: ignore[attr-defined]
         self._set_levels(self.schedule.levels)
         self.save_state()
 
@@ -401,13 +601,23 @@ class LookaheadCurriculumCallback(BaseCallback):
             return False
         # calls counted from num_timesteps: a resumed run keeps the uninterrupted run's grid
         calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
-        if calls % self.eval_freq != 0:
+        evaluate = calls % self.eval_freq == 0
+        if self._timed and (evaluate or calls % self.update_freq == 0):
+            self._follow_timesteps()
+        if not evaluate:
             return True
         if self.schedule.done:
             self._evaluate_held()
             return True
         self._evaluate_and_update()
         return self.train_on or not self.schedule.done
+
+    def _follow_timesteps(self) -> None:
+        """Tell a time-driven schedule the timesteps; set its levels if they moved."""
+        self.schedule.set_timesteps(self.num_timesteps)  # type: ignore[attr-defined]
+        levels = self.schedule.levels
+        if levels != self._train_levels:
+            self._set_levels(levels)
 
     def _on_training_end(self) -> None:
         """Training on ends with the last model that was confirmed at the mastered levels:
@@ -432,20 +642,12 @@ class LookaheadCurriculumCallback(BaseCallback):
         start = len(schedule.history)
         outcome = schedule.report(success, timesteps)
         if outcome == "confirm":
-            outcome = schedule.report_confirmation(self._confirm(), timesteps)
+            outcome = self._confirming_schedule().report_confirmation(self._confirm(), timesteps)
         self._print_events(start)
         if outcome == "mastered":
             self._keep_mastered()
-            mastered_before = schedule.mastered
-            while (probe := schedule.next_probe()) is not None:
-                self._set_levels(probe, eval_only=True)
-                start = len(schedule.history)
-                schedule.report_probe(self._evaluate(self.probe_episodes), timesteps)
-                if schedule.confirming:
-                    schedule.report_confirmation(self._confirm(), timesteps)
-                self._print_events(start)
-            if schedule.mastered != mastered_before:
-                self._keep_mastered()
+            if isinstance(schedule, SupportsProbes):
+                self._probe(schedule, timesteps)
             if self.video_steps:
                 self._log_mastery_video()
         if (outcome == "saturated" or schedule.done) and self.restore_mastered():
@@ -459,14 +661,29 @@ class LookaheadCurriculumCallback(BaseCallback):
             self.latest_model_path = str(latest)
         self.save_state()  # last: the state names only files already on disk
 
+    def _probe(self, schedule: SupportsProbes, timesteps: int) -> None:
+        """SkipAhead: evaluate without training at each level set the schedule names (only
+        the evaluation env moves); keep the model again if the probes raised the mastery."""
+        mastered_before = self.schedule.mastered
+        while (probe := schedule.next_probe()) is not None:
+            self._set_levels(probe, eval_only=True)
+            start = len(self.schedule.history)
+            schedule.report_probe(self._evaluate(self.probe_episodes), timesteps)
+            if isinstance(schedule, SupportsConfirmation) and schedule.confirming:
+                schedule.report_confirmation(self._confirm(), timesteps)
+            self._print_events(start)
+        if self.schedule.mastered != mastered_before:
+            self._keep_mastered()
+
     def _evaluate_held(self) -> None:
-        """While training on after saturation: evaluate at the mastered levels, and keep the
-        model as the mastered one when it beats the threshold again (confirmed like a
-        mastery). The schedule's history is not touched: nothing new was mastered."""
+        """While training on after the schedule is done: evaluate at the mastered levels, and
+        keep the model as the mastered one when it beats the threshold again (confirmed like
+        a mastery). The schedule's history is not touched: nothing new was mastered."""
         schedule = self.schedule
-        if all(level is None for level in schedule.mastered.values()):
+        mastered = {kind: level for kind, level in schedule.mastered.items() if level is not None}
+        if not mastered:
             return  # nothing was mastered: nothing to hold
-        self._set_levels(schedule.levels, eval_only=True)
+        self._set_levels({**schedule.levels, **mastered}, eval_only=True)
         success = self._evaluate(self.n_eval_episodes)
         self.n_evaluations += 1
         held = success > schedule.threshold
@@ -486,10 +703,22 @@ class LookaheadCurriculumCallback(BaseCallback):
             self.latest_model_path = str(latest)
         self.save_state()
 
+    def _confirming_schedule(self) -> SupportsConfirmation:
+        if not isinstance(self.schedule, SupportsConfirmation):
+            raise RuntimeError(
+                f"{type(self.schedule).__name__} asked for a confirmation ('confirm') but has no "
+                "confirming, confirmation_levels or report_confirmation (SupportsConfirmation)"
+            )
+        return self.schedule
+
     def _confirm(self) -> float:
         """The confirmation evaluation at the levels the schedule names (set on the eval env)."""
-        assert self.confirm_episodes is not None
-        levels = self.schedule.confirmation_levels
+        if self.confirm_episodes is None:
+            raise RuntimeError(
+                f"{type(self.schedule).__name__} asked for a confirmation, but the callback has "
+                "no `confirm_episodes`"
+            )
+        levels = self._confirming_schedule().confirmation_levels
         assert levels is not None
         self._set_levels(levels, eval_only=True)
         success = self._evaluate(self.confirm_episodes)
@@ -603,6 +832,8 @@ class LookaheadCurriculumCallback(BaseCallback):
         return saved.obs_rms, saved.ret_rms
 
     def _set_levels(self, levels: Mapping[str, float], eval_only: bool = False) -> None:
+        if not eval_only:
+            self._train_levels = dict(levels)
         for kind, level in levels.items():
             setter = self.setters.get(kind)
             if setter is not None:
@@ -620,8 +851,9 @@ class LookaheadCurriculumCallback(BaseCallback):
             if level is not None:
                 self.logger.record(f"curriculum/mastered/{kind}", level)
         self.logger.record("curriculum/success_rate", success)
-        self.logger.record("curriculum/skip_ahead_jumps", self.schedule.skip_ahead_jumps)
-        self.logger.record("curriculum/stage", self.schedule.stage)
+        for key in ("skip_ahead_jumps", "stage"):  # lookahead counters, when the schedule has them
+            if hasattr(self.schedule, key):
+                self.logger.record(f"curriculum/{key}", getattr(self.schedule, key))
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(self.num_timesteps)
 
@@ -641,11 +873,13 @@ class LookaheadCurriculumCallback(BaseCallback):
         """What ``curriculum_state.json`` holds."""
         return {
             "version": _STATE_VERSION,
+            "algorithm": self.schedule.algorithm,
+            "schedule_class": _class_path(self.schedule),
             "schedule": self.schedule.to_dict(),
             "num_timesteps": int(self.num_timesteps),
             "n_evaluations": self.n_evaluations,
             "n_held": self.n_held,
-            "skip_ahead_jumps": self.schedule.skip_ahead_jumps,
+            "skip_ahead_jumps": self.skip_ahead_jumps,
             "last_model_path": self.last_model_path,
             "latest_model_path": self.latest_model_path,
         }
@@ -670,7 +904,16 @@ class LookaheadCurriculumCallback(BaseCallback):
             raise ValueError(
                 f"{path}: state version {state.get('version')!r} is not {_STATE_VERSION}"
             )
-        saved = CurriculumSchedule.from_dict(state["schedule"])
+        # states written before schedules were pluggable name none: they are the lookahead's
+        algorithm = state.get("algorithm", CurriculumSchedule.algorithm)
+        if algorithm != self.schedule.algorithm:
+            written_by = state.get("schedule_class", _class_path(CurriculumSchedule))
+            raise ValueError(
+                f"{path} was written by the {algorithm!r} curriculum ({written_by}), but this "
+                f"callback runs {self.schedule.algorithm!r} ({_class_path(self.schedule)}); "
+                "resume with the same algorithm, or use a new save_path"
+            )
+        saved = type(self.schedule).from_dict(state["schedule"])
         if saved.to_dict()["config"] != self.schedule.to_dict()["config"]:
             raise ValueError(
                 f"{path} was written for a different curriculum: saved "

@@ -15,6 +15,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecNorm
 
 from sb3_cl_callbacks import (
     STATE_FILE,
+    CurriculumSchedule,
+    LinearRampSchedule,
     LookaheadCurriculumCallback,
     evaluate_success_rate,
     find_level_holders,
@@ -618,3 +620,339 @@ def test_with_the_plugins_real_envs_and_default_evaluator():
     assert eval_env.synced and all(eval_env.synced)  # every evaluation saw the training's
     successes = [e["success"] for e in callback.history if e["success"] is not None]
     assert all(s in {k / 10 for k in range(11)} for s in successes)  # whole episodes of 10
+
+
+# ---------------------------------------------------------------------- pluggable schedules
+
+
+class UpWhilePassing:
+    """A curriculum algorithm written against the protocol only (no probes, no confirmations,
+    no timesteps): one kind goes up by ``step`` after each passing evaluation; the first
+    failure goes back to the last passing level and ends the curriculum."""
+
+    algorithm = "up_while_passing"
+
+    def __init__(self, step: float, threshold: float = 0.5):
+        self.step, self.threshold = step, threshold
+        self.k, self.best, self.done = 0, None, False
+        self.history: list[dict] = []
+
+    @property
+    def levels(self):
+        return {"obs": round(self.k * self.step, 10)}
+
+    @property
+    def mastered(self):
+        return {"obs": None if self.best is None else round(self.best * self.step, 10)}
+
+    def report(self, success, timesteps):
+        passed = success > self.threshold
+        event = {"event": "up" if passed else "stop", "kind": "obs", "levels": self.levels}
+        self.history.append({**event, "success": success, "timesteps": timesteps})
+        if passed:
+            self.best, self.k = self.k, self.k + 1
+            return "mastered"
+        self.k, self.done = self.best or 0, True
+        return "saturated"
+
+    def to_dict(self):
+        state = {"k": self.k, "best": self.best, "done": self.done, "history": self.history}
+        return {"config": {"step": self.step, "threshold": self.threshold}, "state": state}
+
+    @classmethod
+    def from_dict(cls, data):
+        schedule = cls(**data["config"])
+        for key, value in data["state"].items():
+            setattr(schedule, key, value)
+        return schedule
+
+
+def test_a_schedule_written_against_the_protocol_plugs_into_the_callback(tmp_path):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.2)
+    model = make_model(PPO, env)
+    capture = Capture()
+    model.set_logger(Logger(folder=None, output_formats=[capture]))
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        schedule=UpWhilePassing(0.1),
+        eval_freq=E,
+        n_eval_episodes=3,
+        probe_episodes=7,  # no probes: the schedule has none
+        evaluate_fn=evaluate,
+        save_path=tmp_path,
+    )
+    model.learn(BUDGET, callback=callback)
+
+    assert holder(env, "obs").seen == [0.0] * E + [0.1] * E + [0.2] * E + [0.3] * E
+    assert evaluate.calls == [(0.0, 3), (0.1, 3), (0.2, 3), (0.3, 3)]
+    assert model.num_timesteps == 4 * E and callback.done
+    assert callback.mastered == {"obs": 0.2} and callback.levels == {"obs": 0.2}
+    assert [e["event"] for e in callback.history] == ["up", "up", "up", "stop"]
+    # "saturated" restored the model that mastered 0.2
+    mastered_params = PPO.load(tmp_path / "mastered_obs-0.2.zip").policy.state_dict()
+    assert same_params(model.policy.state_dict(), mastered_params)
+    state = json.loads((tmp_path / STATE_FILE).read_text())
+    assert state["algorithm"] == "up_while_passing" and state["schedule_class"].endswith(
+        "UpWhilePassing"
+    )
+    assert state["schedule"] == callback.schedule.to_dict() and state["skip_ahead_jumps"] == 0
+    logged = [d for d in capture.dumps if "curriculum/success_rate" in d]
+    assert [d["curriculum/level/obs"] for d in logged] == [0.1, 0.2, 0.3, 0.2]
+    assert not [key for d in logged for key in d if key.endswith(("stage", "jumps"))]
+
+    again = LookaheadCurriculumCallback(
+        eval_env, schedule=UpWhilePassing(0.1), save_path=tmp_path, resume=True
+    )
+    assert again.resumed and again.done and again.history == callback.history
+    with pytest.raises(ValueError, match="different curriculum"):
+        LookaheadCurriculumCallback(
+            eval_env, schedule=UpWhilePassing(0.2), save_path=tmp_path, resume=True
+        )
+
+
+def test_a_ready_lookahead_schedule_runs_as_the_one_built_from_kinds():
+    histories = []
+    for make in (
+        lambda: {"kinds": {"obs": {"step": 0.1}}, "skip_ahead": True, "patience": 2},
+        lambda: {"schedule": CurriculumSchedule({"obs": {"step": 0.1}}, patience=2)},
+    ):
+        env, eval_env = make_venv("obs"), make_venv("obs")
+        callback = LookaheadCurriculumCallback(
+            eval_env, eval_freq=E, evaluate_fn=ScriptedEval(eval_env, obs=0.3), **make()
+        )
+        make_model(PPO, env).learn(BUDGET, callback=callback)
+        histories.append(callback.history)
+        assert callback.mastered == {"obs": 0.3} and callback.skip_ahead_jumps == 3
+    assert histories[0] == histories[1]
+
+
+def test_resuming_with_another_algorithm_is_refused_naming_both(tmp_path):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        evaluate_fn=lambda *a: 0.0,
+        save_path=tmp_path,
+    )
+    make_model(PPO, env).learn(E, callback=callback)
+    ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=100)
+    with pytest.raises(
+        ValueError, match=r"'lookahead' curriculum \(.*CurriculumSchedule\).*'ramp' \(.*LinearRamp"
+    ):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, save_path=tmp_path, resume=True)
+
+    # a state file of the versions before pluggable schedules names no algorithm: a lookahead
+    state = json.loads((tmp_path / STATE_FILE).read_text())
+    del state["algorithm"], state["schedule_class"]
+    (tmp_path / STATE_FILE).write_text(json.dumps(state))
+    again = LookaheadCurriculumCallback(
+        eval_env, {"obs": {"step": 0.1}}, save_path=tmp_path, resume=True
+    )
+    assert again.resumed and again.n_evaluations == 1
+    with pytest.raises(ValueError, match=r"'lookahead' curriculum.*'ramp'"):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, save_path=tmp_path, resume=True)
+
+
+def test_bad_schedule_arguments_raise():
+    eval_env = make_venv("obs")
+    ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=100)
+    with pytest.raises(ValueError, match="`kinds`.*or `schedule`.*got neither"):
+        LookaheadCurriculumCallback(eval_env)
+    with pytest.raises(ValueError, match="not both"):
+        LookaheadCurriculumCallback(eval_env, {"obs": {"step": 0.1}}, schedule=ramp)
+    with pytest.raises(ValueError, match=r"object lacks levels, mastered, done, report"):
+        LookaheadCurriculumCallback(eval_env, schedule=object())
+    with pytest.raises(ValueError, match=r"`threshold=0\.8` is a setting of the schedule"):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, threshold=0.8)
+    with pytest.raises(ValueError, match=r"`skip_ahead=True` is a setting of the schedule"):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, skip_ahead=True)
+    with pytest.raises(ValueError, match="LinearRampSchedule never asks for a confirmation"):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, confirm_episodes=500)
+    confirming = CurriculumSchedule({"obs": {"step": 0.1}}, confirm=True)
+    with pytest.raises(ValueError, match="asks for confirmation.*give `confirm_episodes`"):
+        LookaheadCurriculumCallback(eval_env, schedule=confirming)
+    with pytest.raises(ValueError, match=r"`setters` names kind 'knob'.*\(obs\)"):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, setters={"knob": set_knob})
+    with pytest.raises(ValueError, match="`update_freq` must be an integer >= 1, got 0"):
+        LookaheadCurriculumCallback(eval_env, schedule=ramp, update_freq=0)
+
+
+# ---------------------------------------------------------------------- the linear ramp
+
+STAIRS = {"obs": {"target": 0.4, "step": 0.1}}  # 0.1 more every E agent-steps over 4 E
+
+
+@pytest.mark.parametrize("algo", [PPO, DQN], ids=["PPO", "DQN"])
+def test_a_ramp_moves_the_training_env_between_evaluations_and_never_on_them(algo, tmp_path):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.2)
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
+        eval_freq=E,
+        n_eval_episodes=3,
+        evaluate_fn=evaluate,
+        save_path=tmp_path,
+    )
+    model = make_model(algo, env)
+    model.learn(BUDGET, callback=callback)
+
+    # the level the step after t agent-steps sees is the ramp's at t, failures or not
+    assert holder(env, "obs").seen == [0.0] * E + [0.1] * E + [0.2] * E + [0.3] * E
+    assert evaluate.calls == [(0.1, 3), (0.2, 3), (0.3, 3), (0.4, 3)]
+    assert [e["event"] for e in callback.history] == [
+        "mastered",
+        "mastered",
+        "not_mastered",
+        "not_mastered",
+        "done",  # the evaluation at the target, at 4 E, ends the ramp and learn()
+    ]
+    assert model.num_timesteps == 4 * E and callback.done
+    assert callback.mastered == {"obs": 0.2} and callback.levels == {"obs": 0.4}
+    # the model kept at the last evaluation that beat the threshold is back
+    mastered_params = algo.load(tmp_path / "mastered_obs-0.2.zip").policy.state_dict()
+    assert same_params(model.policy.state_dict(), mastered_params)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "curriculum_state.json",
+        "latest_model.zip",
+        "mastered_obs-0.1.zip",
+        "mastered_obs-0.2.zip",
+    ]
+    state = json.loads((tmp_path / STATE_FILE).read_text())
+    assert state["algorithm"] == "ramp" and state["schedule"] == callback.schedule.to_dict()
+
+
+@pytest.mark.parametrize(("update_freq", "warmup"), [(1, 0), (4, 0), (1, E), (3, E)])
+def test_a_continuous_ramp_reaches_the_training_env_every_update_freq_calls(update_freq, warmup):
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=4 * E, warmup_steps=warmup)
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        schedule=ramp,
+        eval_freq=E,
+        update_freq=update_freq,
+        evaluate_fn=ScriptedEval(eval_env, obs=1.0),
+    )
+    make_model(PPO, env).learn(BUDGET, callback=callback)
+    end = 4 * E + warmup
+    # the schedule is told the time every update_freq calls, and at every evaluation
+    told = [max(t - t % update_freq, t - t % E) for t in range(end + 1)]
+    line = [max(t - warmup, 0) / (8 * E) for t in told]  # 0.5 over 4 E, after the warm-up
+    assert holder(env, "obs").seen == line[:end]
+    assert callback.done and callback.mastered == {"obs": 0.5}
+    assert [e["timesteps"] for e in callback.history if e["event"] == "mastered"] == list(
+        range(E, end + 1, E)
+    )
+
+
+def test_training_on_after_a_ramp_stays_at_the_target_and_holds_the_mastered_levels():
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.2)
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
+        eval_freq=E,
+        n_eval_episodes=3,
+        train_on=True,
+        evaluate_fn=evaluate,
+    )
+    model = make_model(PPO, env)
+    model.learn(8 * E, callback=callback)
+    assert model.num_timesteps == 8 * E and callback.done
+    assert holder(env, "obs").seen[4 * E :] == [0.4] * 4 * E  # trained on at the target
+    # evaluated on at the mastered level 0.2, which the model holds each time
+    assert evaluate.calls[4:] == [(0.2, 3)] * 4 and callback.n_held == 4
+    assert same_params(model.policy.state_dict(), evaluate.params[-1])  # the last one held
+
+
+def test_a_ramp_resumed_mid_way_continues_the_same_levels(tmp_path):
+    def curriculum(eval_env, **kwargs):
+        return LookaheadCurriculumCallback(
+            eval_env,
+            schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
+            eval_freq=E,
+            evaluate_fn=ScriptedEval(eval_env, obs=0.2),
+            save_path=tmp_path,
+            **kwargs,
+        )
+
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    first = curriculum(eval_env)
+    make_model(PPO, env).learn(2 * E, callback=first)
+    assert not first.done and first.levels == {"obs": 0.2}
+
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    model = PPO.load(LookaheadCurriculumCallback.load_state(tmp_path)["latest_model_path"], env=env)
+    second = curriculum(eval_env, resume=True)
+    assert second.resumed and second.mastered == {"obs": 0.2}
+    model.learn(BUDGET, callback=second, reset_num_timesteps=False)
+    assert holder(env, "obs").seen == [0.2] * E + [0.3] * E  # the line goes on from 2 E
+    assert [e["event"] for e in second.history] == [
+        "mastered",
+        "mastered",
+        "not_mastered",
+        "not_mastered",
+        "done",
+    ]
+    assert model.num_timesteps == 4 * E and second.mastered == {"obs": 0.2}
+
+
+def test_from_config_builds_a_ramp_callback_from_a_yaml_block():
+    KNOB_CALLS.clear()
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    block = {
+        "algorithm": "ramp",
+        "kinds": {"obs": {"target": 0.4, "step": 0.1}, "knob": {"target": 2.0, "setter": set_knob}},
+        "ramp_steps": 4 * E,
+        "eval_freq": E,
+        "update_freq": E,
+        "threshold": 0.5,
+    }
+    callback = LookaheadCurriculumCallback.from_config(
+        eval_env, block, evaluate_fn=ScriptedEval(eval_env, obs=0.2)
+    )
+    assert isinstance(callback.schedule, LinearRampSchedule) and callback.eval_freq == E
+    assert callback.schedule.threshold == 0.5 and callback.update_freq == E
+    make_model(PPO, env).learn(BUDGET, callback=callback)
+    assert holder(env, "obs").seen == [0.0] * E + [0.1] * E + [0.2] * E + [0.3] * E
+    # training start; then every E the update, and again after the evaluation
+    assert KNOB_CALLS == [0.0, 0.5, 0.5, 1.0, 1.0, 1.5, 1.5, 2.0, 2.0]
+    assert callback.mastered == {"obs": 0.2, "knob": 1.0}
+
+    lookahead = LookaheadCurriculumCallback.from_config(
+        eval_env, {"kinds": {"obs": {"step": 0.1}}, "patience": 3}
+    )
+    assert isinstance(lookahead.schedule, CurriculumSchedule)
+    assert lookahead.schedule.patience == 3
+
+
+@pytest.mark.parametrize(
+    ("block", "match"),
+    [
+        ({"algorithm": "rmap"}, r"'rmap': did you mean 'ramp'\?"),
+        (
+            {
+                "algorithm": "ramp",
+                "kinds": {"obs": {"target": 0.5}},
+                "ramp_steps": 9,
+                "patience": 2,
+            },
+            r"unknown key 'patience' in a ramp curriculum config",
+        ),
+        (
+            {"algorithm": "ramp", "kinds": {"obs": {"target": 0.5}}, "ramp_step": 9},
+            r"'ramp_step'.*did you mean 'ramp_steps'",
+        ),
+        (
+            {"kinds": {"obs": {"step": 0.1}}, "ramp_steps": 9},
+            r"unknown key 'ramp_steps' in a lookahead",
+        ),
+        ({"kinds": {"obs": {"step": 0.1}}, "eval_frq": 9}, r"did you mean 'eval_freq'"),
+        ({"algorithm": "ramp", "kinds": {"obs": {"target": 0.5}}}, r"`ramp_steps` is required"),
+    ],
+)
+def test_bad_config_blocks_raise_value_error(block, match):
+    with pytest.raises(ValueError, match=match):
+        LookaheadCurriculumCallback.from_config(make_venv("obs"), block)
