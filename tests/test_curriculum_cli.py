@@ -245,3 +245,35 @@ def test_masteries_are_videos_and_the_run_setup_is_in_tensorboard(tmp_path):
     assert "run/config/text_summary" in tags
     text = events.Tensors("run/config/text_summary")[0].tensor_proto.string_val[0].decode()
     assert "n_steps: 25" in text and "video_steps: 4" in text
+
+
+def test_the_linear_ramp_is_selected_from_the_entry_and_drives_the_training_env(tmp_path):
+    """`algorithm: ramp` in the curriculum block (merged into the entry's lookahead block,
+    whose lookahead-only keys it ignores): the training env's obs level rises linearly to
+    the target over ramp_steps, evaluations never move it, and the state names the ramp."""
+    logs = tmp_path / "logs"
+    block = "curriculum:{'algorithm':'ramp','ramp_steps':800,'kinds':{'obs':{'target':0.4}}}"
+    args = ["train", "--env", "cn", "-conf", str(write_conf(tmp_path, steps=1200)), "-f"]
+    args += [str(logs), "-tb", str(tmp_path / "tb"), "--curriculum", "obs", "--seed", "0"]
+    args += ["--eval-freq", "-1", "--verbose", "0", "--hyperparams", block]
+    assert main(args) == 0
+    run = logs / "ppo" / "simple_spread_v3_1"
+    state = state_of(run)
+    assert state["algorithm"] == "ramp"
+    events = {e["event"] for e in state["schedule"]["state"]["history"]}
+    assert events <= {"mastered", "not_mastered", "done"} and events
+    scalars = SummaryReader(str(tmp_path / "tb" / "simple_spread_v3")).scalars
+    logged = scalars[scalars.tag == "noise/obs"]
+    assert len(logged) >= 5
+    for step, value in zip(logged.step, logged.value):
+        assert value == pytest.approx(0.4 * min(step, 800) / 800, abs=0.4 * 100 / 800), step
+    assert 0.3 - 1e-6 <= logged.value.max() <= 0.4 + 1e-6  # rose; never past the target
+    assert "done" in events  # the evaluation at 800 agent-steps, at the target, ends it
+
+
+def test_a_ramp_kind_without_target_is_one_line_and_exit_2(tmp_path, capsys):
+    block = "curriculum:{'algorithm':'ramp','ramp_steps':800}"
+    args = ["train", "--env", "cn", "-conf", str(write_conf(tmp_path)), "-f", str(tmp_path)]
+    assert main([*args, "--curriculum", "obs", "--hyperparams", block]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "curriculum.kinds.obs.target" in err, err

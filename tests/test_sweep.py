@@ -421,3 +421,56 @@ def test_finished_runs_with_other_settings_are_kept_with_a_warning(tmp_path):
     console = Quiet()
     run_sweep(sweep, tmp_path, console=console)
     assert not [line for line in console.lines if line.startswith("warning:")]
+
+
+RAMP_SWEEP = {
+    "name": "ramp",
+    "games": ["simple_spread_v3"],
+    "seeds": [0],
+    "budget": 400,
+    "threshold": 0.02,
+    "eval_episodes": 10,
+    "grid_episodes": 10,
+    "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
+    "hyperparams": {
+        "n_envs": 2,
+        "policy_kwargs": "dict(net_arch=[8])",
+        "n_steps": 16,
+        "batch_size": 32,
+        "n_epochs": 1,
+    },
+    "methods": {
+        "curriculum": {
+            "algorithm": "ramp",
+            "kinds": ["obs"],
+            "targets": {"obs": 0.2},
+            "ramp_steps": 256,
+            "eval_freq": 64,
+            "n_eval_episodes": 10,
+            "eval_levels": {"obs": [0.0, 0.2]},
+        }
+    },
+}
+
+
+def test_the_linear_ramp_runs_from_a_sweep_file(ray_address, tmp_path):
+    """`methods.curriculum.algorithm: ramp` makes ramp runs (labelled so in the report) that
+    really train with the ramp; without a target the file is refused before anything runs."""
+    sweep = parse_sweep(RAMP_SWEEP)
+    (run,) = sweep.runs
+    assert run.run_id == "simple_spread_v3-curriculum-ramp-obs-seed0"
+    config = build_run_config(run)
+    assert config.curriculum["algorithm"] == "ramp"
+    assert config.curriculum["kinds"]["obs"]["target"] == 0.2
+    summary = run_sweep(sweep, tmp_path, console=Quiet())
+    assert (summary.ok, summary.failed) == (1, 0)
+    (row,) = load_results(tmp_path).to_dict("records")
+    from sb3_robust_cl.commands.report import method_label
+
+    assert method_label(row) == "linear ramp"
+    state = tmp_path / "runs" / run.run_id / "ppo" / "simple_spread_v3_1" / "curriculum"
+    assert '"algorithm": "ramp"' in (state / "curriculum_state.json").read_text()
+    bad = {**RAMP_SWEEP, "methods": {"curriculum": {**RAMP_SWEEP["methods"]["curriculum"]}}}
+    del bad["methods"]["curriculum"]["targets"]
+    with pytest.raises(ValueError, match="targets.obs"):
+        parse_sweep(bad)

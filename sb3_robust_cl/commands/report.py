@@ -124,6 +124,8 @@ def method_label(row: Any) -> str:
         return "baseline (from scratch)"
     if method == "randomisation":
         return "domain randomisation"
+    if str(row.get("run_id", "")).split("-curriculum-")[-1].startswith("ramp-"):
+        return "linear ramp"
     return "curriculum + SkipAhead" if row["skip_ahead"] is True else "curriculum"
 
 

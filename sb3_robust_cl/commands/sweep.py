@@ -84,7 +84,11 @@ RANDOMISATION_KEYS = ("budget", "levels")
 PRETRAIN_KEYS = ("budget",)
 CURRICULUM_KEYS = (
     "budget",
+    "algorithm",
     "kinds",
+    "targets",
+    "ramp_steps",
+    "warmup_steps",
     "steps",
     "limits",
     "skip_ahead",
@@ -431,9 +435,12 @@ def parse_sweep(
             if cl is not None:
                 for kinds in cl["kinds"]:
                     evaluable = [k for k in kinds if get_kind(k).acts_at_evaluation]
-                    skips: list[bool | None] = list(cl["skip_ahead"]) if evaluable else [None]
+                    ramp = cl["block"].get("algorithm") == "ramp"
+                    skips: list[bool | None] = (
+                        list(cl["skip_ahead"]) if evaluable and not ramp else [None]
+                    )
                     for skip in skips:
-                        tag = "+".join(kinds)
+                        tag = ("ramp-" if ramp else "") + "+".join(kinds)
                         if skip is not None:
                             tag += "-skip" if skip else "-noskip"
                         block = {
@@ -518,6 +525,11 @@ def _pairs(value: Any) -> list[dict[str, list[float]]]:
     return out
 
 
+def kinds_named(kind_sets: Sequence[Sequence[str]]) -> list[str]:
+    """Every kind named in a list of kind sets, once, in order."""
+    return list(dict.fromkeys(k for kinds in kind_sets for k in kinds))
+
+
 def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[float]]) -> dict:
     kinds = _curriculum_kinds(block.get("kinds"))
     steps = _mapping(block.get("steps"), "methods.curriculum.steps")
@@ -534,6 +546,31 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
         _kind(k, "methods.curriculum.steps/limits")
     skip = _bools(block.get("skip_ahead", True), "methods.curriculum.skip_ahead")
     out: dict[str, Any] = {}
+    algorithm = block.get("algorithm", "lookahead")
+    if algorithm not in ("lookahead", "ramp"):
+        raise ValueError(
+            f"`methods.curriculum.algorithm` must be lookahead or ramp, got {algorithm!r}"
+        )
+    targets = _mapping(block.get("targets"), "methods.curriculum.targets")
+    if algorithm == "ramp":
+        out["algorithm"] = "ramp"
+        out["ramp_steps"] = _count(block.get("ramp_steps"), "methods.curriculum.ramp_steps")
+        if "warmup_steps" in block:
+            out["warmup_steps"] = _count(block["warmup_steps"], "methods.curriculum.warmup_steps")
+        for k in kinds_named(kinds):
+            if k not in targets:
+                raise ValueError(
+                    f"`methods.curriculum.targets.{k}` is needed by `algorithm: ramp`: the "
+                    "level the ramp ends at"
+                )
+        for k, target in targets.items():
+            _kind(k, "methods.curriculum.targets")
+            kind_specs[k]["target"] = _number(target, f"methods.curriculum.targets.{k}")
+    elif targets or "ramp_steps" in block or "warmup_steps" in block:
+        raise ValueError(
+            "`methods.curriculum.targets`, `ramp_steps` and `warmup_steps` belong to "
+            "`algorithm: ramp`: remove them or set the algorithm"
+        )
     for key in ("eval_freq", "n_eval_episodes", "probe_episodes", "patience"):
         if key in block:
             out[key] = _count(block[key], f"methods.curriculum.{key}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from sb3_cl_callbacks.registry import schedule_class
 from sb3_robust_cl.config.checks import check_count, check_real, suggest
 from sb3_robust_cl.config.zoo import RunConfig
 from sb3_robust_cl.noise.levels import check_level
@@ -15,7 +16,10 @@ __all__ = ["CURRICULUM_KEYS", "curriculum_settings"]
 
 
 CURRICULUM_KEYS = (
+    "algorithm",
     "kinds",
+    "ramp_steps",
+    "warmup_steps",
     "threshold",
     "skip_ahead",
     "eval_freq",
@@ -41,6 +45,16 @@ _CURRICULUM_COUNTS = (
 
 
 _KIND_SPEC_KEYS = ("step", "start", "limit", "skip_ahead", "patience")
+#: A ramp kind's keys (``sb3_cl_callbacks.ramp.KindRamp``).
+_RAMP_KIND_KEYS = ("target", "start", "step", "warmup_steps", "ramp_steps")
+#: Settings only the lookahead has: a ramp ignores them when the entry's block holds them.
+_LOOKAHEAD_ONLY = (
+    "skip_ahead",
+    "probe_episodes",
+    "patience",
+    "stage0_patience",
+    "confirm_episodes",
+)
 
 
 _MAX_EPISODES = 1_000_000
@@ -78,6 +92,35 @@ def _check_kind_spec(kind: str, spec: Any) -> dict[str, Any]:
     return spec
 
 
+def _check_ramp_kind(kind: str, spec: Any) -> dict[str, Any]:
+    """A kind of ``algorithm: ramp``: its ``target`` and optional ``start``, ``step`` (levels),
+    ``warmup_steps`` and ``ramp_steps`` (agent-steps). The lookahead's ``limit``,
+    ``skip_ahead`` and ``patience`` that an entry's block may hold are ignored."""
+    where = f"curriculum.kinds.{kind}"
+    if spec is not None and not isinstance(spec, Mapping):
+        raise ValueError(f"`{where}` must be a mapping like {{target: 0.3}}, got {spec!r}")
+    spec = dict(spec or {})
+    for key in spec:
+        if key not in (*_RAMP_KIND_KEYS, *_KIND_SPEC_KEYS):
+            raise ValueError(
+                f"unknown key {key!r} in `{where}`: {suggest(key, _RAMP_KIND_KEYS)}"
+                f"use {', '.join(_RAMP_KIND_KEYS)}"
+            )
+    if "target" not in spec:
+        raise ValueError(
+            f"`{where}.target` is needed by `algorithm: ramp` (the level the ramp ends at), "
+            "e.g. {target: 0.3}"
+        )
+    out: dict[str, Any] = {"target": check_level(kind, spec["target"], f"{where}.target")}
+    for key in ("start", "step"):
+        if spec.get(key) is not None:
+            out[key] = check_level(kind, spec[key], f"{where}.{key}")
+    for key in ("warmup_steps", "ramp_steps"):
+        if spec.get(key) is not None:
+            out[key] = check_count(spec[key], f"{where}.{key}", low=0)
+    return out
+
+
 def curriculum_settings(
     config: RunConfig, kinds: Sequence[str] | None, skip_ahead: bool | None
 ) -> dict[str, Any] | None:
@@ -105,7 +148,25 @@ def curriculum_settings(
     spec = block.get("kinds") or {}
     if not isinstance(spec, Mapping):
         raise ValueError(f"`curriculum.kinds` must be a mapping of kinds, got {spec!r}")
-    block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
+    algorithm = block.setdefault("algorithm", "lookahead")
+    schedule_class(algorithm)  # an unknown name: "did you mean ...?"
+    if algorithm == "ramp":
+        for key in _LOOKAHEAD_ONLY:
+            block.pop(key, None)
+        if block.get("ramp_steps") is None:
+            raise ValueError(
+                "`curriculum.ramp_steps` is needed by `algorithm: ramp`: the agent-steps from "
+                "each kind's start to its target, e.g. 1000000"
+            )
+        for key in ("ramp_steps", "warmup_steps"):
+            if block.get(key) is not None:
+                block[key] = check_count(block[key], f"curriculum.{key}", low=0)
+        block["kinds"] = {k: _check_ramp_kind(k, spec.get(k)) for k in chosen}
+    else:
+        for key in ("ramp_steps", "warmup_steps"):
+            if key in block:
+                raise ValueError(f"`curriculum.{key}` belongs to `algorithm: ramp`: remove it")
+        block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
     if "threshold" in block:
         block["threshold"] = check_real(
             block["threshold"], "curriculum.threshold", low=0.0, high=1.0, low_open=True
@@ -121,6 +182,6 @@ def curriculum_settings(
     for key in ("skip_ahead", "train_on", "deterministic"):
         if key in block and not isinstance(block[key], bool):
             raise ValueError(f"`curriculum.{key}` must be true or false, got {block[key]!r}")
-    if skip_ahead is not None:
+    if skip_ahead is not None and algorithm != "ramp":
         block["skip_ahead"] = skip_ahead
     return block

@@ -133,21 +133,11 @@ def _curriculum_callback(
     trust_pickle: bool,
     verbose: int,
 ) -> LookaheadCurriculumCallback:
-    optional = {k: curriculum.get(k) for k in ("stage0_patience", "confirm_episodes")}
-    kinds = dict(curriculum["kinds"])
-    if "reward" in kinds:
-        kinds["reward"] = {**kinds["reward"], "skip_ahead": False}  # registry: acts at evaluation
-    return LookaheadCurriculumCallback(
-        eval_env,
-        kinds,
-        threshold=float(curriculum.get("threshold", 0.9)),
+    """The curriculum callback of a checked block: the lookahead (the default) or the
+    ``algorithm`` it names, built from ``sb3_cl_callbacks.SCHEDULES``."""
+    common: dict[str, Any] = dict(
         eval_freq=max(eval_freq // n_sub_envs, 1),
         n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
-        skip_ahead=bool(curriculum.get("skip_ahead", False)),
-        probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
-        patience=int(curriculum.get("patience", 10)),
-        stage0_patience=optional["stage0_patience"],
-        confirm_episodes=optional["confirm_episodes"],
         train_on=bool(curriculum.get("train_on", False)),
         video_steps=int(curriculum.get("video_steps", 0)),
         deterministic=bool(curriculum.get("deterministic", True)),
@@ -158,6 +148,25 @@ def _curriculum_callback(
         resume=resume,
         trust_pickle=trust_pickle,
         verbose=verbose,
+    )
+    algorithm = curriculum.get("algorithm", "lookahead")
+    if algorithm != "lookahead":
+        schedule = {
+            k: curriculum[k]
+            for k in ("algorithm", "kinds", "ramp_steps", "warmup_steps", "threshold")
+            if k in curriculum
+        }
+        return LookaheadCurriculumCallback.from_config(eval_env, schedule, **common)
+    return LookaheadCurriculumCallback(
+        eval_env,
+        curriculum["kinds"],  # each kind's skip_ahead comes from the registry
+        threshold=float(curriculum.get("threshold", 0.9)),
+        skip_ahead=bool(curriculum.get("skip_ahead", False)),
+        probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
+        patience=int(curriculum.get("patience", 10)),
+        stage0_patience=curriculum.get("stage0_patience"),
+        confirm_episodes=curriculum.get("confirm_episodes"),
+        **common,
     )
 
 
