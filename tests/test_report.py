@@ -9,8 +9,9 @@ import pytest
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.commands.report import bootstrap_ci, iqm, point_estimate, pooled, write_report
-from sb3_robust_cl.commands.sweep import execute_run, load_sweep
+from sb3_robust_cl.config.sweep_file import load_sweep
 from sb3_robust_cl.run.results import ResultsStore, load_results
+from sb3_robust_cl.run.sweep_run import execute_run
 
 SMOKE = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps" / "smoke.yml"
 PNG = b"\x89PNG\r\n\x1a\n"

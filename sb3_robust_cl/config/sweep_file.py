@@ -1,0 +1,585 @@
+"""Sweep files (``zoo_configs/sweeps/*.yml``, format in ``docs/sweeps.md``): games, methods,
+seeds, budgets and evaluation settings, validated and expanded into :class:`RunSpec` s whose
+ids depend only on the grid (game, method, kinds, levels, SkipAhead, seed), so running the
+same sweep again skips the runs already finished.
+
+Example::
+
+    sweep = load_sweep("zoo_configs/sweeps/smoke.yml")
+    print(len(sweep.runs), sweep.runs[0].run_id)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sb3_robust_cl.config.checks import suggest
+from sb3_robust_cl.config.zoo import read_yaml_mapping
+from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
+
+__all__ = ["KINDS", "METHODS", "RunSpec", "Sweep", "load_sweep", "parse_sweep"]
+
+
+KINDS = NOISE_KINDS
+
+
+METHODS = ("baseline", "curriculum", "randomisation", "baseline_scratch")
+
+
+#: The paper's curriculum steps *(code)*.
+SWEEP_KEYS = (
+    "name",
+    "algo",
+    "conf_file",
+    "games",
+    "seeds",
+    "budget",
+    "threshold",
+    "eval_episodes",
+    "grid_episodes",
+    "env_kwargs",
+    "hyperparams",
+    "methods",
+    "pretrain",
+)
+
+
+GAME_KEYS = ("budget", "env_kwargs", "hyperparams")
+
+
+BASELINE_KEYS = ("budget", "levels", "pairs")
+
+
+RANDOMISATION_KEYS = ("budget", "levels")
+
+
+PRETRAIN_KEYS = ("budget",)
+
+
+CURRICULUM_KEYS = (
+    "budget",
+    "algorithm",
+    "kinds",
+    "targets",
+    "ramp_steps",
+    "warmup_steps",
+    "steps",
+    "limits",
+    "skip_ahead",
+    "eval_freq",
+    "n_eval_episodes",
+    "probe_episodes",
+    "patience",
+    "level_budget",
+    "stage0_budget",
+    "deterministic",
+    "eval_levels",
+    "confirm_episodes",
+    "train_on",
+)
+
+
+#: Hyperparameters the sweep sets itself, per run.
+RESERVED_HYPERPARAMS = {
+    "n_timesteps": "`budget`",
+    "noise": "`methods.baseline.levels`",
+    "curriculum": "`methods.curriculum`",
+    "env_kwargs": "the sweep's `env_kwargs`",
+}
+
+
+@dataclass
+class RunSpec:
+    """One run of a sweep: everything a worker needs, and its deterministic id."""
+
+    run_id: str
+    game: str
+    method: str
+    kinds: tuple[str, ...]
+    seed: int
+    budget: int
+    # baseline: the fixed levels; randomisation: [low, high] ranges
+    levels: dict[str, Any] = field(default_factory=dict)
+    skip_ahead: bool | None = None  # curriculum only; None when every kind is reward
+    algo: str = "ppo"
+    conf_file: str | None = None
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    curriculum: dict[str, Any] | None = None
+    eval_levels: dict[str, list[float]] = field(default_factory=dict)
+    eval_episodes: int = 100
+    grid_episodes: int = 100
+    threshold: float = 0.9
+    init_run: str | None = None  # the run (a shared noise-free model) this one starts from
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["kinds"] = list(self.kinds)
+        return data
+
+
+@dataclass
+class Sweep:
+    """A validated sweep file and its runs, in the order they are submitted."""
+
+    name: str
+    path: Path | None
+    runs: list[RunSpec]
+    text: str = ""
+
+    def __len__(self) -> int:
+        return len(self.runs)
+
+
+# --------------------------------------------------------------------------- parsing
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; every problem is a one-line ``ValueError``."""
+    path = Path(path)
+    data = read_yaml_mapping(
+        path, "sweep file", shape="a mapping with games, methods, seeds, budget"
+    )
+    text = path.read_text()
+    try:
+        sweep = parse_sweep(data, base_dir=path.parent, default_name=path.stem)
+    except ValueError as error:
+        raise ValueError(f"{path.name}: {error}") from None
+    sweep.path, sweep.text = path, text
+    return sweep
+
+
+def _check_keys(block: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+    for key in block:
+        if key not in allowed:
+            raise ValueError(
+                f"unknown key {key!r} in {where}: {suggest(key, allowed)}use {', '.join(allowed)}"
+            )
+
+
+def _mapping(value: Any, where: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"`{where}` must be a mapping, got {value!r}")
+    return dict(value)
+
+
+def _kind(name: Any, where: str) -> str:
+    if name not in KINDS:
+        raise ValueError(
+            f"unknown noise kind {name!r} in `{where}`: {suggest(name, KINDS)}use {', '.join(KINDS)}"
+        )
+    return str(name)
+
+
+def _number(value: Any, where: str, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"`{where}` must be a finite number, got {value!r}")
+    if value < 0 or (positive and value == 0):
+        raise ValueError(f"`{where}` must be {'> 0' if positive else '>= 0'}, got {value!r}")
+    return float(value)
+
+
+def _count(value: Any, where: str) -> int:
+    """A positive integer; accepts YAML's ``!!float 3e6`` and ``3e6`` written as text."""
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise ValueError(f"`{where}` must be a positive integer, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"`{where}` must be a positive integer, got {value!r}")
+    if value != int(value) or value < 1:
+        raise ValueError(f"`{where}` must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _level_list(value: Any, where: str) -> list[float]:
+    """A non-empty list of distinct noise levels >= 0."""
+    hint = "write a non-empty list of noise levels >= 0, e.g. [0.0, 0.1, 0.2]"
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"`{where}` must be a list of levels: {hint}; got {value!r}")
+    levels = []
+    for item in value:
+        if (
+            isinstance(item, bool)
+            or not isinstance(item, (int, float))
+            or not math.isfinite(item)
+            or item < 0
+        ):
+            raise ValueError(f"`{where}` has a bad level {item!r}: {hint}")
+        levels.append(round(float(item), 10))
+    if len(set(levels)) != len(levels):
+        duplicate = next(x for x in levels if levels.count(x) > 1)
+        raise ValueError(f"`{where}` lists level {duplicate:g} twice")
+    return levels
+
+
+def _levels_by_kind(value: Any, where: str) -> dict[str, list[float]]:
+    block = _mapping(value, where)
+    return {_kind(k, where): _level_list(v, f"{where}.{k}") for k, v in block.items()}
+
+
+def fmt_level(level: float) -> str:
+    return format(float(level), "g")
+
+
+def _bools(value: Any, where: str) -> list[bool]:
+    items = value if isinstance(value, list) else [value]
+    if not items or any(not isinstance(v, bool) for v in items):
+        raise ValueError(f"`{where}` must be true, false or a list of them, got {value!r}")
+    return list(dict.fromkeys(items))
+
+
+def _curriculum_kinds(value: Any) -> list[tuple[str, ...]]:
+    where = "methods.curriculum.kinds"
+    if not isinstance(value, list) or not value:
+        raise ValueError(
+            f"`{where}` must be a non-empty list of kinds or kind lists, e.g. [obs, [obs, action]]"
+        )
+    out = []
+    for item in value:
+        group = item if isinstance(item, list) else [item]
+        if not group:
+            raise ValueError(f"`{where}` has an empty kind list")
+        kinds = tuple(_kind(k, where) for k in group)
+        if len(set(kinds)) != len(kinds):
+            raise ValueError(f"`{where}` repeats a kind in {list(kinds)}")
+        if kinds not in out:
+            out.append(kinds)
+    return out
+
+
+def parse_sweep(
+    data: Mapping[str, Any], *, base_dir: str | Path = ".", default_name: str = "sweep"
+) -> Sweep:
+    """Validate the sweep mapping ``data`` and expand its grid into runs."""
+    _check_keys(data, SWEEP_KEYS, "the sweep file")
+    algo = str(data.get("algo", "ppo")).lower()
+    conf_file = data.get("conf_file")
+    if conf_file is not None:
+        conf_path = Path(conf_file)
+        conf_file = str(conf_path if conf_path.is_absolute() else Path(base_dir) / conf_path)
+    threshold = _number(data.get("threshold", 0.9), "threshold", positive=True)
+    if threshold > 1:
+        raise ValueError(f"`threshold` is a success rate in (0, 1], got {threshold:g}")
+    eval_episodes = _count(data.get("eval_episodes", 100), "eval_episodes")
+    grid_episodes = _count(data.get("grid_episodes", eval_episodes), "grid_episodes")
+    hyperparams = _mapping(data.get("hyperparams"), "hyperparams")
+    env_kwargs = _mapping(data.get("env_kwargs"), "env_kwargs")
+    _check_reserved(hyperparams, "hyperparams")
+
+    games = _games(data.get("games"))
+    seeds_value = data.get("seeds")
+    if not isinstance(seeds_value, list) or not seeds_value:
+        raise ValueError(f"`seeds` must be a non-empty list of integers, got {seeds_value!r}")
+    if any(isinstance(s, bool) or not isinstance(s, int) for s in seeds_value):
+        raise ValueError(f"`seeds` must be integers, got {seeds_value!r}")
+    seeds = list(dict.fromkeys(seeds_value))
+    methods = data.get("methods")
+    if not isinstance(methods, Mapping) or not methods:
+        raise ValueError(
+            "`methods` is empty: give `baseline: {levels: {obs: [...]}}` and/or "
+            "`curriculum: {kinds: [obs]}`"
+        )
+    for method in methods:
+        if method not in METHODS:
+            raise ValueError(
+                f"unknown method {method!r}: {suggest(method, METHODS)}use {' or '.join(METHODS)}"
+            )
+    baseline = _mapping(methods.get("baseline"), "methods.baseline")
+    scratch = _mapping(methods.get("baseline_scratch"), "methods.baseline_scratch")
+    curriculum = _mapping(methods.get("curriculum"), "methods.curriculum")
+    randomisation = _mapping(methods.get("randomisation"), "methods.randomisation")
+    _check_keys(baseline, BASELINE_KEYS, "methods.baseline")
+    _check_keys(scratch, BASELINE_KEYS, "methods.baseline_scratch")
+    _check_keys(curriculum, CURRICULUM_KEYS, "methods.curriculum")
+    _check_keys(randomisation, RANDOMISATION_KEYS, "methods.randomisation")
+    for name, block in (("baseline", baseline), ("baseline_scratch", scratch)):
+        if name in methods and not (block.get("levels") or block.get("pairs")):
+            raise ValueError(f"`methods.{name}` has no levels: give levels: {{obs: [0.0, 0.1]}}")
+    if "randomisation" in methods and not randomisation.get("levels"):
+        raise ValueError(
+            "`methods.randomisation` has no levels: give levels: {obs: [0.5]} "
+            "(each run trains with levels drawn from [0, L])"
+        )
+    pretrain = _mapping(data.get("pretrain"), "pretrain")
+    _check_keys(pretrain, PRETRAIN_KEYS, "pretrain")
+    if data.get("pretrain") is not None and "budget" not in pretrain:
+        raise ValueError("`pretrain` needs a budget: agent-steps of the shared noise-free model")
+    if "curriculum" in methods and not curriculum.get("kinds"):
+        raise ValueError("`methods.curriculum` has no kinds: give kinds: [obs, [obs, action]]")
+
+    base_levels = _levels_by_kind(baseline.get("levels"), "methods.baseline.levels")
+    pairs = _pairs(baseline.get("pairs"))
+    scratch_levels = _levels_by_kind(scratch.get("levels"), "methods.baseline_scratch.levels")
+    scratch_pairs = _pairs(scratch.get("pairs"))
+    dr_levels = _levels_by_kind(randomisation.get("levels"), "methods.randomisation.levels")
+    cl = _curriculum_block(curriculum, base_levels) if "curriculum" in methods else None
+
+    common = dict(
+        algo=algo,
+        conf_file=conf_file,
+        threshold=threshold,
+        eval_episodes=eval_episodes,
+        grid_episodes=grid_episodes,
+    )
+    runs: list[RunSpec] = []
+    for seed in seeds:
+        for game, game_block in games.items():
+            hp = {**hyperparams, **game_block["hyperparams"]}
+            kw = {**env_kwargs, **game_block["env_kwargs"]}
+
+            def budget(method: Mapping[str, Any], name: str, game=game, block=game_block) -> int:
+                value = method.get("budget", block.get("budget", data.get("budget")))
+                if value is None:
+                    raise ValueError(
+                        f"no budget for {name} on {game}: set `budget` (agent-steps per run)"
+                    )
+                where = "budget" if "budget" not in method else f"methods.{name}.budget"
+                return _count(value, where)
+
+            init_run = None
+            if pretrain:
+                init_run = f"{game}-pretrain-seed{seed}"
+                runs.append(
+                    RunSpec(
+                        run_id=init_run,
+                        game=game,
+                        method="pretrain",
+                        kinds=(),
+                        seed=seed,
+                        budget=_count(pretrain["budget"], "pretrain.budget"),
+                        hyperparams=hp,
+                        env_kwargs=kw,
+                        **common,
+                    )
+                )
+            for method, block, levels_by_kind, level_pairs, start in (
+                ("baseline", baseline, base_levels, pairs, init_run),
+                ("baseline_scratch", scratch, scratch_levels, scratch_pairs, None),
+            ):
+                if method not in methods:
+                    continue
+                grid = [{k: v} for k, levels in levels_by_kind.items() for v in levels]
+                for pair in level_pairs:
+                    (k1, l1), (k2, l2) = pair.items()
+                    grid += [{k1: a, k2: b} for a in l1 for b in l2]
+                # Every kind at 0 is the same noise-free training: run it once (the report
+                # shares it with every kind's table).
+                noise_free = [g for g in grid if not any(g.values())]
+                grid = [g for g in grid if any(g.values()) or g is noise_free[0]]
+                for levels in grid:
+                    tag = "-".join(f"{k}{fmt_level(v)}" for k, v in levels.items())
+                    runs.append(
+                        RunSpec(
+                            run_id=f"{game}-{method}-{tag}-seed{seed}",
+                            game=game,
+                            method=method,
+                            kinds=tuple(levels),
+                            seed=seed,
+                            budget=budget(block, method),
+                            levels=dict(levels),
+                            hyperparams=hp,
+                            env_kwargs=kw,
+                            init_run=start,
+                            **common,
+                        )
+                    )
+            if "randomisation" in methods:
+                for kind, tops in dr_levels.items():
+                    for top in tops:
+                        runs.append(
+                            RunSpec(
+                                run_id=f"{game}-randomisation-{kind}0-{fmt_level(top)}-seed{seed}",
+                                game=game,
+                                method="randomisation",
+                                kinds=(kind,),
+                                seed=seed,
+                                budget=budget(randomisation, "randomisation"),
+                                levels={kind: [0.0, top]},
+                                hyperparams=hp,
+                                env_kwargs=kw,
+                                eval_levels=(
+                                    {kind: base_levels.get(kind) or [top]}
+                                    if get_kind(kind).acts_at_evaluation
+                                    else {}
+                                ),
+                                init_run=init_run,
+                                **common,
+                            )
+                        )
+            if cl is not None:
+                for kinds in cl["kinds"]:
+                    evaluable = [k for k in kinds if get_kind(k).acts_at_evaluation]
+                    ramp = cl["block"].get("algorithm") == "ramp"
+                    skips: list[bool | None] = (
+                        list(cl["skip_ahead"]) if evaluable and not ramp else [None]
+                    )
+                    for skip in skips:
+                        tag = ("ramp-" if ramp else "") + "+".join(kinds)
+                        if skip is not None:
+                            tag += "-skip" if skip else "-noskip"
+                        block = {
+                            **cl["block"],
+                            "kinds": {k: cl["kind_specs"][k] for k in kinds},
+                        }
+                        runs.append(
+                            RunSpec(
+                                run_id=f"{game}-curriculum-{tag}-seed{seed}",
+                                game=game,
+                                method="curriculum",
+                                kinds=kinds,
+                                seed=seed,
+                                budget=budget(curriculum, "curriculum"),
+                                skip_ahead=skip,
+                                hyperparams=hp,
+                                env_kwargs=kw,
+                                curriculum=block,
+                                eval_levels={
+                                    k: cl["eval_levels"][k]
+                                    for k in evaluable
+                                    if k in cl["eval_levels"]
+                                },
+                                init_run=init_run,
+                                **common,
+                            )
+                        )
+    if not runs:
+        raise ValueError("the grid is empty: no runs to make")
+    # the long from-scratch baselines last: the side-by-side methods of each seed finish first
+    runs.sort(key=lambda run: run.method == "baseline_scratch")
+    name = str(data.get("name") or default_name)
+    return Sweep(name=name, path=None, runs=runs)
+
+
+def _check_reserved(hyperparams: Mapping[str, Any], where: str) -> None:
+    for key, instead in RESERVED_HYPERPARAMS.items():
+        if key in hyperparams:
+            raise ValueError(f"`{where}` must not set {key!r}: the sweep sets it from {instead}")
+
+
+def _games(value: Any) -> dict[str, dict[str, Any]]:
+    if isinstance(value, str):
+        value = [value]
+    if isinstance(value, list):
+        value = {name: None for name in value}
+    if not isinstance(value, Mapping) or not value:
+        raise ValueError(
+            f"`games` must be a non-empty list of game ids (or aliases), got {value!r}"
+        )
+    games: dict[str, dict[str, Any]] = {}
+    for name, block in value.items():
+        game = get_game(str(name)).id
+        if game in games:
+            raise ValueError(f"`games` lists {game} twice")
+        block = _mapping(block, f"games.{name}")
+        _check_keys(block, GAME_KEYS, f"games.{name}")
+        hp = _mapping(block.get("hyperparams"), f"games.{name}.hyperparams")
+        _check_reserved(hp, f"games.{name}.hyperparams")
+        games[game] = {
+            "hyperparams": hp,
+            "env_kwargs": _mapping(block.get("env_kwargs"), f"games.{name}.env_kwargs"),
+            **({"budget": block["budget"]} if "budget" in block else {}),
+        }
+    return games
+
+
+def _pairs(value: Any) -> list[dict[str, list[float]]]:
+    where = "methods.baseline.pairs"
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ValueError(f"`{where}` must be a list of {{kind: levels, kind: levels}} mappings")
+    out = []
+    for i, item in enumerate(value):
+        levels = _levels_by_kind(item, f"{where}[{i}]")
+        if len(levels) != 2:
+            raise ValueError(
+                f"`{where}[{i}]` must give levels for exactly two kinds, got {list(levels)}"
+            )
+        out.append(levels)
+    return out
+
+
+def kinds_named(kind_sets: Sequence[Sequence[str]]) -> list[str]:
+    """Every kind named in a list of kind sets, once, in order."""
+    return list(dict.fromkeys(k for kinds in kind_sets for k in kinds))
+
+
+def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[float]]) -> dict:
+    kinds = _curriculum_kinds(block.get("kinds"))
+    steps = _mapping(block.get("steps"), "methods.curriculum.steps")
+    limits = _mapping(block.get("limits"), "methods.curriculum.limits")
+    kind_specs: dict[str, dict[str, float]] = {}
+    for k in KINDS:
+        spec = {"step": get_kind(k).step}
+        if k in steps:
+            spec["step"] = _number(steps[k], f"methods.curriculum.steps.{k}", positive=True)
+        if limits.get(k) is not None:
+            spec["limit"] = _number(limits[k], f"methods.curriculum.limits.{k}")
+        kind_specs[k] = spec
+    for k in (*steps, *limits):
+        _kind(k, "methods.curriculum.steps/limits")
+    skip = _bools(block.get("skip_ahead", True), "methods.curriculum.skip_ahead")
+    out: dict[str, Any] = {}
+    algorithm = block.get("algorithm", "lookahead")
+    if algorithm not in ("lookahead", "ramp"):
+        raise ValueError(
+            f"`methods.curriculum.algorithm` must be lookahead or ramp, got {algorithm!r}"
+        )
+    targets = _mapping(block.get("targets"), "methods.curriculum.targets")
+    if algorithm == "ramp":
+        out["algorithm"] = "ramp"
+        out["ramp_steps"] = _count(block.get("ramp_steps"), "methods.curriculum.ramp_steps")
+        if "warmup_steps" in block:
+            out["warmup_steps"] = _count(block["warmup_steps"], "methods.curriculum.warmup_steps")
+        for k in kinds_named(kinds):
+            if k not in targets:
+                raise ValueError(
+                    f"`methods.curriculum.targets.{k}` is needed by `algorithm: ramp`: the "
+                    "level the ramp ends at"
+                )
+        for k, target in targets.items():
+            _kind(k, "methods.curriculum.targets")
+            kind_specs[k]["target"] = _number(target, f"methods.curriculum.targets.{k}")
+    elif targets or "ramp_steps" in block or "warmup_steps" in block:
+        raise ValueError(
+            "`methods.curriculum.targets`, `ramp_steps` and `warmup_steps` belong to "
+            "`algorithm: ramp`: remove them or set the algorithm"
+        )
+    for key in ("eval_freq", "n_eval_episodes", "probe_episodes", "patience"):
+        if key in block:
+            out[key] = _count(block[key], f"methods.curriculum.{key}")
+    if "deterministic" in block:
+        out["deterministic"] = _bools(block["deterministic"], "methods.curriculum.deterministic")[0]
+    if "confirm_episodes" in block:
+        out["confirm_episodes"] = _count(
+            block["confirm_episodes"], "methods.curriculum.confirm_episodes"
+        )
+    # in a sweep the curriculum trains on at its levels once done: the same budget as the rest
+    out["train_on"] = _bools(block.get("train_on", True), "methods.curriculum.train_on")[0]
+    if "level_budget" in block:
+        if "patience" in block:
+            raise ValueError(
+                "give `methods.curriculum.patience` or `level_budget`, not both "
+                "(level_budget = patience * eval_freq agent-steps)"
+            )
+        out["level_budget"] = _count(block["level_budget"], "methods.curriculum.level_budget")
+    if "stage0_budget" in block:
+        out["stage0_budget"] = _count(block["stage0_budget"], "methods.curriculum.stage0_budget")
+    eval_levels = {k: list(v) for k, v in evaluable(base_levels).items()}
+    given = _levels_by_kind(block.get("eval_levels"), "methods.curriculum.eval_levels")
+    for kind in set(given) - set(evaluable(given)):
+        raise ValueError(
+            f"`methods.curriculum.eval_levels` cannot hold {kind}: {kind} noise never acts at "
+            "evaluation"
+        )
+    eval_levels.update(given)
+    return {"kinds": kinds, "kind_specs": kind_specs, "skip_ahead": skip, "block": out} | {
+        "eval_levels": eval_levels
+    }

@@ -1,0 +1,261 @@
+"""One run of a sweep, as a Ray worker (or the driver's own process) executes it: its config
+from the sweep's overrides, training from the seed's shared model, the final evaluations at
+the sweep's levels, and the row the results store keeps."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from sb3_robust_cl.config.sweep_file import KINDS, RunSpec, fmt_level
+from sb3_robust_cl.config.zoo import merge_overrides
+from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
+from sb3_robust_cl.run.results import ResultsStore, atomic_write_text
+
+__all__ = ["FINAL_EVAL_SEED", "base_row", "build_run_config", "execute_run", "one_line"]
+
+
+#: Final evaluations are seeded ``FINAL_EVAL_SEED + seed``: disjoint from every training seed
+#: (``seed``) and curriculum-evaluation seed (``seed + 10_000``) of a sweep's runs.
+FINAL_EVAL_SEED = 1_000_000
+
+
+# --------------------------------------------------------------------------- one run
+def build_run_config(run: RunSpec) -> Any:
+    """The :class:`~sb3_robust_cl.config.zoo.RunConfig` of ``run``: its zoo entry (read once),
+    the sweep's overrides, the budget, and the fixed noise levels or the curriculum block.
+
+    The overrides go in as hyperparameters (not ``env_kwargs=``), so the run folder's
+    ``config.yml`` holds them and ``evaluate`` rebuilds the same env from it.
+    """
+    from sb3_robust_cl.config.zoo import build_config, read_entry
+
+    entry = read_entry(run.algo, run.game, run.conf_file)
+    hyper = dict(run.hyperparams)
+    hyper["n_timesteps"] = run.budget
+    hyper["env_kwargs"] = dict(run.env_kwargs)
+    noise = {}
+    for kind in KINDS:
+        level = run.levels.get(kind, 0.0)
+        noise[kind] = [float(x) for x in level] if isinstance(level, list) else float(level)
+    hyper["noise"] = noise
+    if run.method == "curriculum":
+        block = dict(run.curriculum or {})
+        merged = merge_overrides(
+            {"curriculum": dict(entry.get("curriculum") or {})},
+            {"curriculum": {**block, "threshold": run.threshold}},
+        )["curriculum"]
+        merged["kinds"] = {k: merged["kinds"][k] for k in block["kinds"]}  # this run's kinds
+        if run.skip_ahead is not None:
+            merged["skip_ahead"] = run.skip_ahead
+        eval_freq = int(merged.get("eval_freq", 25_000))
+        for budget_key, patience_key in (
+            ("level_budget", "patience"),
+            ("stage0_budget", "stage0_patience"),
+        ):
+            steps = merged.pop(budget_key, None)
+            if steps is not None:
+                merged[patience_key] = max(1, math.ceil(steps / eval_freq))
+        hyper["curriculum"] = merged
+    return build_config(run.algo, run.game, merge_overrides(entry, hyper))
+
+
+def _evaluations(
+    model: Path,
+    levels: Mapping[str, Sequence[float]],
+    episodes: int,
+    output: Path,
+    role: str,
+    seed: int,
+) -> list[dict[str, Any]]:
+    from sb3_robust_cl.run.evaluation import evaluate_run
+
+    rows = evaluate_run(
+        model,
+        levels,
+        n_episodes=episodes,
+        seed=FINAL_EVAL_SEED + seed,
+        n_envs=min(200, episodes),
+        output=output,
+        print_table=False,
+    )
+    keys = ("success_mean", "success_std", "return_mean", "episodes")
+    evaluable_kinds = evaluable(dict.fromkeys(NOISE_KINDS))
+    return [
+        {
+            "role": role,
+            **{f"noise_{k}": float(row.get(f"noise_{k}", 0.0)) for k in evaluable_kinds},
+            **{k: row[k] for k in keys},
+        }
+        for row in rows
+    ]
+
+
+def _mastered_model(run_dir: Path, result: Any) -> Path:
+    """The checkpoint that mastered the curriculum's levels (the final model if none)."""
+    path = getattr(result, "mastered_model_path", None)
+    if path is None:
+        state = run_dir / "curriculum" / "curriculum_state.json"
+        if state.is_file():
+            path = json.loads(state.read_text()).get("last_model_path")
+    if path and Path(path).is_file():
+        return Path(path)
+    return Path(result.model_path)
+
+
+def _init_model(run: RunSpec, root: Path) -> Path | None:
+    """The model ``run`` starts from: its pretrain run's, which must have finished."""
+    if run.init_run is None:
+        return None
+    row = ResultsStore(root).read_row(run.init_run)
+    if row is None or row.get("status") != "ok":
+        raise RuntimeError(f"the shared noise-free model {run.init_run} has not finished")
+    return root / row["model"]
+
+
+def _confirmed_at(run_dir: Path) -> dict[str, dict[str, int]]:
+    """Per kind, the agent-steps at which each level was first confirmed mastered."""
+    state = run_dir / "curriculum" / "curriculum_state.json"
+    if not state.is_file():
+        return {}
+    history = json.loads(state.read_text())["schedule"]["state"]["history"]
+    out: dict[str, dict[str, int]] = {}
+    for event in history:
+        if event["event"] in ("mastered", "probe_passed"):
+            for kind, level in event["levels"].items():
+                out.setdefault(kind, {}).setdefault(fmt_level(level), int(event["timesteps"]))
+    return out
+
+
+def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, Any]:
+    from sb3_robust_cl.run.training import train
+
+    config = build_run_config(run)
+    curriculum = run.method == "curriculum"
+    result = train(
+        config,
+        log_folder=run_root,
+        tensorboard_log=run_root / "tb",
+        seed=run.seed,
+        eval_freq=0,
+        curriculum_kinds=list(run.kinds) if curriculum else None,
+        skip_ahead=run.skip_ahead if curriculum else None,
+        init_model=_init_model(run, root),
+        args={"sweep_run": run.to_dict()},
+        verbose=0,
+    )
+    if result.interrupted:
+        raise RuntimeError("training was interrupted")
+    run_dir = Path(result.run_dir)
+    mastered = None
+    confirmed_at: dict[str, dict[str, int]] = {}
+    if curriculum:
+        mastered = {k: result.mastered.get(k) for k in run.kinds} if result.mastered else {}
+        # trained on at its levels once done: the final model is the one with the budget spent
+        train_on = bool((run.curriculum or {}).get("train_on"))
+        model = Path(result.model_path) if train_on else _mastered_model(run_dir, result)
+        point = {k: float(mastered.get(k) or 0.0) for k in evaluable(dict.fromkeys(run.kinds))}
+        role = "mastered"
+        confirmed_at = _confirmed_at(run_dir)
+    elif run.method == "randomisation":
+        model = Path(result.model_path)
+        point = {k: float(v[1]) for k, v in evaluable(run.levels).items()}
+        role = "randomised"
+    else:
+        model = Path(result.model_path)
+        point = evaluable(run.levels)
+        role = "fixed"
+    evals = _evaluations(
+        model,
+        {k: [v] for k, v in point.items()},
+        run.eval_episodes,
+        run_dir / "eval",
+        role,
+        run.seed,
+    )
+    if run.method in ("curriculum", "randomisation") and run.eval_levels:
+        episodes = run.eval_episodes if len(run.eval_levels) == 1 else run.grid_episodes
+        evals += _evaluations(
+            model, run.eval_levels, episodes, run_dir / "eval_grid", "grid", run.seed
+        )
+    main = evals[0]
+    tb = run_root / "tb"
+    return {
+        "mastered": mastered,
+        "confirmed_at": confirmed_at,
+        "timesteps": int(result.model.num_timesteps),
+        "success_mean": main["success_mean"],
+        "success_std": main["success_std"],
+        "return_mean": main["return_mean"],
+        "converged": bool(main["success_mean"] > run.threshold),
+        "evaluations": evals,
+        "run_dir": str(run_dir.relative_to(root)),
+        "model": str(model.relative_to(root)),
+        "tensorboard_dir": str(tb.relative_to(root)) if tb.is_dir() else "",
+    }
+
+
+def base_row(run: RunSpec) -> dict[str, Any]:
+    """The row of ``run`` before it ran: its grid coordinates."""
+    return {
+        "run_id": run.run_id,
+        "game": run.game,
+        "method": run.method,
+        "kinds": "+".join(run.kinds),
+        "levels": dict(run.levels) if run.method != "curriculum" else None,
+        "mastered": None,
+        "confirmed_at": {},
+        "init_run": run.init_run,
+        "skip_ahead": run.skip_ahead,
+        "seed": run.seed,
+        "budget": run.budget,
+        "timesteps": 0,
+        "wall_seconds": 0.0,
+        "threshold": run.threshold,
+        "success_mean": None,
+        "success_std": None,
+        "return_mean": None,
+        "converged": None,
+        "evaluations": [],
+        "status": "failed",
+        "error": "",
+        "run_dir": "",
+        "tensorboard_dir": "",
+        "spec": run.to_dict(),
+    }
+
+
+def one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return f"{type(error).__name__}: {text}"[:500]
+
+
+def execute_run(run: RunSpec, root: str | Path) -> dict[str, Any]:
+    """Train and evaluate one run into ``root/runs/<run_id>/`` and store its row.
+
+    Never raises for a failing run: the row says ``status: failed`` and holds the error (the
+    traceback goes to ``runs/<run_id>/error.txt``). Leftovers of an earlier attempt (a killed
+    or failed one) are removed first, so the run folder is always ``runs/<run_id>/<algo>/<env>_1``.
+    """
+    root = Path(root)
+    run_root = root / "runs" / run.run_id
+    if run_root.exists():
+        shutil.rmtree(run_root)
+    run_root.mkdir(parents=True)
+    start = time.perf_counter()
+    row = base_row(run)
+    try:
+        row.update(_train_and_evaluate(run, run_root, root))
+        row["status"] = "ok"
+    except Exception as error:
+        row["status"], row["error"] = "failed", one_line(error)
+        atomic_write_text(run_root / "error.txt", traceback.format_exc())
+    row["wall_seconds"] = round(time.perf_counter() - start, 2)
+    ResultsStore(root).write_row(row)
+    return row
