@@ -459,7 +459,7 @@ def test_the_linear_ramp_runs_from_a_sweep_file(ray_address, tmp_path):
     summary = run_sweep(sweep, tmp_path, console=Quiet())
     assert (summary.ok, summary.failed) == (1, 0)
     (row,) = load_results(tmp_path).to_dict("records")
-    from sb3_robust_cl.commands.report import method_label
+    from sb3_robust_cl.report.statistics import method_label
 
     assert method_label(row) == "linear ramp"
     state = tmp_path / "runs" / run.run_id / "ppo" / "simple_spread_v3_1" / "curriculum"

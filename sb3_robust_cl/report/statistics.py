@@ -1,0 +1,232 @@
+"""What the report computes from a sweep's rows: statistics over seeds (bootstrap
+confidence intervals, the interquartile mean), which level each method mastered and which
+declared masteries hold, and the evaluations a table cell pools."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_robust_cl.noise.registry import KINDS as NOISE_REGISTRY
+from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
+
+
+def acts(kind: str) -> bool:
+    """Whether ``kind`` acts at evaluation (the registry's word)."""
+    return get_kind(kind).acts_at_evaluation
+
+
+KINDS = NOISE_KINDS
+
+
+KIND_NAMES = {name: kind.label for name, kind in NOISE_REGISTRY.items()}
+
+
+#: The kinds an evaluation can be at (the others never act at evaluation).
+EVALUABLE = tuple(evaluable(dict.fromkeys(NOISE_KINDS)))
+
+
+#: Highest level mastered in the paper (Agrawal et al. 2023, Table 1): (baseline, lookahead CL).
+PAPER = {
+    ("simple_spread_v3", "reward"): (9, 47),
+    ("simple_spread_v3", "obs"): (0.5, 1.1),
+    ("simple_spread_v3", "action"): (2.0, 2.2),
+    ("simple_push_v3", "reward"): (40, 43),
+    ("simple_push_v3", "obs"): (0.9, 2.5),
+    ("simple_push_v3", "action"): (2.0, 3.1),
+}
+
+
+N_BOOT = 2000
+
+
+def iqm(values: Sequence[float]) -> float:
+    """Interquartile mean: the mean of the middle 50% (rliable's aggregate)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    k = int(len(x) * 0.25)
+    return float(x[k : len(x) - k].mean())
+
+
+def point_estimate(values: Sequence[float]) -> float:
+    """IQM with 4 values or more, else the mean."""
+    return iqm(values) if len(values) >= 4 else float(np.mean(values))
+
+
+def bootstrap_ci(
+    values: Sequence[float],
+    statistic: Callable[[Sequence[float]], float] = point_estimate,
+    *,
+    n_boot: int = N_BOOT,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` over ``values`` (resampled with a seeded
+    Generator). One value gives a zero-width interval."""
+    x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan
+    if len(x) == 1:
+        return float(x[0]), float(x[0])
+    rng = np.random.default_rng(seed)
+    samples = rng.choice(x, size=(n_boot, len(x)), replace=True)
+    stats = np.array([statistic(s) for s in samples])
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(stats, [alpha, 1 - alpha])
+    return float(low), float(high)
+
+
+def pooled(evals: Sequence[dict[str, Any]]) -> tuple[float, float, int]:
+    """Success mean and std over the episodes of several evaluations taken together."""
+    episodes = sum(int(e["episodes"]) for e in evals)
+    if episodes == 0:
+        return math.nan, math.nan, 0
+    p = sum(float(e["success_mean"]) * int(e["episodes"]) for e in evals) / episodes
+    return p, math.sqrt(max(p * (1 - p), 0.0)), episodes
+
+
+#: Roles of a run's evaluations that tell how its final model does at a level: a baseline's
+#: at its own level ("fixed"), the others' at their levels and on the grid.
+FINAL_ROLES = {
+    "baseline": ("fixed",),
+    "baseline_scratch": ("fixed",),
+    "curriculum": ("grid", "mastered"),
+    "randomisation": ("grid", "randomised"),
+}
+
+
+def method_label(row: Any) -> str:
+    method = row["method"]
+    if method == "baseline":
+        return "baseline"
+    if method == "baseline_scratch":
+        return "baseline (from scratch)"
+    if method == "randomisation":
+        return "domain randomisation"
+    if str(row.get("run_id", "")).split("-curriculum-")[-1].startswith("ramp-"):
+        return "linear ramp"
+    return "curriculum + SkipAhead" if row["skip_ahead"] is True else "curriculum"
+
+
+def is_fixed_level(method: str) -> bool:
+    """Baselines train at one fixed level per run."""
+    return method in ("baseline", "baseline_scratch")
+
+
+def evals_at(row: Any, kind_levels: dict[str, float], roles: Sequence[str]) -> list[dict]:
+    """Evaluations of ``row`` at exactly these levels (the kinds that act at evaluation;
+    those not given at 0)."""
+    want = {**dict.fromkeys(EVALUABLE, 0.0), **kind_levels}
+    return [
+        e
+        for e in row["evaluations"] or []
+        if e.get("role") in roles
+        and all(math.isclose(level_at(e, k), level, abs_tol=1e-9) for k, level in want.items())
+    ]
+
+
+def level_at(evaluation: Mapping[str, Any], kind: str) -> float:
+    """The level of ``kind`` an evaluation was at (0 when its row predates the kind)."""
+    return float(evaluation.get(f"noise_{kind}", 0.0))
+
+
+def with_seed(row: Any, evals: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{**e, "seed": int(row["seed"])} for e in evals]
+
+
+def highest_mastered(group: Any, kind: str, threshold: float = 0.9) -> dict[int, float | None]:
+    """Per seed, the highest level of ``kind`` whose final evaluation beats ``threshold``
+    (``None`` when none did, not even 0): a baseline's at its own level; a curriculum's or
+    randomised model's at each level it was evaluated at. Reward noise does not act at
+    evaluation: a reward level counts when the run trained there (a baseline at that level,
+    a curriculum that reached it) and its noise-free final evaluation succeeds."""
+    out: dict[int, float | None] = {}
+    for seed, runs in group.groupby("seed"):
+        levels: list[float] = []
+        for _, r in runs.iterrows():
+            method = r["method"]
+            if is_fixed_level(method) or not acts(kind):
+                if not r["converged"]:
+                    continue
+                if is_fixed_level(method):
+                    levels.append(float((r["levels"] or {}).get(kind, 0.0)))
+                elif method == "curriculum":
+                    reached = (r["mastered"] or {}).get(kind)
+                    if reached is not None:
+                        levels.append(float(reached))
+                elif method == "randomisation":
+                    levels.append(float((r["levels"] or {}).get(kind, [0, 0])[1]))
+                continue
+            for e in r["evaluations"] or []:
+                other = [k for k in EVALUABLE if k != kind]
+                if (
+                    e.get("role") in FINAL_ROLES[method]
+                    and all(level_at(e, k) == 0 for k in other)
+                    and float(e["success_mean"]) > threshold
+                ):
+                    levels.append(level_at(e, kind))
+        out[int(seed)] = max(levels, default=None)
+    return out
+
+
+def declared_masteries(group: Any, kind: str) -> dict[int, float | None]:
+    """Per seed, the level the curriculum itself declared mastered (its own evaluations)."""
+    return {
+        int(r["seed"]): (r["mastered"] or {}).get(kind)
+        for _, r in group.sort_values("seed").iterrows()
+    }
+
+
+def masteries_that_hold(runs: Any) -> tuple[int, int]:
+    """Of the curriculum's declared masteries (one per run and evaluable kind), how many its
+    final evaluation at the declared levels confirms (success above the threshold)."""
+    held = total = 0
+    for _, r in runs[runs["method"] == "curriculum"].iterrows():
+        mastered = r["mastered"] or {}
+        if not mastered or all(v is None for v in mastered.values()):
+            continue
+        total += 1
+        held += bool(r["converged"])
+    return held, total
+
+
+def share_noise_free(runs: Any) -> Any:
+    """``runs`` with the noise-free baseline of each seed also filed under every other kind
+    (and pair) of the sweep: training with all noise at 0 is one run, level 0 of every table."""
+    import pandas as pd
+
+    def noise_free(row: Any) -> bool:
+        return is_fixed_level(row["method"]) and not any((row["levels"] or {}).values())
+
+    shared = [r for _, r in runs.iterrows() if noise_free(r)]
+    if not shared:
+        return runs
+    have = {(r["seed"], r["kinds"]) for r in shared}
+    copies = []
+    for kinds in runs["kinds"].unique():
+        for row in shared:
+            if (row["seed"], kinds) not in have:
+                copy = row.copy()
+                copy["kinds"] = kinds
+                copy["levels"] = {k: 0.0 for k in kinds.split("+")}
+                copies.append(copy)
+                have.add((row["seed"], kinds))
+    if not copies:
+        return runs
+    return pd.concat([runs, pd.DataFrame(copies)], ignore_index=True)
+
+
+def label_order(label: str) -> tuple[int, str]:
+    return (0 if label.startswith("baseline") else 1, label)
+
+
+def curriculum_history(run_dir: Path) -> list[dict[str, Any]]:
+    path = run_dir / "curriculum" / "curriculum_state.json"
+    if not path.is_file():
+        return []
+    state = json.loads(path.read_text())
+    return list(state.get("schedule", {}).get("state", {}).get("history", []))

@@ -1,0 +1,344 @@
+"""The report's markdown: the paper's Table 1 and Table 2 forms per game and kind, the
+pairs, the failures; the plots come from :class:`~sb3_robust_cl.report.plots.ReportPlots`."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.report.markdown import bold, cell, duration, fmt_level, span, table, yes_no
+from sb3_robust_cl.report.plots import ReportPlots
+from sb3_robust_cl.report.statistics import (
+    FINAL_ROLES,
+    KIND_NAMES,
+    KINDS,
+    PAPER,
+    acts,
+    declared_masteries,
+    evals_at,
+    highest_mastered,
+    is_fixed_level,
+    label_order,
+    level_at,
+    masteries_that_hold,
+    method_label,
+    share_noise_free,
+    with_seed,
+)
+from sb3_robust_cl.run.results import load_results
+
+
+class Report(ReportPlots):
+    """One sweep's report: ``write()`` assembles ``report.md`` in ``out``."""
+
+    def __init__(self, root: Path, out: Path) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        self.plt = plt
+        self.root, self.out = root, out
+        frame = load_results(root)
+        self.all = frame
+        ok = frame[frame["status"] == "ok"]
+        self.pretrain = ok[ok["method"] == "pretrain"]
+        self.ok = ok[ok["method"] != "pretrain"].copy()
+        self.ok["label"] = [method_label(r) for _, r in self.ok.iterrows()]
+        self.lines: list[str] = []
+        self.plots: list[str] = []
+
+    def write(self) -> Path:
+        name = self._sweep_name()
+        frame, ok = self.all, self.ok
+        n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
+        self.lines += [
+            f"# Sweep report: {name}",
+            "",
+            f"Results: `{self.root}`. Runs: {len(frame)} ({n_ok} ok, "
+            f"{len(frame) - n_ok} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
+            f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
+            f"{duration(frame['wall_seconds'].sum())} (summed over runs).",
+            "",
+            "Success is mean +- std over the final-evaluation episodes of all seeds together "
+            "(n: the seeds that have the cell); baseline cells are runs trained at that level, "
+            "curriculum and domain-randomisation cells are that method's final model evaluated "
+            "at that level. Final evaluations are seeded apart from every training and "
+            "curriculum-evaluation seed. Reward noise never acts at evaluation: a reward level "
+            "is *converged* when the noise-free evaluation succeeds. *Mastered* means one "
+            "thing in every table: the final evaluation beats the threshold (bold: the highest "
+            "such level per method; *highest mastered per seed* and the bar plot likewise). "
+            "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
+            "is the separate *declared* row.",
+            "",
+        ]
+        if len(self.pretrain):
+            shared = ", ".join(
+                f"seed {int(r['seed'])} {r['success_mean']:.3f} ({int(r['timesteps']):,} agent-steps)"
+                for _, r in self.pretrain.sort_values("seed").iterrows()
+            )
+            self.lines += [
+                "The runs of a seed (except *baseline (from scratch)*) continue from one shared "
+                f"noise-free model trained for that seed; its final success: {shared}.",
+                "",
+            ]
+        held, total = masteries_that_hold(ok)
+        if total:
+            self.lines += [
+                f"Declared masteries that hold in the final evaluation: {held} of {total} "
+                f"({held / total:.0%}).",
+                "",
+            ]
+        steps = ok.groupby("label")["timesteps"].agg(["mean", "min", "max"])
+        if len(steps):
+            self.lines += [
+                "Agent-steps used per run: "
+                + "; ".join(f"{label} {span(r['min'], r['max'])}" for label, r in steps.iterrows())
+                + ".",
+                "",
+            ]
+        budgets = ok.groupby("label")["budget"].agg(["min", "max"])
+        if len(budgets):
+            self.lines.append(
+                "Budgets (agent-steps per run): "
+                + "; ".join(
+                    f"{label} {span(r['min'], r['max'])}" for label, r in budgets.iterrows()
+                )
+                + "."
+            )
+            self.lines.append("")
+        for game in sorted(ok["game"].unique()):
+            self._game(game)
+        self._failures()
+        path = self.out / "report.md"
+        path.write_text("\n".join(self.lines).rstrip() + "\n")
+        return path
+
+    def _sweep_name(self) -> str:
+        import yaml
+
+        sweep = self.root / "sweep.yml"
+        if sweep.is_file():
+            data = yaml.safe_load(sweep.read_text()) or {}
+            if isinstance(data, dict) and data.get("name"):
+                return str(data["name"])
+        return self.root.name
+
+    def _threshold(self) -> float:
+        values = self.all["threshold"].dropna()
+        return float(values.iloc[0]) if len(values) else 0.9
+
+    def _game(self, game: str) -> None:
+        spec = get_game(game)
+        runs = share_noise_free(self.ok[self.ok["game"] == game])
+        self.lines += [f"## {spec.paper_name} (`{game}`)", ""]
+        single = [k for k in KINDS if (runs["kinds"] == k).any()]
+        for kind in single:
+            self._single_kind(game, kind, runs[runs["kinds"] == kind])
+        if single:
+            self._bar_plot(game, runs, single)
+        pairs = sorted({k for k in runs["kinds"] if "+" in k})
+        if pairs:
+            self.lines += ["### Two kinds at once", ""]
+            for kinds in pairs:
+                self._pair(game, kinds, runs[runs["kinds"] == kinds])
+        self._curriculum_plots(game, runs)
+        self._training_curves(game, runs)
+
+    def _single_kind(self, game: str, kind: str, runs: Any) -> None:
+        threshold = self._threshold()
+        labels = sorted(runs["label"].unique(), key=label_order)
+        levels = set()
+        for _, row in runs.iterrows():
+            if is_fixed_level(row["method"]):
+                levels.add(round(row["levels"][kind], 10))
+            elif not acts(kind):
+                mastered = (row["mastered"] or {}).get(kind)
+                if row["method"] == "randomisation":
+                    mastered = row["levels"][kind][1]
+                if mastered is not None:
+                    levels.add(round(mastered, 10))
+            else:
+                levels.update(
+                    round(level_at(e, kind), 10)
+                    for e in row["evaluations"] or []
+                    if e.get("role") in FINAL_ROLES[row["method"]]
+                )
+        levels = sorted(levels)
+        cells: dict[str, list[tuple[str, bool]]] = {}
+        for label in labels:
+            group = runs[runs["label"] == label]
+            column = []
+            for level in levels:
+                column.append(self._level_cell(group, kind, level, threshold))
+            cells[label] = column
+        best = {
+            label: max((lv for lv, (_, m) in zip(levels, col) if m), default=None)
+            for label, col in cells.items()
+        }
+        rows = []
+        for i, level in enumerate(levels):
+            row = [fmt_level(level)]
+            for label in labels:
+                text, mastered = cells[label][i]
+                row.append(bold(text, mastered and best[label] == level) if text else "")
+            rows.append(row)
+        mastered_row = ["highest mastered per seed"]
+        declared_row = ["declared by the curriculum per seed"]
+        for label in labels:
+            group = runs[runs["label"] == label]
+            per_seed = highest_mastered(group, kind, threshold)
+            mastered_row.append(
+                ", ".join("none" if v is None else fmt_level(v) for v in per_seed.values())
+            )
+            declared = declared_masteries(group, kind) if label.startswith("curriculum") else {}
+            declared_row.append(
+                ", ".join("none" if v is None else fmt_level(v) for v in declared.values())
+            )
+        rows.append(mastered_row)
+        if any(label.startswith("curriculum") for label in labels):
+            rows.append(declared_row)
+        self.lines += [
+            f"### {KIND_NAMES[kind]}",
+            "",
+            table([f"{kind} level", *labels], rows),
+            "",
+        ]
+        paper = PAPER.get((game, kind))
+        ours = ", ".join(
+            f"{label} {'none' if best[label] is None else fmt_level(best[label])}"
+            for label in labels
+        )
+        line = f"Highest mastered here: {ours}."
+        if paper:
+            line += (
+                f" Paper (MADDPG-family learner): baseline {paper[0]:g}, lookahead CL {paper[1]:g}."
+            )
+        self.lines += [line, ""]
+        if acts(kind):
+            self._success_plot(game, kind, runs, labels)
+
+    def _level_cell(self, group: Any, kind: str, level: float, threshold: float) -> tuple:
+        if group.empty:
+            return "", False
+        method = group["method"].iloc[0]
+        if is_fixed_level(method):
+            at = group[[math.isclose(r[kind], level, abs_tol=1e-9) for r in group["levels"]]]
+            if at.empty:
+                return "", False
+            if not acts(kind):  # converged yes/no, and the noise-free success it rests on
+                text, passed = yes_no(list(at["converged"]))
+                evals = [
+                    e for _, r in at.iterrows() for e in with_seed(r, evals_at(r, {}, ["fixed"]))
+                ]
+                success, _ = cell(evals)
+                return (f"{text}: {success}" if success else text), passed
+            evals = [
+                e
+                for _, r in at.iterrows()
+                for e in with_seed(r, evals_at(r, {kind: level}, ["fixed"]))
+            ]
+            text, p = cell(evals)
+            return text, bool(p > threshold)
+        if not acts(kind):  # reached that level in training, and the final evaluation succeeds
+            flags = []
+            for _, r in group.iterrows():
+                if method == "randomisation":
+                    reached = r["levels"][kind][1]
+                else:
+                    reached = (r["mastered"] or {}).get(kind)
+                if reached is not None and reached >= level:  # 0 is a level
+                    flags.append(bool(r["converged"]))
+                else:
+                    flags.append(False)
+            return yes_no(flags)
+        evals = []
+        grid_role, point_role = FINAL_ROLES[method]
+        for _, r in group.iterrows():  # the grid evaluation, else the one at its own level
+            at = evals_at(r, {kind: level}, [grid_role]) or evals_at(r, {kind: level}, [point_role])
+            evals += with_seed(r, at)
+        text, p = cell(evals)
+        return text, bool(p > threshold)
+
+    def _pair(self, game: str, kinds: str, runs: Any) -> None:
+        threshold = self._threshold()
+        names = kinds.split("+")
+        self.lines += [f"#### {' + '.join(KIND_NAMES[k] for k in names)}", ""]
+        curriculum = runs[runs["method"] == "curriculum"]
+        if len(curriculum):
+            rows = []
+            for _, r in curriculum.sort_values(["label", "seed"]).iterrows():
+                mastered = r["mastered"] or {}
+                rows.append(
+                    [
+                        r["label"],
+                        str(r["seed"]),
+                        *[
+                            "none" if mastered.get(k) is None else fmt_level(mastered[k])
+                            for k in names
+                        ],
+                        f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
+                        f"{int(r['timesteps']):,}",
+                    ]
+                )
+            self.lines += [
+                "Levels the curriculum reached (one model robust to both):",
+                "",
+                table(
+                    [
+                        "method",
+                        "seed",
+                        *[f"{k} reached" for k in names],
+                        "success at the reached levels",
+                        "agent-steps",
+                    ],
+                    rows,
+                ),
+                "",
+            ]
+        if set(names) == {"obs", "action"}:
+            for label in sorted(runs["label"].unique(), key=label_order):
+                group = runs[runs["label"] == label]
+                role = ["fixed"] if label.startswith("baseline") else ["grid"]
+                grid: dict[tuple[float, float], list[dict]] = {}
+                for _, r in group.iterrows():
+                    for e in r["evaluations"] or []:
+                        if e.get("role") in role:
+                            key = (round(level_at(e, "obs"), 10), round(level_at(e, "action"), 10))
+                            grid.setdefault(key, []).append(e)
+                if grid:
+                    self._grid(game, label, grid, threshold, len(group["seed"].unique()))
+        elif runs["method"].eq("baseline").any():
+            base = runs[runs["method"] == "baseline"]
+            rows = []
+            for _, r in base.sort_values("seed").iterrows():
+                rows.append(
+                    [
+                        *[fmt_level(r["levels"][k]) for k in names],
+                        str(r["seed"]),
+                        f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
+                        "yes" if r["converged"] else "no",
+                    ]
+                )
+            self.lines += [
+                "Baseline trained at both levels:",
+                "",
+                table([*names, "seed", "success", "mastered"], rows),
+                "",
+            ]
+
+    def _failures(self) -> None:
+        failed = self.all[self.all["status"] != "ok"]
+        if failed.empty:
+            return
+        rows = [[r["run_id"], str(r["error"]).replace("|", "/")] for _, r in failed.iterrows()]
+        self.lines += [
+            "## Failed runs",
+            "",
+            "Re-running the same `sweep` command retries them.",
+            "",
+            table(["run", "error"], rows),
+            "",
+        ]
