@@ -13,6 +13,7 @@ from .lookahead import (
     find_level_holders,
     resolve_setter,
     vecnormalize_path,
+    walk_vec_env,
 )
 from .persist import load_vecnormalize, load_weights, save_model, save_vecnormalize
 from .protocol import (
@@ -53,4 +54,5 @@ __all__ = [
     "save_vecnormalize",
     "schedule_class",
     "vecnormalize_path",
+    "walk_vec_env",
 ]

@@ -18,7 +18,7 @@ import inspect
 import json
 import os
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +56,7 @@ __all__ = [
     "LookaheadCurriculumCallback",
     "evaluate_success_rate",
     "find_level_holders",
+    "walk_vec_env",
     "resolve_setter",
     "vecnormalize_path",
     "STATE_FILE",
@@ -148,14 +149,23 @@ def find_level_holders(env: Any, kind: str) -> list[Any]:
     :param kind: the kind name to match.
     :return: the matching objects, outermost first.
     """
-    found = []
+    return [
+        layer
+        for layer in walk_vec_env(env)
+        if _own_attribute(layer, "noise_kind") == kind
+        and _own_attribute(layer, "std") is not _MISSING
+    ]
+
+
+def walk_vec_env(env: Any) -> Iterator[Any]:
+    """Every layer of a VecEnv wrapper chain, outermost first: ``env``, then down through
+    ``.venv`` while the layer is a ``VecEnvWrapper`` (as SB3's ``unwrap_vec_wrapper``), the
+    innermost VecEnv last. The one walker of the chain in this project."""
     while env is not None:
-        if _own_attribute(env, "noise_kind") == kind and _own_attribute(env, "std") is not _MISSING:
-            found.append(env)
+        yield env
         if not isinstance(env, VecEnvWrapper):
-            break
+            return
         env = env.venv
-    return found
 
 
 def resolve_setter(setter: Setter | str, kind: str = "?") -> Setter:

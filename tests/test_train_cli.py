@@ -7,6 +7,7 @@ from stable_baselines3.common.vec_env import unwrap_vec_normalize
 from tbparse import SummaryReader
 
 import sb3_robust_cl.run.evaluation as evaluate_run
+import sb3_robust_cl.run.saved as saved_run
 from sb3_cl_callbacks.persist import read_vecnormalize
 from sb3_robust_cl import find_noise_wrappers
 from sb3_robust_cl.cli import main
@@ -266,13 +267,13 @@ def test_evaluate_applies_every_noise_level_and_counts_a_succeeding_policy(
     args = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "-n", "64"]
     assert main(args + ["--eval-freq", "-1", "--verbose", "0"]) == 0
     run = run_dir_of(logs, "ppo", "simple_spread_v3")
-    scripted, build_env = ScriptedModel(), evaluate_run.build_env
+    scripted, build_env = ScriptedModel(), saved_run.build_env
 
     def build(*args, **kwargs):
         scripted.venv = build_env(*args, **kwargs)
         return scripted.venv
 
-    monkeypatch.setattr(evaluate_run, "build_env", build)
+    monkeypatch.setattr(saved_run, "build_env", build)
     monkeypatch.setattr(PPO, "load", lambda *args, **kwargs: scripted)
     seen = record_evaluated_envs(monkeypatch)
     noise = ["--noise", "obs=0,0.5", "action=0,3"]

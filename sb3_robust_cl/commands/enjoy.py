@@ -24,58 +24,21 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_cl_callbacks.persist import legacy_vecnormalize_path
 from sb3_robust_cl.commands.arguments import CliError, parse_noise_levels, refuse_training_only
-from sb3_robust_cl.config.zoo import build_config
 from sb3_robust_cl.noise.registry import evaluable
-from sb3_robust_cl.run.envs import build_env
-from sb3_robust_cl.run.layout import find_run, statistics_path
-from sb3_robust_cl.run.models import load_model, load_statistics
+from sb3_robust_cl.run.saved import SavedRun, open_run
 
 __all__ = ["Episode", "Policy", "load_policy", "play", "render_frames", "write_video"]
 
 
-@dataclass
-class Policy:
-    """A saved model with the env it plays in (its run's config and statistics)."""
-
-    name: str
-    model: Any
-    config: Any
-    stats_path: Path | None
-    trust_pickle: bool = False
-
-    def make_env(self, noise: Mapping[str, float], seed: int) -> Any:
-        levels = {"obs": 0.0, "action": 0.0, **noise}
-        venv = build_env(self.config, seed=seed, evaluation=True, n_envs=1, noise=levels)
-        if isinstance(venv, VecNormalize) and self.stats_path is not None:
-            load_statistics(venv, self.stats_path, trust_pickle=self.trust_pickle)
-            venv.training, venv.norm_reward = False, False
-        return venv
+#: A policy to watch: a saved run opened for use (kept under the name ``enjoy`` used).
+Policy = SavedRun
 
 
-def load_policy(model: str | Path, *, trust_pickle: bool = False) -> Policy:
+def load_policy(model: str | Path, *, trust_pickle: bool = False) -> SavedRun:
     """The policy of a run folder or a model ``.zip`` inside one, loaded without unpickling
     anything (:func:`sb3_robust_cl.run.models.load_model`) unless ``trust_pickle``."""
-    zip_path, run_dir, saved = find_run(model)
-    algo, env = saved.pop("algo"), saved.pop("env")
-    config = build_config(algo, env, saved)
-    stats = statistics_path(zip_path, run_dir, env)
-    venv = build_env(config, seed=0, evaluation=True, n_envs=1)  # the spaces it plays in
-    try:
-        loaded = load_model(config, zip_path, env=venv, trust_pickle=trust_pickle)
-    finally:
-        venv.close()
-    # a sweep's run folder is runs/<run_id>/<algo>/<env>_1: the run id says which it is
-    in_sweep = run_dir.parent.parent.parent.name == "runs"
-    name = run_dir.parent.parent.name if in_sweep else f"{run_dir.name}/{zip_path.stem}"
-    return Policy(
-        name=name,
-        model=loaded,
-        config=config,
-        stats_path=stats if stats.is_file() or legacy_vecnormalize_path(stats).is_file() else None,
-        trust_pickle=trust_pickle,
-    )
+    return open_run(model, trust_pickle=trust_pickle)
 
 
 @dataclass

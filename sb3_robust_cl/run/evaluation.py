@@ -17,17 +17,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.vec_env import VecNormalize
-
 from sb3_cl_callbacks.persist import atomic_write_text
 from sb3_robust_cl.config.checks import MAX_COPIES, check_count
-from sb3_robust_cl.config.zoo import build_config
 from sb3_robust_cl.noise.levels import check_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
-from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
-from sb3_robust_cl.run.layout import find_run, statistics_path
-from sb3_robust_cl.run.models import load_model, load_statistics
+from sb3_robust_cl.run.saved import open_run
 
 __all__ = ["evaluate_run"]
 
@@ -56,26 +51,19 @@ def evaluate_run(
     for kind, values in levels.items():
         for value in values:
             check_level(kind, value, f"--noise {kind}")
-    zip_path, run_dir, saved = find_run(model)
-    algo, env = saved.pop("algo"), saved.pop("env")
     overrides = dict(env_kwargs or {})
     if success_rule:
         overrides["success_rule"] = success_rule
-    config = build_config(algo, env, saved, env_kwargs=overrides)
+    run = open_run(model, env_kwargs=overrides, trust_pickle=trust_pickle)
+    config, zip_path, env = run.config, run.zip_path, run.config.env
     kinds = [k for k in evaluable(dict.fromkeys(NOISE_KINDS)) if k in levels] or ["obs"]
     grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
-    stats_path = statistics_path(zip_path, run_dir, env)
     copies = min(n_envs, n_episodes)
-    model_obj = None
     rows = []
     for combo in grid:
         noise = dict(zip(kinds, combo))
-        venv = build_env(config, seed=seed, evaluation=True, n_envs=copies, noise=noise)
-        if model_obj is None:  # its spaces are the ones the run's config builds
-            model_obj = load_model(config, zip_path, env=venv, trust_pickle=trust_pickle)
-        if isinstance(venv, VecNormalize):
-            load_statistics(venv, stats_path, trust_pickle=trust_pickle)
-            venv.training, venv.norm_reward = False, False
+        venv = run.make_env(noise, seed=seed, n_envs=copies)
+        model_obj = run.model
         start = time.perf_counter()
         stats = evaluate_games(model_obj, venv, n_episodes, deterministic=deterministic)
         venv.close()
@@ -86,7 +74,7 @@ def evaluate_run(
                 "seconds": round(time.perf_counter() - start, 2),
             }
         )
-    out_dir = Path(output) if output else run_dir
+    out_dir = Path(output) if output else run.run_dir
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
     writer.writeheader()
@@ -95,7 +83,7 @@ def evaluate_run(
     meta = {
         "model": str(zip_path),
         "env": env,
-        "algo": algo,
+        "algo": config.algo,
         "n_episodes": n_episodes,
         "seed": seed,
         "deterministic": deterministic,

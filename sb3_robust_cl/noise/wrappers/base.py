@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from sb3_cl_callbacks import walk_vec_env
 from sb3_robust_cl.noise.sampling import TruncatedNormalStream, check_std, check_truncate
 
 __all__ = ["VecNoiseWrapper", "find_noise_wrappers"]
@@ -181,10 +182,10 @@ class VecNoiseWrapper(VecEnvWrapper):
 
 
 def find_noise_wrappers(venv: VecEnv, kind: str | None = None) -> list[VecNoiseWrapper]:
-    """Every noise wrapper in ``venv``'s wrapper chain (of ``kind``, if given), outermost first."""
-    found = []
-    while isinstance(venv, VecEnvWrapper):
-        if isinstance(venv, VecNoiseWrapper) and (kind is None or venv.noise_kind == kind):
-            found.append(venv)
-        venv = venv.venv
-    return found
+    """Every noise wrapper in ``venv``'s wrapper chain (of ``kind``, if given), outermost first
+    (the chain walked by ``sb3_cl_callbacks.walk_vec_env``, the project's one walker)."""
+    return [
+        layer
+        for layer in walk_vec_env(venv)
+        if isinstance(layer, VecNoiseWrapper) and (kind is None or layer.noise_kind == kind)
+    ]
