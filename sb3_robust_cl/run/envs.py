@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_robust_cl.config.zoo import RunConfig
 from sb3_robust_cl.envs.build import make_vec_env
+from sb3_robust_cl.noise.levels import parse_noise
 from sb3_robust_cl.noise.registry import KINDS
 
 __all__ = ["build_env"]
@@ -23,8 +25,10 @@ def build_env(
 ) -> VecEnv:
     """The training env of ``config`` (or its evaluation twin: no reward noise, no
     reward normalisation, frozen VecNormalize statistics)."""
-    levels = dict(config.noise if noise is None else noise)
+    # the config's levels were checked when it was built: they travel on as a Levels
+    levels = parse_noise(config.noise if noise is None else noise)
     if evaluation:
+        levels = copy.copy(levels)
         # the same chain as training (SB3's sync_envs_normalization walks both in step),
         # with the kinds that do not act at evaluation (reward) held at 0
         levels.update({k: 0.0 for k, kind in KINDS.items() if not kind.acts_at_evaluation})
