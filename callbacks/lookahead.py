@@ -71,7 +71,7 @@ _STATE_VERSION = 1
 
 #: The callback's arguments that only build the lookahead schedule (with ``kinds``): a ready
 #: ``schedule`` has its own settings, so they must stay at their defaults then.
-_LOOKAHEAD_ARGS = ("threshold", "patience", "stage0_patience", "skip_ahead")
+_LOOKAHEAD_ARGS = ("threshold", "patience", "stage0_patience", "skip_ahead", "confirm_z")
 
 EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
 Setter = Callable[[float], None]
@@ -345,6 +345,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         patience: int = 10,
         stage0_patience: int | None = None,
         confirm_episodes: int | None = None,
+        confirm_z: float | None = None,
         train_on: bool = False,
         video_steps: int = 0,
         deterministic: bool = True,
@@ -397,7 +398,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.setters: dict[str, Setter] = {}
         if kinds is not None:
             self.schedule: Schedule = self._lookahead(
-                kinds, threshold, patience, stage0_patience, confirm_episodes
+                kinds, threshold, patience, stage0_patience, confirm_episodes, confirm_z
             )
         else:
             given = dict(
@@ -405,6 +406,7 @@ class LookaheadCurriculumCallback(BaseCallback):
                 patience=patience,
                 stage0_patience=stage0_patience,
                 skip_ahead=skip_ahead,
+                confirm_z=confirm_z,
             )
             self.schedule = self._check_schedule(schedule, confirm_episodes, given)
         for name, setter in (setters or {}).items():
@@ -438,6 +440,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         patience: int,
         stage0_patience: int | None,
         confirm_episodes: int | None,
+        confirm_z: float | None = None,
     ) -> CurriculumSchedule:
         """The lookahead curriculum of ``kinds`` (their setters taken out and kept)."""
         if not isinstance(kinds, Mapping):
@@ -460,6 +463,7 @@ class LookaheadCurriculumCallback(BaseCallback):
             patience=patience,
             stage0_patience=stage0_patience,
             confirm=confirm_episodes is not None,
+            confirm_z=confirm_z,
         )
 
     @classmethod
@@ -652,7 +656,9 @@ class LookaheadCurriculumCallback(BaseCallback):
         start = len(schedule.history)
         outcome = schedule.report(success, timesteps)
         if outcome == "confirm":
-            outcome = self._confirming_schedule().report_confirmation(self._confirm(), timesteps)
+            outcome = self._confirming_schedule().report_confirmation(
+                self._confirm(), timesteps, self.confirm_episodes
+            )
         self._print_events(start)
         if outcome == "mastered":
             self._keep_mastered()
@@ -680,10 +686,18 @@ class LookaheadCurriculumCallback(BaseCallback):
             start = len(self.schedule.history)
             schedule.report_probe(self._evaluate(self.probe_episodes), timesteps)
             if isinstance(schedule, SupportsConfirmation) and schedule.confirming:
-                schedule.report_confirmation(self._confirm(), timesteps)
+                schedule.report_confirmation(self._confirm(), timesteps, self.confirm_episodes)
             self._print_events(start)
         if self.schedule.mastered != mastered_before:
             self._keep_mastered()
+
+    def _confirms(self, success: float) -> bool:
+        """Whether a confirmation at ``success`` passes, by the schedule's own test when it has
+        one (the lookahead's ``confirm_z``), else above the threshold."""
+        test = getattr(self.schedule, "confirms", None)
+        if callable(test):
+            return bool(test(success, self.confirm_episodes))
+        return success > self.schedule.threshold
 
     def _evaluate_held(self) -> None:
         """While training on after the schedule is done: evaluate at the mastered levels, and
@@ -700,7 +714,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         if held and self.confirm_episodes is not None:
             confirmation = self._evaluate(self.confirm_episodes)
             self.logger.record("curriculum/confirmation_success", confirmation)
-            held = confirmation > schedule.threshold
+            held = self._confirms(confirmation)
         if held:
             self._keep_mastered()
         self.n_held += int(held)

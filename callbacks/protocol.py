@@ -134,9 +134,12 @@ class SupportsConfirmation(Protocol):
         """The levels the due confirmation evaluates at, ``None`` if none is due."""
         ...
 
-    def report_confirmation(self, success: float, timesteps: int) -> str:
-        """Take the confirmation's success rate; return an outcome as :meth:`Schedule.report`
-        (or, for a probe, ``"probe_passed"``/``"probe_failed"``)."""
+    def report_confirmation(
+        self, success: float, timesteps: int, episodes: int | None = None
+    ) -> str:
+        """Take the confirmation's success rate (over ``episodes`` episodes); return an
+        outcome as :meth:`Schedule.report` (or, for a probe, ``"probe_passed"``/
+        ``"probe_failed"``)."""
         ...
 
 

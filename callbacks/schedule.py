@@ -29,7 +29,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-__all__ = ["KindSchedule", "CurriculumSchedule", "EVENTS"]
+__all__ = ["KindSchedule", "CurriculumSchedule", "EVENTS", "wilson_lower_bound"]
 
 #: Names of the events recorded in :attr:`CurriculumSchedule.history`.
 EVENTS = (
@@ -46,6 +46,16 @@ EVENTS = (
 )
 
 _DECIMALS = 10
+
+
+def wilson_lower_bound(success: float, n: int, z: float = 1.96) -> float:
+    """The Wilson score lower bound of a success rate ``success`` observed over ``n`` trials:
+    the rate the data still allow at ``z`` standard errors below (Wilson, 1927)."""
+    if n < 1:
+        raise ValueError(f"`n` must be >= 1, got {n!r}")
+    centre = success + z * z / (2 * n)
+    spread = z * math.sqrt(success * (1 - success) / n + z * z / (4 * n * n))
+    return max(0.0, (centre - spread) / (1 + z * z / n))
 
 
 def _check_number(name: str, value: Any, kind: str) -> float:
@@ -179,6 +189,11 @@ class CurriculumSchedule:
         counts once a second, independent evaluation (usually a larger one, see
         :meth:`report_confirmation`) is also above it: one lucky evaluation no longer
         masters a level.
+    :param confirm_z: with a number, the confirmation passes only when the Wilson lower
+        bound of its success rate (``confirm_z`` standard errors; 1.96 is a one-sided 97.5%
+        bound) is above the threshold, not its point estimate: a level confirmed at 0.91 over
+        500 episodes (lower bound 0.88) is not taken for one whose success is above 0.9.
+        Needs the episode count in :meth:`report_confirmation`. ``None``: the point estimate.
 
     Success must be strictly above ``threshold`` ("> 90%", as the paper says).
 
@@ -198,6 +213,7 @@ class CurriculumSchedule:
         patience: int = 10,
         stage0_patience: int | None = None,
         confirm: bool = False,
+        confirm_z: float | None = None,
     ) -> None:
         if not isinstance(kinds, Mapping) or not kinds:
             raise ValueError(
@@ -217,6 +233,16 @@ class CurriculumSchedule:
         if not isinstance(confirm, bool):
             raise ValueError(f"`confirm` must be True or False, got {confirm!r}")
         self.confirm = confirm
+        if confirm_z is not None and (
+            isinstance(confirm_z, bool)
+            or not isinstance(confirm_z, (int, float))
+            or not 0 < confirm_z < 10
+        ):
+            raise ValueError(
+                f"`confirm_z` must be a number of standard errors in (0, 10) (1.96: 95%) or "
+                f"None, got {confirm_z!r}"
+            )
+        self.confirm_z = None if confirm_z is None else float(confirm_z)
         self.threshold = float(threshold)
         self.patience = _check_patience(patience, "`patience`")
         self.stage0_patience = (
@@ -331,8 +357,11 @@ class CurriculumSchedule:
             return "confirm"
         return self._settle(success, timesteps)
 
-    def report_confirmation(self, success: float, timesteps: int = 0) -> str:
-        """Report the confirmation evaluation at :attr:`confirmation_levels`.
+    def report_confirmation(
+        self, success: float, timesteps: int = 0, episodes: int | None = None
+    ) -> str:
+        """Report the confirmation evaluation at :attr:`confirmation_levels` (``episodes``:
+        how many it played, needed by ``confirm_z``).
 
         :return: for a training evaluation, as :meth:`report` (``"mastered"``,
             ``"not_mastered"`` or ``"saturated"``); for a probe, ``"probe_passed"`` or
@@ -341,14 +370,25 @@ class CurriculumSchedule:
         if self._confirming is None:
             raise RuntimeError("no confirmation is due; see report() and report_probe()")
         success = self._check_success(success)
+        passed = self.confirms(success, episodes)
         what, i = self._confirming
         self._confirming = None
-        if success <= self.threshold:
+        if not passed:
             name = self.raising if what == "train" else self._names[i]  # type: ignore[index]
             self._log("unconfirmed", name, success, timesteps, levels=self._pending_levels(what, i))
         if what == "probe":
-            return "probe_passed" if self._settle_probe(success, timesteps) else "probe_failed"
-        return self._settle(success, timesteps)
+            settled = self._settle_probe(success, timesteps, passed)
+            return "probe_passed" if settled else "probe_failed"
+        return self._settle(success, timesteps, passed)
+
+    def confirms(self, success: float, episodes: int | None = None) -> bool:
+        """Whether a confirmation at ``success`` over ``episodes`` passes: above the threshold,
+        or with ``confirm_z`` its Wilson lower bound above it."""
+        if self.confirm_z is None:
+            return success > self.threshold
+        if episodes is None or episodes < 1:
+            raise ValueError("`confirm_z` needs the confirmation's episode count (`episodes`)")
+        return wilson_lower_bound(success, episodes, self.confirm_z) > self.threshold
 
     def _pending_levels(self, what: str, i: int | None) -> dict[str, float]:
         levels = self.levels
@@ -356,9 +396,9 @@ class CurriculumSchedule:
             levels[self._names[i]] = self.kinds[i].level(self._k[i] + 1)
         return levels
 
-    def _settle(self, success: float, timesteps: int) -> str:
+    def _settle(self, success: float, timesteps: int, passed: bool | None = None) -> str:
         kind = self.raising
-        if success > self.threshold:
+        if success > self.threshold if passed is None else passed:
             self._mastered_k = list(self._k)
             self._log("mastered", kind, success, timesteps)
             if self._raising is None:
@@ -416,10 +456,11 @@ class CurriculumSchedule:
             return False
         return self._settle_probe(success, timesteps)
 
-    def _settle_probe(self, success: float, timesteps: int) -> bool:
+    def _settle_probe(self, success: float, timesteps: int, passed: bool | None = None) -> bool:
         i = self._probe_queue[0]
         name = self._names[i]
-        if success > self.threshold:
+        passed = success > self.threshold if passed is None else passed
+        if passed:
             self._k[i] += 1
             self._mastered_k[i] = self._k[i]
             self._skip_ahead_jumps += 1
@@ -430,7 +471,7 @@ class CurriculumSchedule:
             levels[name] = self.kinds[i].level(self._k[i] + 1)
             self._log("probe_failed", name, success, timesteps, levels=levels)
         self._advance(timesteps)
-        return success > self.threshold
+        return passed
 
     # ------------------------------------------------------------------ internals
     def _patience_now(self) -> int:
@@ -506,6 +547,7 @@ class CurriculumSchedule:
                 "patience": self.patience,
                 "stage0_patience": self.stage0_patience,
                 "confirm": self.confirm,
+                **({} if self.confirm_z is None else {"confirm_z": self.confirm_z}),
             },
             "state": {
                 "k": list(self._k),
@@ -535,6 +577,7 @@ class CurriculumSchedule:
                 patience=config["patience"],
                 stage0_patience=config.get("stage0_patience"),
                 confirm=bool(config.get("confirm", False)),
+                confirm_z=config.get("confirm_z"),
             )
             n = len(schedule.kinds)
             for key in ("k", "mastered_k", "saturated"):

@@ -277,3 +277,21 @@ def test_a_ramp_kind_without_target_is_one_line_and_exit_2(tmp_path, capsys):
     assert main([*args, "--curriculum", "obs", "--hyperparams", block]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "curriculum.kinds.obs.target" in err, err
+
+
+def test_confirm_z_reaches_the_schedule_and_needs_confirm_episodes(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(write_conf(tmp_path, steps=400)), "-f", str(logs)]
+    args += ["--curriculum", "obs", "--seed", "0", "--eval-freq", "-1", "--verbose", "0"]
+    block = "curriculum:{'confirm_episodes':20,'confirm_z':1.0}"
+    assert main([*args, "--hyperparams", block]) == 0
+    state = state_of(logs / "ppo" / "simple_spread_v3_1")
+    assert state["schedule"]["config"]["confirm_z"] == 1.0
+    for event in state["schedule"]["state"]["history"]:  # a confirmation passes only when
+        if event["event"] == "mastered" and event["levels"] != {"obs": 0.0}:
+            n, p = 20, event["success"]  # its lower bound beats 0.099
+            assert (p + 1 / (2 * n) - (p * (1 - p) / n + 1 / (4 * n * n)) ** 0.5) / (
+                1 + 1 / n
+            ) > 0.099
+    assert main([*args, "--hyperparams", "curriculum:{'confirm_z':1.0}"]) == 2
+    assert "set `confirm_episodes` too" in capsys.readouterr().err

@@ -470,3 +470,35 @@ def test_misuse_raises():
 def test_bad_schedules_raise_value_error(kinds, kwargs, match):
     with pytest.raises(ValueError, match=match):
         CurriculumSchedule(kinds, **kwargs)
+
+
+def test_wilson_confirmation_needs_the_lower_bound_above_the_threshold():
+    """With confirm_z, 0.91 over 500 episodes (Wilson lower bound 0.882) does not confirm;
+    0.93 over 500 (lower bound 0.905) does; a probe is judged the same way; the test and its
+    setting survive a save."""
+    from scipy.stats import binomtest
+
+    from sb3_cl_callbacks.schedule import wilson_lower_bound
+
+    for k, n in ((455, 500), (90, 100), (999, 1000), (0, 10)):
+        want = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson").low
+        assert wilson_lower_bound(k / n, n, 1.959963984540054) == pytest.approx(want, abs=1e-12)
+    plain = CurriculumSchedule({"obs": {"step": 0.1}}, patience=2, confirm=True)
+    assert plain.report(0.95) == "confirm" and plain.report_confirmation(0.91, 0, 500) == "mastered"
+    s = CurriculumSchedule({"obs": {"step": 0.1}}, patience=3, confirm=True, confirm_z=1.96)
+    assert s.report(0.95, 10) == "confirm"
+    with pytest.raises(ValueError, match="episode count"):
+        s.confirms(0.95)
+    assert s.report_confirmation(0.91, 10, episodes=500) == "not_mastered"
+    assert s.history[-2]["event"] == "unconfirmed" and s.mastered == {"obs": None}
+    assert s.report(0.95, 20) == "confirm"
+    assert s.report_confirmation(0.93, 20, episodes=500) == "mastered"
+    # SkipAhead probes obs 0.1: passed, then confirmed at 0.91 of 500: rejected, steps back
+    assert s.next_probe() == {"obs": 0.1}
+    s.report_probe(0.99, 20)
+    assert s.confirming and s.report_confirmation(0.91, 20, episodes=500) == "probe_failed"
+    assert s.mastered == {"obs": 0.0}
+    again = CurriculumSchedule.from_dict(s.to_dict())
+    assert again.confirm_z == 1.96 and again.to_dict() == s.to_dict()
+    with pytest.raises(ValueError, match="confirm_z"):
+        CurriculumSchedule({"obs": {"step": 0.1}}, confirm=True, confirm_z=-1)

@@ -28,6 +28,7 @@ CURRICULUM_KEYS = (
     "patience",
     "stage0_patience",
     "confirm_episodes",
+    "confirm_z",
     "train_on",
     "video_steps",
     "deterministic",
@@ -175,6 +176,15 @@ def curriculum_settings(
         if block.get(key) is not None:
             high = _MAX_EPISODES if "episodes" in key else None
             block[key] = check_count(block[key], f"curriculum.{key}", high=high)
+    if block.get("confirm_z") is not None:
+        block["confirm_z"] = check_real(
+            block["confirm_z"], "curriculum.confirm_z", low=0.0, high=10.0, low_open=True
+        )
+        if block.get("confirm_episodes") is None:
+            raise ValueError(
+                "`curriculum.confirm_z` tests the confirmation evaluation: set "
+                "`confirm_episodes` too (e.g. 500)"
+            )
     if block.get("video_steps") is not None:
         block["video_steps"] = check_count(
             block["video_steps"], "curriculum.video_steps", low=0, high=100_000

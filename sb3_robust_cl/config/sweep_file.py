@@ -80,6 +80,7 @@ CURRICULUM_KEYS = (
     "deterministic",
     "eval_levels",
     "confirm_episodes",
+    "confirm_z",
     "train_on",
 )
 
@@ -560,6 +561,10 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
     if "confirm_episodes" in block:
         out["confirm_episodes"] = _count(
             block["confirm_episodes"], "methods.curriculum.confirm_episodes"
+        )
+    if "confirm_z" in block:
+        out["confirm_z"] = _number(
+            block["confirm_z"], "methods.curriculum.confirm_z", positive=True
         )
     # in a sweep the curriculum trains on at its levels once done: the same budget as the rest
     out["train_on"] = _bools(block.get("train_on", True), "methods.curriculum.train_on")[0]

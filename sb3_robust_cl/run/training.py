@@ -166,6 +166,7 @@ def _curriculum_callback(
         patience=int(curriculum.get("patience", 10)),
         stage0_patience=curriculum.get("stage0_patience"),
         confirm_episodes=curriculum.get("confirm_episodes"),
+        confirm_z=curriculum.get("confirm_z"),
         **common,
     )
 

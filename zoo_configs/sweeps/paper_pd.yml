@@ -34,6 +34,7 @@ methods:
     eval_freq: 75000
     n_eval_episodes: 100
     confirm_episodes: 500
+    confirm_z: 1.96         # the 95% Wilson lower bound of the confirmation above the threshold
     probe_episodes: 100
     level_budget: 375000
   randomisation:
