@@ -12,6 +12,7 @@ from sb3_robust_cl import find_noise_wrappers
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.zoo import load_config
 from sb3_robust_cl.envs.games.scripted import spread_assignment_actions
+from sb3_robust_cl.noise.registry import NOISE_KINDS
 from sb3_robust_cl.run.envs import build_env
 
 TINY = """
@@ -281,7 +282,8 @@ def test_evaluate_applies_every_noise_level_and_counts_a_succeeding_policy(
     assert code == 0
     # every row was evaluated at its own levels; reward noise stays at 0
     grid = [(0.0, 0.0), (0.0, 3.0), (0.5, 0.0), (0.5, 3.0)]
-    assert [s["levels"] for s in seen] == [{"reward": 0.0, "obs": o, "action": a} for o, a in grid]
+    at_zero = dict.fromkeys(NOISE_KINDS, 0.0)  # every kind of the registry has a wrapper
+    assert [s["levels"] for s in seen] == [{**at_zero, "obs": o, "action": a} for o, a in grid]
     rows = json.loads((run / "evaluation.json").read_text())["rows"]
     assert [(r["noise_obs"], r["noise_action"]) for r in rows] == grid
     success = {(r["noise_obs"], r["noise_action"]): r["success_mean"] * 7 for r in rows}
@@ -315,7 +317,7 @@ def test_noise_truncate_and_agents_from_yaml_reach_every_wrapper(tmp_path):
     assert (config.truncate, config.noise_agents) == (0.5, "adversary")
     venv = build_env(config, seed=0)
     wrappers = find_noise_wrappers(venv)
-    assert sorted(w.noise_kind for w in wrappers) == ["action", "obs", "reward"]
+    assert sorted(w.noise_kind for w in wrappers) == sorted(NOISE_KINDS)
     for wrapper in wrappers:
         assert wrapper.truncate == 0.5
         assert {n for n, m in zip(venv.agent_names, wrapper.agent_mask) if m} == {"adversary_0"}

@@ -6,6 +6,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import sb3_robust_cl
 from sb3_robust_cl import VecActionNoise, VecObservationNoise, VecRewardNoise, find_noise_wrappers
 from sb3_robust_cl.envs.games.scripted import random_actions
+from sb3_robust_cl.noise.registry import NOISE_KINDS, stack_order
 from sb3_robust_cl.noise.sampling import truncated_normal_std
 
 KINDS = {"obs": VecObservationNoise, "action": VecActionNoise, "reward": VecRewardNoise}
@@ -50,7 +51,9 @@ def rollout(venv, steps=20, seed=0):
 def test_make_vec_env_stacks_one_wrapper_per_kind_with_noise_kind(spread):
     venv = spread(2, noise={"obs": 0.1})
     kinds = [w.noise_kind for w in find_noise_wrappers(venv)]
-    assert kinds == ["reward", "obs", "action"]
+    assert kinds == [k.name for k in reversed(stack_order())]  # outermost first
+    assert sorted(kinds) == sorted(NOISE_KINDS)
+    assert [k for k in kinds if k in ("reward", "obs", "action")] == ["reward", "obs", "action"]
     assert find_noise_wrappers(venv, "obs")[0].std == 0.1
 
 
