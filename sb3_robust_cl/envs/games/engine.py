@@ -9,6 +9,12 @@ summed in mpe2's order, and the same rewards and observation layout. Nothing in
 :meth:`BatchedMPE.step` loops over copies or agents; only a reset draws copy by copy,
 because every copy owns a generator, as every mpe2 game does.
 
+Each agent of each copy has a mass and a control gain (mpe2's ``initial_mass`` and its action
+sensitivity ``accel``, 5 when unset) scaled by :attr:`BatchedMPE.mass_scale` and
+:attr:`BatchedMPE.gain_scale`, ones unless :meth:`BatchedMPE.set_dynamics` says otherwise (the
+``dynamics`` noise kind). At ones the arithmetic is mpe2's, value for value; at other values it
+is mpe2's with ``agent.initial_mass`` and ``agent.accel`` set to the scaled values.
+
 What mpe2 has and these engines do not (``make_vec_env`` refuses them with
 ``backend="batched"``): partial observability (``num_*_neighbors``), simple_spread's own
 ``curriculum``, ``u_noise``/``c_noise``, communication, and any other game.
@@ -74,6 +80,10 @@ class BatchedMPE:
         self.landmark_pos = np.zeros((n_copies, n_lm, 2))
         self.goal = np.full(n_copies, -1, dtype=np.int64)
         self.steps = np.zeros(n_copies, dtype=np.int64)
+        #: per copy and agent, the factor on the agent's mass (1: mpe2's 1.0)
+        self.mass_scale = np.ones((n_copies, n))
+        #: per copy and agent, the factor on the agent's control gain (1: mpe2's 5.0)
+        self.gain_scale = np.ones((n_copies, n))
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n_copies)]
         self._copies = np.arange(n_copies)
         self._pair_i, self._pair_j = np.triu_indices(n, 1)  # mpe2's pair order: (0,1),(0,2),...
@@ -93,6 +103,24 @@ class BatchedMPE:
             landmark_size=self.landmark_size,
             is_adversary=self.is_adversary,
         )
+
+    # --- dynamics ----------------------------------------------------------------------
+    def set_dynamics(
+        self, copies: Sequence[int], mass_scale: np.ndarray, gain_scale: np.ndarray
+    ) -> None:
+        """Scale the mass and the control gain of every agent of ``copies`` (arrays of shape
+        ``(len(copies), n_agents)``, every value > 0) from the next step on; a reset keeps
+        them."""
+        copies = np.asarray(copies, dtype=np.int64)
+        shape = (len(copies), self.n_agents)
+        for name, value in (("mass_scale", mass_scale), ("gain_scale", gain_scale)):
+            array = np.asarray(value, dtype=np.float64)
+            if array.shape != shape:
+                raise ValueError(f"`{name}` must have shape {shape}, got {array.shape}")
+            bad = array[~(np.isfinite(array) & (array > 0))]
+            if len(bad):
+                raise ValueError(f"`{name}` must be finite and > 0, got {float(bad[0])!r}")
+            getattr(self, name)[copies] = array
 
     # --- reset -------------------------------------------------------------------------
     def reset_copies(
@@ -123,14 +151,16 @@ class BatchedMPE:
         """Apply ``(B, n_agents, 5)`` float32 actions (mpe2's continuous interface,
         unclipped) to every copy; returns rewards ``(B, n_agents)`` float64, and per copy
         ``terminated`` and ``truncated``."""
-        # force = (a2 - a1, a4 - a3) in float32, then float64 times the sensitivity
+        # force = (a2 - a1, a4 - a3) in float32, then float64 times the sensitivity; the
+        # products of the constants and scales are mpe2's `accel` and `mass` (exact at 1)
         diff = np.stack([actions[..., 2] - actions[..., 1], actions[..., 4] - actions[..., 3]], -1)
-        force = (0.0 + diff.astype(np.float64)) * _SENSITIVITY + 0.0
+        sensitivity = (_SENSITIVITY * self.gain_scale)[..., None]
+        force = (0.0 + diff.astype(np.float64)) * sensitivity + 0.0
         if self.collide and self.n_agents > 1:
             force = self._add_contact_forces(force)
         self.agent_pos += self.agent_vel * _DT
         self.agent_vel = self.agent_vel * (1 - _DAMPING)
-        self.agent_vel += (force / _MASS) * _DT
+        self.agent_vel += (force / (_MASS * self.mass_scale)[..., None]) * _DT
         rewards = self._rewards()
         self.steps += 1
         truncated = self.steps >= self.max_cycles
