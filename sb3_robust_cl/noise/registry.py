@@ -15,6 +15,7 @@ from typing import Any
 
 from sb3_robust_cl.noise.wrappers.action import VecActionNoise
 from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper
+from sb3_robust_cl.noise.wrappers.dynamics import VecDynamicsNoise
 from sb3_robust_cl.noise.wrappers.observation import VecObservationNoise
 from sb3_robust_cl.noise.wrappers.reward import VecRewardNoise
 
@@ -106,6 +107,20 @@ KINDS: dict[str, NoiseKind] = {
             acts_at_evaluation=False,
             may_probe=False,
             label="reward epsilon",
+        ),
+        NoiseKind(
+            name="dynamics",
+            wrapper=VecDynamicsNoise,
+            stack_position=0,
+            step=0.05,
+            limit=0.5,
+            max_level=1.0,
+            max_level_why="the level is the spread of the factors 1 + x on each agent's mass "
+            "and control gain: at 1 (truncate 2) they already span 0.1 (the floor) to 3",
+            acts_at_evaluation=True,
+            may_probe=True,
+            label="dynamics delta",
+            backends=("batched",),
         ),
     )
 }
