@@ -2,6 +2,8 @@
 by ``max(1 + x, floor)``, ``x`` truncated normal at the copy's level, in the batched engine."""
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from sb3_robust_cl.noise.sampling import truncated_normal_std
 from sb3_robust_cl.noise.wrappers.dynamics import VecDynamicsNoise
 
 WITHOUT = tuple(k for k in NOISE_KINDS if k != "dynamics")
+NOISE_MD = Path(__file__).resolve().parents[1] / "docs" / "noise.md"
 
 
 def make(game="cn", n_envs=3, **kwargs):
@@ -349,3 +352,12 @@ def test_the_curriculum_raises_the_dynamics_level(tmp_path, skip):
     logged = scalars[scalars.tag == "noise/dynamics"].value.to_numpy()
     if skip == "--no-skip-ahead":  # trained at every raised level, up to the limit
         assert set(logged.round(6)) == {0.0, 0.1, 0.2, 0.3}
+
+
+def test_the_docs_example_runs():
+    (block,) = re.findall(r"```python\n(.*?)```", NOISE_MD.read_text(), re.S)
+    namespace: dict = {}
+    exec(compile(block, "docs/noise.md", "exec"), namespace)
+    assert namespace["factors"].shape == (4, 2, 2)
+    assert (namespace["factors"][:, 1] != 1).all()
+    assert namespace["dynamics"].std == (0.0, 0.3)
