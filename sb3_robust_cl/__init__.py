@@ -9,6 +9,7 @@ from sb3_robust_cl.envs.games import GAMES, get_game, resolve_game
 from sb3_robust_cl.noise.levels import parse_noise
 from sb3_robust_cl.noise.wrappers import (
     VecActionNoise,
+    VecDynamicsNoise,
     VecObservationNoise,
     VecRewardNoise,
     find_noise_wrappers,
@@ -19,6 +20,7 @@ __version__ = "0.1.0"
 __all__ = [
     "GAMES",
     "VecActionNoise",
+    "VecDynamicsNoise",
     "VecObservationNoise",
     "VecRewardNoise",
     "__version__",

@@ -7,11 +7,13 @@ in the stack, is the registry's business (:mod:`sb3_robust_cl.noise.registry`).
 
 from sb3_robust_cl.noise.wrappers.action import VecActionNoise
 from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper, find_noise_wrappers
+from sb3_robust_cl.noise.wrappers.dynamics import VecDynamicsNoise
 from sb3_robust_cl.noise.wrappers.observation import VecObservationNoise
 from sb3_robust_cl.noise.wrappers.reward import VecRewardNoise
 
 __all__ = [
     "VecActionNoise",
+    "VecDynamicsNoise",
     "VecNoiseWrapper",
     "VecObservationNoise",
     "VecRewardNoise",
