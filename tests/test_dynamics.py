@@ -361,3 +361,14 @@ def test_the_docs_example_runs():
     assert namespace["factors"].shape == (4, 2, 2)
     assert (namespace["factors"][:, 1] != 1).all()
     assert namespace["dynamics"].std == (0.0, 0.3)
+
+
+def test_a_dynamics_curriculum_on_the_pettingzoo_backend_is_one_line_naming_the_backend(
+    tmp_path, capsys
+):
+    from sb3_robust_cl.cli import main
+
+    args = ["train", "--env", "cn", "--curriculum", "dynamics", "-f", str(tmp_path)]
+    assert main([*args, "--env-kwargs", "backend:'pettingzoo'"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs the batched backend" in err, err

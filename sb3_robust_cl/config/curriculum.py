@@ -143,6 +143,14 @@ def curriculum_settings(
     for kind in chosen:
         if kind not in NOISE_KINDS:
             raise ValueError(f"unknown curriculum kind {kind!r}: use {', '.join(NOISE_KINDS)}")
+    backend = config.env_kwargs.get("backend", "batched")
+    for kind in chosen:
+        backends = get_kind(kind).backends
+        if backends is not None and backend not in backends:
+            raise ValueError(
+                f"--curriculum {kind}: {kind} noise needs the {' or '.join(backends)} backend, "
+                f"and this run uses {backend!r}: drop env_kwargs.backend or the kind"
+            )
     if len(set(chosen)) != len(chosen):
         twice = next(k for k in chosen if chosen.count(k) > 1)
         raise ValueError(f"--curriculum lists {twice!r} twice: give each kind once")
