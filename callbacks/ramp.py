@@ -21,6 +21,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from .schedule import make_kind
+
 __all__ = ["KindRamp", "LinearRampSchedule"]
 
 _DECIMALS = 10
@@ -113,23 +115,10 @@ class KindRamp:
         return dataclasses.asdict(self)
 
 
-_KIND_KEYS = tuple(f.name for f in dataclasses.fields(KindRamp) if f.name != "name")
 
 
 def _make_kind(name: Any, spec: Mapping[str, Any] | KindRamp) -> KindRamp:
-    if isinstance(spec, KindRamp):
-        if spec.name != name:
-            raise ValueError(f"kind {name!r} is given a KindRamp named {spec.name!r}")
-        return copy.copy(spec)
-    if not isinstance(spec, Mapping):
-        raise ValueError(
-            f"kind {name!r}: expected a mapping such as {{'target': 0.5}} or a KindRamp, "
-            f"got {spec!r}"
-        )
-    _unknown_key(spec, _KIND_KEYS, f"kind {name!r}")
-    if "target" not in spec:
-        raise ValueError(f"kind {name!r}: `target` is required, e.g. {{'target': 0.5}}")
-    return KindRamp(name=name, **dict(spec))
+    return make_kind(name, spec, KindRamp, "target", "{'target': 0.5}")
 
 
 class LinearRampSchedule:

@@ -136,27 +136,34 @@ def _check_patience(value: Any, what: str) -> int:
     return value
 
 
-def _make_kind(name: Any, spec: Mapping[str, Any] | KindSchedule) -> KindSchedule:
-    if isinstance(spec, KindSchedule):
+def make_kind(name: Any, spec: Any, cls: type, required: str, example: str) -> Any:
+    """A kind dataclass ``cls`` (:class:`KindSchedule`, ``KindRamp``) named ``name`` from a
+    mapping ``spec`` (or a copy of a ready one), with a "did you mean" for an unknown key and
+    the ``required`` key's ``example`` when it is missing."""
+    if isinstance(spec, cls):
         if spec.name != name:
-            raise ValueError(f"kind {name!r} is given a KindSchedule named {spec.name!r}")
+            raise ValueError(f"kind {name!r} is given a {cls.__name__} named {spec.name!r}")
         return copy.copy(spec)
     if not isinstance(spec, Mapping):
         raise ValueError(
-            f"kind {name!r}: expected a mapping such as {{'step': 0.05, 'limit': 2.0}} or a "
-            f"KindSchedule, got {spec!r}"
+            f"kind {name!r}: expected a mapping such as {example} or a {cls.__name__}, got {spec!r}"
         )
-    unknown = [key for key in spec if key not in _KIND_KEYS]
+    allowed = tuple(f.name for f in dataclasses.fields(cls) if f.name != "name")
+    unknown = [key for key in spec if key not in allowed]
     if unknown:
         key = unknown[0]
-        close = difflib.get_close_matches(str(key), _KIND_KEYS, n=1)
+        close = difflib.get_close_matches(str(key), allowed, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ValueError(
-            f"kind {name!r}: unknown key {key!r}{hint} Allowed keys: {', '.join(_KIND_KEYS)}"
+            f"kind {name!r}: unknown key {key!r}{hint} Allowed keys: {', '.join(allowed)}"
         )
-    if "step" not in spec:
-        raise ValueError(f"kind {name!r}: `step` is required, e.g. {{'step': 0.05}}")
-    return KindSchedule(name=name, **dict(spec))
+    if required not in spec:
+        raise ValueError(f"kind {name!r}: `{required}` is required, e.g. {example}")
+    return cls(name=name, **dict(spec))
+
+
+def _make_kind(name: Any, spec: Mapping[str, Any] | KindSchedule) -> KindSchedule:
+    return make_kind(name, spec, KindSchedule, "step", "{'step': 0.05, 'limit': 2.0}")
 
 
 class CurriculumSchedule:
