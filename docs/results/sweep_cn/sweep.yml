@@ -36,7 +36,8 @@ methods:
     skip_ahead: true
     eval_freq: 100000       # agent-steps between curriculum evaluations
     n_eval_episodes: 100
-    confirm_episodes: 500   # a level counts only when 500 more episodes agree
+    confirm_episodes: 500   # a level counts only when 500 more episodes agree:
+    confirm_z: 1.96         # their success's 95% Wilson lower bound above the threshold
     probe_episodes: 100     # SkipAhead probes (the paper's code: 100 episodes)
     level_budget: 600000    # agent-steps at one level without mastery before the kind saturates
     # evaluated at the baseline's levels (and their (obs, action) grid) for the tables
