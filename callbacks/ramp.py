@@ -115,8 +115,6 @@ class KindRamp:
         return dataclasses.asdict(self)
 
 
-
-
 def _make_kind(name: Any, spec: Mapping[str, Any] | KindRamp) -> KindRamp:
     return make_kind(name, spec, KindRamp, "target", "{'target': 0.5}")
 
