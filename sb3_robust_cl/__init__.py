@@ -1,4 +1,5 @@
-"""sb3-robust-cl: robust multi-agent policies under reward, observation and action noise.
+"""sb3-robust-cl: robust multi-agent policies under reward, observation, action and dynamics
+noise (the kinds of :mod:`sb3_robust_cl.noise.registry`).
 
 The MPE games as shared-policy SB3 VecEnvs with truncated-normal noise wrappers, and the
 lookahead curriculum of Agrawal et al. (2023) as a reusable SB3 callback (``sb3_cl_callbacks``).

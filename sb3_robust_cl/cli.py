@@ -340,15 +340,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _entry_noise(args: argparse.Namespace) -> dict | None:
-    from sb3_robust_cl.config.zoo import default_config_path, read_yaml
-    from sb3_robust_cl.envs.games import get_game
-
-    data = read_yaml(args.conf_file or default_config_path(args.algo))
-    entry = data.get(get_game(args.env).id) or {}
-    return dict(entry.get("noise") or {}) if isinstance(entry, dict) else None
-
-
 def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 

@@ -205,8 +205,10 @@ def make_vec_env(
         level 0, so a curriculum can raise it later. A level may be a range
         ``(low, high)``: domain randomisation, a level per copy drawn at each episode start.
     :param noise_agents: who is perturbed: see :func:`noise_agent_mask`.
-    :param noise_kinds: the kinds to stack wrappers for (an evaluation env leaves out
-        ``"reward"``, which plays no part at evaluation); a level for a kind left out is an error.
+    :param noise_kinds: the kinds to stack wrappers for (default: every kind of the registry;
+        the plugin's evaluation envs keep them all, with the kinds that do not act at
+        evaluation at 0, so SB3 can sync VecNormalize along both chains); a level for a kind
+        left out is an error.
     :param truncate: truncation of the noise, in sigmas.
     :param max_cycles: episode length (the paper's 100; mpe2's default is 25). MPE games only.
     :param continuous_actions: the policy acts with ``Box(0, 1, (5,))`` instead of

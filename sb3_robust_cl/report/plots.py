@@ -1,6 +1,6 @@
 """The report's matplotlib plots (PNG beside ``report.md``): highest mastered level per
 method with bootstrap CIs, success against level, the (obs, action) grid, curriculum levels
-over time and training curves from TensorBoard. matplotlib is imported only here."""
+over time and training curves from TensorBoard. matplotlib is imported only by the report."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""What the three noise wrappers share: a level ``std`` that can change while training runs,
+"""What the noise wrappers share: a level ``std`` that can change while training runs,
 a truncation bound, the sub-envs (agents) they perturb, and a seeded generator.
 
 A level is a number, or a range ``(low, high)`` for domain randomisation: then each game copy
