@@ -295,3 +295,23 @@ def test_confirm_z_reaches_the_schedule_and_needs_confirm_episodes(tmp_path, cap
             ) > 0.099
     assert main([*args, "--hyperparams", "curriculum:{'confirm_z':1.0}"]) == 2
     assert "set `confirm_episodes` too" in capsys.readouterr().err
+
+
+def test_a_ramp_is_continuous_unless_it_says_staircase():
+    """The entry's lookahead `step` (0.1 here) does not leak into a ramp as its staircase."""
+    from sb3_robust_cl.config.curriculum import curriculum_settings
+    from sb3_robust_cl.config.zoo import build_config
+
+    entry = {
+        "curriculum": {"kinds": {"obs": {"step": 0.1, "limit": 0.3}}, "patience": 2},
+        "env_kwargs": {"N": 1},
+    }
+    ramp = {"algorithm": "ramp", "ramp_steps": 100, "kinds": {"obs": {"target": 0.3}}}
+    config = build_config("ppo", "cn", entry, hyperparams={"curriculum": ramp})
+    block = curriculum_settings(config, ["obs"], None)
+    assert block["kinds"] == {"obs": {"target": 0.3}} and "patience" not in block
+    ramp["kinds"]["obs"]["staircase"] = 0.05
+    config = build_config("ppo", "cn", entry, hyperparams={"curriculum": ramp})
+    assert curriculum_settings(config, ["obs"], None)["kinds"] == {
+        "obs": {"target": 0.3, "step": 0.05}
+    }

@@ -47,7 +47,7 @@ _CURRICULUM_COUNTS = (
 
 _KIND_SPEC_KEYS = ("step", "start", "limit", "skip_ahead", "patience")
 #: A ramp kind's keys (``sb3_cl_callbacks.ramp.KindRamp``).
-_RAMP_KIND_KEYS = ("target", "start", "step", "warmup_steps", "ramp_steps")
+_RAMP_KIND_KEYS = ("target", "start", "staircase", "warmup_steps", "ramp_steps")
 #: Settings only the lookahead has: a ramp ignores them when the entry's block holds them.
 _LOOKAHEAD_ONLY = (
     "skip_ahead",
@@ -94,9 +94,11 @@ def _check_kind_spec(kind: str, spec: Any) -> dict[str, Any]:
 
 
 def _check_ramp_kind(kind: str, spec: Any) -> dict[str, Any]:
-    """A kind of ``algorithm: ramp``: its ``target`` and optional ``start``, ``step`` (levels),
-    ``warmup_steps`` and ``ramp_steps`` (agent-steps). The lookahead's ``limit``,
-    ``skip_ahead`` and ``patience`` that an entry's block may hold are ignored."""
+    """A kind of ``algorithm: ramp``: its ``target`` and optional ``start``, ``staircase`` (a
+    level step: the ramp then rises in whole steps; the ramp's own ``step``), ``warmup_steps``
+    and ``ramp_steps`` (agent-steps). The lookahead's ``step``, ``limit``, ``skip_ahead`` and
+    ``patience`` that an entry's block (or a sweep's defaults) may hold are ignored: a ramp is
+    continuous unless it says ``staircase``."""
     where = f"curriculum.kinds.{kind}"
     if spec is not None and not isinstance(spec, Mapping):
         raise ValueError(f"`{where}` must be a mapping like {{target: 0.3}}, got {spec!r}")
@@ -113,9 +115,10 @@ def _check_ramp_kind(kind: str, spec: Any) -> dict[str, Any]:
             "e.g. {target: 0.3}"
         )
     out: dict[str, Any] = {"target": check_level(kind, spec["target"], f"{where}.target")}
-    for key in ("start", "step"):
-        if spec.get(key) is not None:
-            out[key] = check_level(kind, spec[key], f"{where}.{key}")
+    if spec.get("start") is not None:
+        out["start"] = check_level(kind, spec["start"], f"{where}.start")
+    if spec.get("staircase") is not None:
+        out["step"] = check_level(kind, spec["staircase"], f"{where}.staircase")
     for key in ("warmup_steps", "ramp_steps"):
         if spec.get(key) is not None:
             out[key] = check_count(spec[key], f"{where}.{key}", low=0)
