@@ -12,8 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from sb3_cl_callbacks import STATE_FILE
 from sb3_robust_cl.noise.registry import KINDS as NOISE_REGISTRY
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
+from sb3_robust_cl.run.layout import CURRICULUM_DIR
 
 
 def acts(kind: str) -> bool:
@@ -225,7 +227,7 @@ def label_order(label: str) -> tuple[int, str]:
 
 
 def curriculum_history(run_dir: Path) -> list[dict[str, Any]]:
-    path = run_dir / "curriculum" / "curriculum_state.json"
+    path = run_dir / CURRICULUM_DIR / STATE_FILE
     if not path.is_file():
         return []
     state = json.loads(path.read_text())

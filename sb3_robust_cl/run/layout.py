@@ -56,7 +56,7 @@ def find_run(model: str | Path) -> tuple[Path, Path, dict[str, Any]]:
     path = Path(model)
     if path.is_dir():
         run_dir = path
-        configs = list(run_dir.glob("*/config.yml"))
+        configs = list(run_dir.glob(f"*/{CONFIG_FILE}"))
         if len(configs) != 1:
             raise ValueError(
                 f"{str(path)!r} is not a run folder: expected one <env>/config.yml inside"
@@ -65,10 +65,10 @@ def find_run(model: str | Path) -> tuple[Path, Path, dict[str, Any]]:
     elif path.suffix == ".zip" and path.is_file():
         zip_path = path
         run_dir = path.parent
-        configs = list(run_dir.glob("*/config.yml"))
-        if len(configs) != 1 and run_dir.name == "curriculum":  # a curriculum checkpoint
+        configs = list(run_dir.glob(f"*/{CONFIG_FILE}"))
+        if len(configs) != 1 and run_dir.name == CURRICULUM_DIR:  # a curriculum checkpoint
             run_dir = run_dir.parent
-            configs = list(run_dir.glob("*/config.yml"))
+            configs = list(run_dir.glob(f"*/{CONFIG_FILE}"))
         if len(configs) != 1:
             raise ValueError(
                 f"no <env>/config.yml beside {str(path)!r}: evaluate a model inside its run folder"
@@ -93,4 +93,4 @@ def statistics_path(model_path: Path, run_dir: Path, env_id: str) -> Path:
     own = vecnormalize_path(model_path)
     if own.exists() or legacy_vecnormalize_path(own).exists():
         return own
-    return run_dir / env_id / "vecnormalize.npz"
+    return run_dir / env_id / STATISTICS_FILE

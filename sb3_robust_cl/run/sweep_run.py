@@ -13,9 +13,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from sb3_cl_callbacks import STATE_FILE
 from sb3_robust_cl.config.sweep_file import KINDS, RunSpec, fmt_level
 from sb3_robust_cl.config.zoo import merge_overrides
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
+from sb3_robust_cl.run.layout import CURRICULUM_DIR
 from sb3_robust_cl.run.results import ResultsStore, atomic_write_text
 
 __all__ = ["FINAL_EVAL_SEED", "base_row", "build_run_config", "execute_run", "one_line"]
@@ -101,7 +103,7 @@ def _mastered_model(run_dir: Path, result: Any) -> Path:
     """The checkpoint that mastered the curriculum's levels (the final model if none)."""
     path = getattr(result, "mastered_model_path", None)
     if path is None:
-        state = run_dir / "curriculum" / "curriculum_state.json"
+        state = run_dir / CURRICULUM_DIR / STATE_FILE
         if state.is_file():
             path = json.loads(state.read_text()).get("last_model_path")
     if path and Path(path).is_file():
@@ -121,7 +123,7 @@ def _init_model(run: RunSpec, root: Path) -> Path | None:
 
 def _confirmed_at(run_dir: Path) -> dict[str, dict[str, int]]:
     """Per kind, the agent-steps at which each level was first confirmed mastered."""
-    state = run_dir / "curriculum" / "curriculum_state.json"
+    state = run_dir / CURRICULUM_DIR / STATE_FILE
     if not state.is_file():
         return {}
     history = json.loads(state.read_text())["schedule"]["state"]["history"]

@@ -58,7 +58,15 @@ from sb3_robust_cl.config.zoo import (
 from sb3_robust_cl.run.callbacks import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
-from sb3_robust_cl.run.layout import next_run_dir, statistics_path
+from sb3_robust_cl.run.layout import (
+    ARGS_FILE,
+    COMMAND_FILE,
+    CONFIG_FILE,
+    CURRICULUM_DIR,
+    STATISTICS_FILE,
+    next_run_dir,
+    statistics_path,
+)
 from sb3_robust_cl.run.models import build_model, load_model, load_statistics, saved_timesteps
 
 __all__ = [
@@ -315,7 +323,7 @@ def train(
             eval_freq=cl_freq,
             eval_episodes=eval_episodes,
             n_sub_envs=n_sub_envs,
-            save_path=run_dir / "curriculum",
+            save_path=run_dir / CURRICULUM_DIR,
             resume=bool(resume),
             trust_pickle=trust_pickle,
             verbose=verbose,
@@ -323,7 +331,7 @@ def train(
         callbacks.append(curriculum_callback)
     callbacks.extend(_user_callbacks(config))
     model_path = run_dir / f"{config.env}.zip"
-    stats_path = run_dir / config.env / "vecnormalize.npz"
+    stats_path = run_dir / config.env / STATISTICS_FILE
     saver = PeriodicCheckpointCallback(
         model_path,
         stats_path=stats_path,
@@ -338,13 +346,11 @@ def train(
     else:
         _claim_run_dir(run_dir)
         _dump_yaml(
-            run_dir / config.env / "config.yml",
+            run_dir / config.env / CONFIG_FILE,
             {"algo": config.algo, "env": config.env, **config.raw},
         )
-        _dump_yaml(run_dir / config.env / "args.yml", {**(args or {}), "seed": seed})
-        atomic_write_text(
-            run_dir / "command.txt", " ".join(shlex.quote(a) for a in sys.argv) + "\n"
-        )
+        _dump_yaml(run_dir / config.env / ARGS_FILE, {**(args or {}), "seed": seed})
+        atomic_write_text(run_dir / COMMAND_FILE, " ".join(shlex.quote(a) for a in sys.argv) + "\n")
 
     remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
     interrupted = False
@@ -417,7 +423,7 @@ def _load_for_resume(
     """The newest saved model of an interrupted or killed run (``<env>.zip`` or the
     curriculum's ``latest_model.zip``, whichever has more ``num_timesteps``), loaded onto
     ``env`` without unpickling, with its VecNormalize statistics put into ``env``."""
-    candidates = [run_dir / f"{config.env}.zip", run_dir / "curriculum" / LATEST_MODEL_FILE]
+    candidates = [run_dir / f"{config.env}.zip", run_dir / CURRICULUM_DIR / LATEST_MODEL_FILE]
     saved = []
     for order, path in enumerate(candidates):
         if path.is_file():
