@@ -124,9 +124,6 @@ class KindSchedule:
         return dataclasses.asdict(self)
 
 
-_KIND_KEYS = tuple(f.name for f in dataclasses.fields(KindSchedule) if f.name != "name")
-
-
 def _check_patience(value: Any, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(

@@ -17,15 +17,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sb3_cl_callbacks.registry import schedule_class
 from sb3_robust_cl.config.checks import suggest
 from sb3_robust_cl.config.zoo import read_yaml_mapping
 from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.noise.levels import check_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
 
-__all__ = ["KINDS", "METHODS", "RunSpec", "Sweep", "load_sweep", "parse_sweep"]
-
-
-KINDS = NOISE_KINDS
+__all__ = ["METHODS", "RunSpec", "Sweep", "load_sweep", "parse_sweep"]
 
 
 METHODS = ("baseline", "curriculum", "randomisation", "baseline_scratch")
@@ -170,11 +169,7 @@ def _mapping(value: Any, where: str) -> dict[str, Any]:
 
 
 def _kind(name: Any, where: str) -> str:
-    if name not in KINDS:
-        raise ValueError(
-            f"unknown noise kind {name!r} in `{where}`: {suggest(name, KINDS)}use {', '.join(KINDS)}"
-        )
-    return str(name)
+    return get_kind(name, f"`{where}`").name
 
 
 def _number(value: Any, where: str, *, positive: bool = False) -> float:
@@ -199,21 +194,19 @@ def _count(value: Any, where: str) -> int:
     return int(value)
 
 
-def _level_list(value: Any, where: str) -> list[float]:
-    """A non-empty list of distinct noise levels >= 0."""
+def _level_list(value: Any, where: str, kind: str) -> list[float]:
+    """A non-empty list of distinct levels of ``kind``, each checked by the one level check."""
     hint = "write a non-empty list of noise levels >= 0, e.g. [0.0, 0.1, 0.2]"
     if not isinstance(value, list) or not value:
         raise ValueError(f"`{where}` must be a list of levels: {hint}; got {value!r}")
     levels = []
     for item in value:
-        if (
-            isinstance(item, bool)
-            or not isinstance(item, (int, float))
-            or not math.isfinite(item)
-            or item < 0
-        ):
+        if isinstance(item, str):  # a level in a sweep file is a number, not text
             raise ValueError(f"`{where}` has a bad level {item!r}: {hint}")
-        levels.append(round(float(item), 10))
+        try:
+            levels.append(round(check_level(kind, item, where), 10))
+        except ValueError as error:
+            raise ValueError(f"`{where}` has a bad level {item!r}: {error}") from None
     if len(set(levels)) != len(levels):
         duplicate = next(x for x in levels if levels.count(x) > 1)
         raise ValueError(f"`{where}` lists level {duplicate:g} twice")
@@ -222,7 +215,9 @@ def _level_list(value: Any, where: str) -> list[float]:
 
 def _levels_by_kind(value: Any, where: str) -> dict[str, list[float]]:
     block = _mapping(value, where)
-    return {_kind(k, where): _level_list(v, f"{where}.{k}") for k, v in block.items()}
+    return {
+        _kind(k, where): _level_list(v, f"{where}.{k}", _kind(k, where)) for k, v in block.items()
+    }
 
 
 def fmt_level(level: float) -> str:
@@ -517,7 +512,7 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
     steps = _mapping(block.get("steps"), "methods.curriculum.steps")
     limits = _mapping(block.get("limits"), "methods.curriculum.limits")
     kind_specs: dict[str, dict[str, float]] = {}
-    for k in KINDS:
+    for k in NOISE_KINDS:
         spec = {"step": get_kind(k).step}
         if k in steps:
             spec["step"] = _number(steps[k], f"methods.curriculum.steps.{k}", positive=True)
@@ -529,10 +524,7 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
     skip = _bools(block.get("skip_ahead", True), "methods.curriculum.skip_ahead")
     out: dict[str, Any] = {}
     algorithm = block.get("algorithm", "lookahead")
-    if algorithm not in ("lookahead", "ramp"):
-        raise ValueError(
-            f"`methods.curriculum.algorithm` must be lookahead or ramp, got {algorithm!r}"
-        )
+    schedule_class(algorithm)  # an unknown name: "did you mean ...?"
     targets = _mapping(block.get("targets"), "methods.curriculum.targets")
     if algorithm == "ramp":
         out["algorithm"] = "ramp"

@@ -59,8 +59,8 @@ class ReportPlots:
         image = ax.imshow(values, vmin=0, vmax=1, cmap="viridis", origin="lower", aspect="auto")
         ax.set_xticks(range(len(action)), [fmt_level(a) for a in action])
         ax.set_yticks(range(len(obs)), [fmt_level(o) for o in obs])
-        ax.set_xlabel("action noise nu")
-        ax.set_ylabel("observation noise mu")
+        ax.set_xlabel(KIND_NAMES["action"])
+        ax.set_ylabel(KIND_NAMES["obs"])
         for i in range(len(obs)):
             for j in range(len(action)):
                 if not math.isnan(values[i, j]):

@@ -23,9 +23,6 @@ def acts(kind: str) -> bool:
     return get_kind(kind).acts_at_evaluation
 
 
-KINDS = NOISE_KINDS
-
-
 KIND_NAMES = {name: kind.label for name, kind in NOISE_REGISTRY.items()}
 
 

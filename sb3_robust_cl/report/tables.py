@@ -8,12 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.noise.registry import NOISE_KINDS
 from sb3_robust_cl.report.markdown import bold, cell, duration, fmt_level, span, table, yes_no
 from sb3_robust_cl.report.plots import ReportPlots
 from sb3_robust_cl.report.statistics import (
     FINAL_ROLES,
     KIND_NAMES,
-    KINDS,
     PAPER,
     acts,
     declared_masteries,
@@ -134,7 +134,7 @@ class Report(ReportPlots):
         spec = get_game(game)
         runs = share_noise_free(self.ok[self.ok["game"] == game])
         self.lines += [f"## {spec.paper_name} (`{game}`)", ""]
-        single = [k for k in KINDS if (runs["kinds"] == k).any()]
+        single = [k for k in NOISE_KINDS if (runs["kinds"] == k).any()]
         for kind in single:
             self._single_kind(game, kind, runs[runs["kinds"] == kind])
         if single:

@@ -19,7 +19,7 @@ from typing import Any
 
 from sb3_cl_callbacks.persist import atomic_write_text
 from sb3_robust_cl.config.checks import MAX_COPIES, check_count
-from sb3_robust_cl.noise.levels import check_level
+from sb3_robust_cl.noise.levels import parse_noise
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.episodes import evaluate_games
 from sb3_robust_cl.run.saved import open_run
@@ -48,21 +48,22 @@ def evaluate_run(
     """
     n_episodes = check_count(n_episodes, "--n-episodes", high=10**7)
     n_envs = check_count(n_envs, "--n-envs", high=MAX_COPIES, reason="copies")
-    for kind, values in levels.items():
-        for value in values:
-            check_level(kind, value, f"--noise {kind}")
+    acting = list(evaluable(dict.fromkeys(NOISE_KINDS)))
+    for kind in set(levels) - set(acting):
+        raise ValueError(f"{kind} noise never acts at evaluation: leave it out of the levels")
+    kinds = [k for k in acting if k in levels] or acting[:1]
+    combos = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
+    grid = [parse_noise(dict(zip(kinds, combo)), "--noise") for combo in combos]  # checked once
     overrides = dict(env_kwargs or {})
     if success_rule:
         overrides["success_rule"] = success_rule
     run = open_run(model, env_kwargs=overrides, trust_pickle=trust_pickle)
     config, zip_path, env = run.config, run.zip_path, run.config.env
-    kinds = [k for k in evaluable(dict.fromkeys(NOISE_KINDS)) if k in levels] or ["obs"]
-    grid = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
     copies = min(n_envs, n_episodes)
     rows = []
-    for combo in grid:
+    for combo, checked in zip(combos, grid):
         noise = dict(zip(kinds, combo))
-        venv = run.make_env(noise, seed=seed, n_envs=copies)
+        venv = run.make_env(checked, seed=seed, n_envs=copies)
         model_obj = run.model
         start = time.perf_counter()
         stats = evaluate_games(model_obj, venv, n_episodes, deterministic=deterministic)

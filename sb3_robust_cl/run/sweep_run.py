@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_cl_callbacks import STATE_FILE
-from sb3_robust_cl.config.sweep_file import KINDS, RunSpec, fmt_level
+from sb3_robust_cl.config.sweep_file import RunSpec, fmt_level
 from sb3_robust_cl.config.zoo import merge_overrides
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.layout import CURRICULUM_DIR
@@ -43,7 +43,7 @@ def build_run_config(run: RunSpec) -> Any:
     hyper["n_timesteps"] = run.budget
     hyper["env_kwargs"] = dict(run.env_kwargs)
     noise = {}
-    for kind in KINDS:
+    for kind in NOISE_KINDS:
         level = run.levels.get(kind, 0.0)
         noise[kind] = [float(x) for x in level] if isinstance(level, list) else float(level)
     hyper["noise"] = noise
