@@ -40,6 +40,8 @@ methods:
     confirm_z: 1.96         # their success's 95% Wilson lower bound above the threshold
     probe_episodes: 100     # SkipAhead probes (the paper's code: 100 episodes)
     level_budget: 600000    # agent-steps at one level without mastery before the kind saturates
+    stage0_budget: 3000000  # noise-free: keep training until it masters (a shared model below
+                            # 0.9, as seed 1's, first has to learn the game to the threshold)
     # evaluated at the baseline's levels (and their (obs, action) grid) for the tables
   randomisation:
     levels: {obs: [0.3], action: [1.0], reward: [20.0]}
