@@ -249,3 +249,17 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     assert cells["highest mastered per seed"] == ["0.2, 0", "0.4, 0"]
     assert cells["declared by the curriculum per seed"] == ["", "0.4, 0.2"]
     assert "Declared masteries that hold in the final evaluation: 1 of 2 (50%)." in text
+
+
+def test_results_are_read_from_the_rows_so_a_deleted_row_is_gone_at_once(tmp_path):
+    """results.csv is rebuilt only when a sweep ends: while one runs, or after a row is deleted
+    to redo its run, the rows are the truth the report reads."""
+    store = ResultsStore(tmp_path)
+    for run_id, success in (("a-seed0", 0.5), ("b-seed0", 0.9)):
+        store.write_row({"run_id": run_id, "status": "ok", "success_mean": success})
+    store.rebuild_csv()
+    (tmp_path / "rows" / "a-seed0.json").unlink()
+    store.write_row({"run_id": "c-seed0", "status": "ok", "success_mean": 0.7})
+    frame = load_results(tmp_path)
+    assert sorted(frame["run_id"]) == ["b-seed0", "c-seed0"]
+    assert sorted(frame["success_mean"]) == [0.7, 0.9]

@@ -151,26 +151,28 @@ def _cell(key: str, value: Any) -> Any:
 
 
 def load_results(root: str | Path) -> Any:
-    """``root/results.csv`` (or, if missing, the rows) as a pandas DataFrame, JSON decoded.
+    """The rows of ``root`` (``rows/*.json``, the store's truth, current while a sweep runs and
+    after a row is deleted to redo its run; else ``results.csv``) as a pandas DataFrame, JSON
+    decoded.
 
     :raises ValueError: when ``root`` holds no results.
     """
     import pandas as pd
 
     store = ResultsStore(root)
-    if store.csv_path.is_file():
+    rows = store.rows()
+    if rows:
+        frame = pd.DataFrame(rows)
+    elif store.csv_path.is_file():
         frame = pd.read_csv(store.csv_path, keep_default_na=False, dtype={"error": str})
         for column in JSON_COLUMNS:
             if column in frame:
                 frame[column] = [json.loads(v) if v else None for v in frame[column]]
     else:
-        rows = store.rows()
-        if not rows:
-            raise ValueError(
-                f"no results in {str(root)!r}: expected results.csv or rows/*.json "
-                "(run `sb3-robust-cl sweep SWEEP.yml -f DIR` first)"
-            )
-        frame = pd.DataFrame(rows)
+        raise ValueError(
+            f"no results in {str(root)!r}: expected rows/*.json or results.csv "
+            "(run `sb3-robust-cl sweep SWEEP.yml -f DIR` first)"
+        )
     if frame.empty:
         raise ValueError(f"{str(store.csv_path)!r} has no rows")
     for column in ("success_mean", "success_std", "return_mean", "wall_seconds", "threshold"):
