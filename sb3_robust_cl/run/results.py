@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -163,6 +164,11 @@ def load_results(root: str | Path) -> Any:
     rows = store.rows()
     if rows:
         frame = pd.DataFrame(rows)
+        for column in frame.columns:  # a key a row lacks is None, not NaN (text columns)
+            series = frame[column]
+            if not pd.api.types.is_numeric_dtype(series):
+                values = [None if _missing(v) else v for v in series]
+                frame[column] = pd.Series(values, index=frame.index, dtype=object)
     elif store.csv_path.is_file():
         frame = pd.read_csv(store.csv_path, keep_default_na=False, dtype={"error": str})
         for column in JSON_COLUMNS:
@@ -182,6 +188,10 @@ def load_results(root: str | Path) -> Any:
         if column in frame:
             frame[column] = [_boolean(v) for v in frame[column]]
     return frame
+
+
+def _missing(value: Any) -> bool:
+    return isinstance(value, float) and math.isnan(value)
 
 
 def _boolean(value: Any) -> bool | None:
