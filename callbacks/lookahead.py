@@ -671,11 +671,7 @@ class LookaheadCurriculumCallback(BaseCallback):
                 print(f"Curriculum: restored the model that mastered {schedule.mastered}")
         self._set_levels(schedule.levels)
         self._record(success)
-        if self.save_path is not None:
-            latest = self.save_path / LATEST_MODEL_FILE
-            self._save_model(latest)
-            self.latest_model_path = str(latest)
-        self.save_state()  # last: the state names only files already on disk
+        self._save_latest()
 
     def _probe(self, schedule: SupportsProbes, timesteps: int) -> None:
         """SkipAhead: evaluate without training at each level set the schedule names (only
@@ -690,6 +686,15 @@ class LookaheadCurriculumCallback(BaseCallback):
             self._print_events(start)
         if self.schedule.mastered != mastered_before:
             self._keep_mastered()
+
+    def _save_latest(self) -> None:
+        """After an evaluation: the model as ``latest_model.zip`` (to resume from), then the
+        state, last, so that it names only files already on disk."""
+        if self.save_path is not None:
+            latest = self.save_path / LATEST_MODEL_FILE
+            self._save_model(latest)
+            self.latest_model_path = str(latest)
+        self.save_state()
 
     def _confirms(self, success: float) -> bool:
         """Whether a confirmation at ``success`` passes, by the schedule's own test when it has
@@ -721,11 +726,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.logger.record("curriculum/held", int(held))
         self.logger.record("curriculum/held_count", self.n_held)
         self._record(success)
-        if self.save_path is not None:
-            latest = self.save_path / LATEST_MODEL_FILE
-            self._save_model(latest)
-            self.latest_model_path = str(latest)
-        self.save_state()
+        self._save_latest()
 
     def _confirming_schedule(self) -> SupportsConfirmation:
         if not isinstance(self.schedule, SupportsConfirmation):
