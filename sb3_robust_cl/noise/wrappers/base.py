@@ -94,12 +94,14 @@ class VecNoiseWrapper(VecEnvWrapper):
         if self._range is not None and len(copies):
             self.copy_levels[copies] = self.level_rng.uniform(*self._range, len(copies))
 
+    def ended_copies(self, dones: np.ndarray) -> np.ndarray:
+        """The game copies of which some sub-env's episode just ended (sorted, each once)."""
+        return np.unique(self.copy_index[np.asarray(dones, dtype=bool)])
+
     def _redraw_ended(self, dones: np.ndarray) -> None:
         """Redraw the level of every copy whose episode just ended."""
         if self._range is not None and np.any(dones):
-            ended = np.zeros(self.n_copies, dtype=bool)
-            ended[self.copy_index[np.asarray(dones, dtype=bool)]] = True
-            self.redraw_levels(np.flatnonzero(ended))
+            self.redraw_levels(self.ended_copies(dones))
 
     @property
     def rng(self) -> np.random.Generator:

@@ -106,7 +106,5 @@ class VecDynamicsNoise(VecNoiseWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         if np.any(dones):
             self._redraw_ended(dones)
-            ended = np.zeros(self.n_copies, dtype=bool)
-            ended[self.copy_index[np.asarray(dones, dtype=bool)]] = True
-            self.redraw_dynamics(np.flatnonzero(ended))
+            self.redraw_dynamics(self.ended_copies(dones))
         return obs, rewards, dones, infos
