@@ -275,6 +275,15 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
     assert capsys.readouterr().out.count("todo ") == 6
 
 
+#: A PPO that trains in seconds (nothing is learnt): the sweep tests' hyperparameters.
+TINY_PPO = {
+    "n_envs": 2,
+    "policy_kwargs": "dict(net_arch=[8])",
+    "n_steps": 16,
+    "batch_size": 32,
+    "n_epochs": 1,
+}
+
 SHARED_START = {
     "name": "shared_start",
     "games": ["simple_spread_v3"],
@@ -283,13 +292,7 @@ SHARED_START = {
     "threshold": 0.02,
     "eval_episodes": 20,
     "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
-    "hyperparams": {
-        "n_envs": 2,
-        "policy_kwargs": "dict(net_arch=[8])",
-        "n_steps": 16,
-        "batch_size": 32,
-        "n_epochs": 1,
-    },
+    "hyperparams": TINY_PPO,
     "pretrain": {"budget": 300},
     "methods": {
         "baseline": {"levels": {"obs": [0.2]}},
@@ -426,13 +429,7 @@ RAMP_SWEEP = {
     "eval_episodes": 10,
     "grid_episodes": 10,
     "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
-    "hyperparams": {
-        "n_envs": 2,
-        "policy_kwargs": "dict(net_arch=[8])",
-        "n_steps": 16,
-        "batch_size": 32,
-        "n_epochs": 1,
-    },
+    "hyperparams": TINY_PPO,
     "methods": {
         "curriculum": {
             "algorithm": "ramp",
