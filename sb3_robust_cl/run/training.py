@@ -51,6 +51,7 @@ from sb3_cl_callbacks.persist import (
     save_model,
     save_vecnormalize,
 )
+from sb3_cl_callbacks.registry import schedule_class
 from sb3_robust_cl.config.curriculum import curriculum_settings
 from sb3_robust_cl.config.zoo import (
     RunConfig,
@@ -161,7 +162,7 @@ def _curriculum_callback(
     if algorithm != "lookahead":
         schedule = {
             k: curriculum[k]
-            for k in ("algorithm", "kinds", "ramp_steps", "warmup_steps", "threshold")
+            for k in ("algorithm", *schedule_class(algorithm).config_keys)  # the schedule's own
             if k in curriculum
         }
         return LookaheadCurriculumCallback.from_config(eval_env, schedule, **common)
