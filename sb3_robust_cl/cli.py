@@ -294,10 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
     report = _verb(
         sub,
         "report",
-        "tables and plots from a sweep folder",
+        "tables and plots from one sweep folder or several (one report)",
         f"{PROG} report sweeps/smoke -o sweeps/smoke/report",
     )
-    report.add_argument("folder", metavar="DIR", help="a sweep folder (sweep -f DIR)")
+    report.add_argument(
+        "folders", metavar="DIR", nargs="+", help="sweep folders (sweep -f DIR), one or more"
+    )
     report.add_argument("-o", "--output", required=True, metavar="OUT", help="report folder")
     report.add_argument("--verbose", **verbose)
 

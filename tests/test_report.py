@@ -161,7 +161,17 @@ def test_bootstrap_and_aggregates_are_seeded_and_exact():
     assert (p, n) == (pytest.approx(0.875), 40) and sd == pytest.approx(np.sqrt(0.875 * 0.125))
 
 
-def _row(run_id, method, seed, *, levels=None, mastered=None, evals=(), converged=None):
+def _row(
+    run_id,
+    method,
+    seed,
+    *,
+    levels=None,
+    mastered=None,
+    evals=(),
+    converged=None,
+    game="simple_spread_v3",
+):
     evaluations = [
         {
             "role": role,
@@ -177,7 +187,7 @@ def _row(run_id, method, seed, *, levels=None, mastered=None, evals=(), converge
     main_p = evaluations[0]["success_mean"]
     return {
         "run_id": run_id,
-        "game": "simple_spread_v3",
+        "game": game,
         "method": method,
         "kinds": "obs",
         "levels": levels,
@@ -263,3 +273,49 @@ def test_results_are_read_from_the_rows_so_a_deleted_row_is_gone_at_once(tmp_pat
     frame = load_results(tmp_path)
     assert sorted(frame["run_id"]) == ["b-seed0", "c-seed0"]
     assert sorted(frame["success_mean"]) == [0.7, 0.9]
+
+
+def test_one_report_of_several_sweep_folders_counts_each_game_and_refuses_a_run_twice(
+    tmp_path, capsys
+):
+    """The paper's three games are three sweeps: one report puts them side by side, in the
+    order given, with the masteries that hold counted per game and together."""
+    cn, ka = tmp_path / "cn", tmp_path / "ka"
+    for root, game, held in ((cn, "simple_spread_v3", 0.85), (ka, "simple_push_v3", 0.95)):
+        store = ResultsStore(root)
+        for row in (
+            _row(
+                "b0-s0", "baseline", 0, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.96)], game=game
+            ),
+            _row(
+                "c-s0",
+                "curriculum",
+                0,
+                mastered={"obs": 0.2},
+                evals=[("mastered", 0.2, held), ("grid", 0.0, 0.97)],
+                game=game,
+            ),
+        ):
+            store.write_row(row)
+    text = write_report([ka, cn], tmp_path / "out").read_text()
+    assert f"Results: `{ka}`, `{cn}`. Runs: 4 (4 ok, 0 failed)." in text
+    assert text.index("## Keep Away") < text.index("## Cooperative Navigation")
+    assert (
+        "Declared masteries that hold in the final evaluation: 1 of 2 (50%): "
+        "simple_push_v3 1 of 1, simple_spread_v3 0 of 1." in text
+    )
+    assert "simple_push_v3 baseline 1,000; simple_push_v3 curriculum + SkipAhead 1,000" in text
+    # the CLI takes several folders
+    assert main(["report", str(cn), str(ka), "-o", str(tmp_path / "cli")]) == 0
+    assert "## Cooperative Navigation" in (tmp_path / "cli" / "report.md").read_text()
+    # the same run in two folders is ambiguous; different thresholds have no one "mastered"
+    ResultsStore(ka).write_row(_row("b0-s0", "baseline", 0, levels={}, evals=[("fixed", 0.0, 0.9)]))
+    with pytest.raises(ValueError, match="'b0-s0' is in more than one sweep folder"):
+        write_report([cn, ka], tmp_path / "o2")
+    (ka / "rows" / "b0-s0.json").unlink()
+    row = _row("b1-s0", "baseline", 0, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.9)])
+    ResultsStore(ka).write_row(dict(row, threshold=0.8))
+    with pytest.raises(ValueError, match="different thresholds \\(0.8, 0.9\\)"):
+        write_report([cn, ka], tmp_path / "o3")
+    assert main(["report", str(cn), str(tmp_path / "nowhere"), "-o", str(tmp_path / "o4")]) == 2
+    assert "nowhere" in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""``sb3-robust-cl report DIR -o OUT``: the paper's tables and plots from a sweep's results.
+"""``sb3-robust-cl report DIR [DIR ...] -o OUT``: the paper's tables and plots from the results
+of one sweep, or of several in one report (the paper's three games: three sweep folders).
 
 Writes ``OUT/report.md`` and PNG plots beside it (contents in ``docs/sweeps.md``):
 
@@ -21,6 +22,7 @@ import argparse
 import os
 import shutil
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_robust_cl.commands.arguments import CliError, check_folder
@@ -29,30 +31,38 @@ from sb3_robust_cl.report.tables import Report
 __all__ = ["run", "write_report"]
 
 
-def write_report(root: str | Path, out: str | Path) -> Path:
-    """Write ``out/report.md`` and its PNG plots from the sweep folder ``root``.
+def write_report(roots: str | Path | Sequence[str | Path], out: str | Path) -> Path:
+    """Write ``out/report.md`` and its PNG plots from one sweep folder or several.
 
-    :raises ValueError: when ``root`` holds no results.
+    :raises ValueError: when a folder is missing or holds no results, when two folders hold
+        the same run, or when their thresholds differ.
     """
-    root, out = Path(root), Path(out)
-    if not root.is_dir():
-        raise ValueError(f"sweep folder {str(root)!r} not found")
+    if isinstance(roots, (str, Path)):
+        roots = [roots]
+    folders = [Path(root) for root in roots]
+    if not folders:
+        raise ValueError("no sweep folder given: pass at least one (sweep -f DIR)")
+    for folder in folders:
+        if not folder.is_dir():
+            raise ValueError(f"sweep folder {str(folder)!r} not found")
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    return Report(root, out).write()
+    return Report(folders, out).write()
 
 
 def run(args: argparse.Namespace) -> int:
     """``report.md`` and its plots are made in a temporary folder inside OUT, then each file
     is fsynced and renamed into OUT: a reader never sees half a report file."""
 
-    if not Path(args.folder).is_dir():
-        raise CliError(f"report: sweep folder {args.folder!r} not found")
+    for folder in args.folders:
+        if not Path(folder).is_dir():
+            raise CliError(f"report: sweep folder {folder!r} not found")
     out = check_folder(args.output, "-o/--output")
     made = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
     try:
-        write_report(args.folder, staging)
+        write_report(args.folders, staging)
         for path in sorted(staging.iterdir()):
             if path.is_file():
                 with open(path, "rb") as handle:

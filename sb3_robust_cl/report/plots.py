@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -165,7 +166,7 @@ class ReportPlots:
             )
             drawn = False
             for _, r in group.sort_values("seed").iterrows():
-                history = curriculum_history(self.root / r["run_dir"])
+                history = curriculum_history(Path(r["sweep_root"]) / r["run_dir"])
                 if not history:
                     continue
                 for ax, kind in zip(axes[0], names):
@@ -200,7 +201,7 @@ class ReportPlots:
             fig, ax = plt.subplots(figsize=(5.5, 3.4))
             legend: dict[str, int] = {}
             for _, r in group.sort_values(["label", "seed"]).iterrows():
-                tb = self.root / r["tensorboard_dir"] if r["tensorboard_dir"] else None
+                tb = Path(r["sweep_root"]) / r["tensorboard_dir"] if r["tensorboard_dir"] else None
                 if tb is None or not tb.is_dir():
                     continue
                 scalars = SummaryReader(str(tb)).scalars

@@ -4,6 +4,7 @@ pairs, the failures; the plots come from :class:`~sb3_robust_cl.report.plots.Rep
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,17 +32,38 @@ from sb3_robust_cl.run.results import load_results
 
 
 class Report(ReportPlots):
-    """One sweep's report: ``write()`` assembles ``report.md`` in ``out``."""
+    """The report of one sweep, or of several side by side (the paper's three games are three
+    sweeps): ``write()`` assembles ``report.md`` in ``out``."""
 
-    def __init__(self, root: Path, out: Path) -> None:
+    def __init__(self, roots: Sequence[Path], out: Path) -> None:
         import matplotlib
+        import pandas as pd
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         self.plt = plt
-        self.root, self.out = root, out
-        frame = load_results(root)
+        self.roots, self.out = list(roots), out
+        frames = []
+        for root in self.roots:
+            frame = load_results(root)
+            frame["sweep_root"] = str(root)  # run folders are relative to their sweep folder
+            frames.append(frame)
+        frame = pd.concat(frames, ignore_index=True)
+        twice = frame[frame.duplicated(["game", "run_id"], keep=False)]
+        if len(twice):
+            run_id = twice["run_id"].iloc[0]
+            where = sorted(set(twice[twice["run_id"] == run_id]["sweep_root"]))
+            raise ValueError(
+                f"run {run_id!r} is in more than one sweep folder ({', '.join(where)}): "
+                "report them separately"
+            )
+        thresholds = sorted(set(frame["threshold"].dropna()))
+        if len(thresholds) > 1:
+            raise ValueError(
+                f"the sweeps use different thresholds ({', '.join(f'{t:g}' for t in thresholds)}): "
+                "report them separately"
+            )
         self.all = frame
         ok = frame[frame["status"] == "ok"]
         self.pretrain = ok[ok["method"] == "pretrain"]
@@ -54,10 +76,18 @@ class Report(ReportPlots):
         name = self._sweep_name()
         frame, ok = self.all, self.ok
         n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
+        folders = ", ".join(f"`{root}`" for root in self.roots)
+        games = [  # in the order of the folders given (the paper's: CN, KA, PD)
+            game
+            for root in self.roots
+            for game in sorted(ok[ok["sweep_root"] == str(root)]["game"].unique())
+        ]
+        games = list(dict.fromkeys(games))
+        by_game = len(set(frame["game"].dropna())) > 1  # lines per game, not pooled across them
         self.lines += [
             f"# Sweep report: {name}",
             "",
-            f"Results: `{self.root}`. Runs: {len(frame)} ({n_ok} ok, "
+            f"Results: {folders}. Runs: {len(frame)} ({n_ok} ok, "
             f"{len(frame) - n_ok} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
             f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
             f"{duration(frame['wall_seconds'].sum())} (summed over runs).",
@@ -75,41 +105,46 @@ class Report(ReportPlots):
             "",
         ]
         if len(self.pretrain):
-            shared = ", ".join(
-                f"seed {int(r['seed'])} {r['success_mean']:.3f} ({int(r['timesteps']):,} agent-steps)"
-                for _, r in self.pretrain.sort_values("seed").iterrows()
-            )
+            parts = []
+            for game, group in self.pretrain.groupby("game"):
+                shared = ", ".join(
+                    f"seed {int(r['seed'])} {r['success_mean']:.3f} "
+                    f"({int(r['timesteps']):,} agent-steps)"
+                    for _, r in group.sort_values("seed").iterrows()
+                )
+                parts.append(f"{game}: {shared}" if by_game else shared)
             self.lines += [
                 "The runs of a seed (except *baseline (from scratch)*) continue from one shared "
-                f"noise-free model trained for that seed; its final success: {shared}.",
+                f"noise-free model trained for that seed; its final success: {'; '.join(parts)}.",
                 "",
             ]
         held, total = masteries_that_hold(ok)
         if total:
-            self.lines += [
+            line = (
                 f"Declared masteries that hold in the final evaluation: {held} of {total} "
-                f"({held / total:.0%}).",
-                "",
-            ]
-        steps = ok.groupby("label")["timesteps"].agg(["mean", "min", "max"])
-        if len(steps):
-            self.lines += [
-                "Agent-steps used per run: "
-                + "; ".join(f"{label} {span(r['min'], r['max'])}" for label, r in steps.iterrows())
-                + ".",
-                "",
-            ]
-        budgets = ok.groupby("label")["budget"].agg(["min", "max"])
-        if len(budgets):
-            self.lines.append(
-                "Budgets (agent-steps per run): "
-                + "; ".join(
-                    f"{label} {span(r['min'], r['max'])}" for label, r in budgets.iterrows()
-                )
-                + "."
+                f"({held / total:.0%})"
             )
-            self.lines.append("")
-        for game in sorted(ok["game"].unique()):
+            if by_game:
+                counts = [(game, masteries_that_hold(ok[ok["game"] == game])) for game in games]
+                line += ": " + ", ".join(f"{game} {h} of {t}" for game, (h, t) in counts if t)
+            self.lines += [line + ".", ""]
+        keys = ["game", "label"] if by_game else "label"
+        for column, title in (
+            ("timesteps", "Agent-steps used per run"),
+            ("budget", "Budgets (agent-steps per run)"),
+        ):
+            spans = ok.groupby(keys)[column].agg(["min", "max"])
+            if len(spans):
+                self.lines += [
+                    f"{title}: "
+                    + "; ".join(
+                        f"{' '.join(key) if by_game else key} {span(r['min'], r['max'])}"
+                        for key, r in spans.iterrows()
+                    )
+                    + ".",
+                    "",
+                ]
+        for game in games:
             self._game(game)
         self._failures()
         path = self.out / "report.md"
@@ -119,12 +154,15 @@ class Report(ReportPlots):
     def _sweep_name(self) -> str:
         import yaml
 
-        sweep = self.root / "sweep.yml"
-        if sweep.is_file():
-            data = yaml.safe_load(sweep.read_text()) or {}
+        names = []
+        for root in self.roots:
+            sweep = root / "sweep.yml"
+            data = yaml.safe_load(sweep.read_text()) if sweep.is_file() else None
             if isinstance(data, dict) and data.get("name"):
-                return str(data["name"])
-        return self.root.name
+                names.append(str(data["name"]))
+            else:
+                names.append(root.name)
+        return " + ".join(names)
 
     def _threshold(self) -> float:
         values = self.all["threshold"].dropna()
