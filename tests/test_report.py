@@ -295,10 +295,15 @@ def test_one_report_of_several_sweep_folders_counts_each_game_and_refuses_a_run_
                 evals=[("mastered", 0.2, held), ("grid", 0.0, 0.97)],
                 game=game,
             ),
+            _row("pre-s0", "pretrain", 0, levels={}, evals=[("fixed", 0.0, 0.99)], game=game),
         ):
             store.write_row(row)
     text = write_report([ka, cn], tmp_path / "out").read_text()
-    assert f"Results: `{ka}`, `{cn}`. Runs: 4 (4 ok, 0 failed)." in text
+    assert f"Results: `{ka}`, `{cn}`. Runs: 6 (6 ok, 0 failed)." in text
+    assert (
+        "its final success: simple_push_v3: seed 0 0.990 (1,000 agent-steps); "
+        "simple_spread_v3: seed 0 0.990 (1,000 agent-steps)." in text
+    )
     assert text.index("## Keep Away") < text.index("## Cooperative Navigation")
     assert (
         "Declared masteries that hold in the final evaluation: 1 of 2 (50%): "

@@ -106,7 +106,10 @@ class Report(ReportPlots):
         ]
         if len(self.pretrain):
             parts = []
-            for game, group in self.pretrain.groupby("game"):
+            for game in dict.fromkeys([*games, *sorted(self.pretrain["game"].unique())]):
+                group = self.pretrain[self.pretrain["game"] == game]
+                if group.empty:
+                    continue
                 shared = ", ".join(
                     f"seed {int(r['seed'])} {r['success_mean']:.3f} "
                     f"({int(r['timesteps']):,} agent-steps)"
