@@ -77,13 +77,14 @@ class Report(ReportPlots):
         frame, ok = self.all, self.ok
         n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
         folders = ", ".join(f"`{root}`" for root in self.roots)
-        games = [  # in the order of the folders given (the paper's: CN, KA, PD)
-            game
-            for root in self.roots
-            for game in sorted(ok[ok["sweep_root"] == str(root)]["game"].unique())
-        ]
-        games = list(dict.fromkeys(games))
-        by_game = len(set(frame["game"].dropna())) > 1  # lines per game, not pooled across them
+        games = list(  # in the order of the folders given (the paper's: CN, KA, PD)
+            dict.fromkeys(
+                game
+                for root in self.roots
+                for game in sorted(ok[ok["sweep_root"] == str(root)]["game"].unique())
+            )
+        )
+        by_game = len(games) > 1  # lines per game, not pooled across them
         self.lines += [
             f"# Sweep report: {name}",
             "",
