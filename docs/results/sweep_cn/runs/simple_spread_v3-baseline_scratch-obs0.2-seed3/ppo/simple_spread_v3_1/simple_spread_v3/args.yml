@@ -1,0 +1,20 @@
+sweep_run:
+  run_id: simple_spread_v3-baseline_scratch-obs0.2-seed3
+  game: simple_spread_v3
+  method: baseline_scratch
+  kinds: [obs]
+  seed: 3
+  budget: 18000000
+  levels: {obs: 0.2}
+  skip_ahead: null
+  algo: ppo
+  conf_file: null
+  hyperparams: {}
+  env_kwargs: {}
+  curriculum: null
+  eval_levels: {}
+  eval_episodes: 1000
+  grid_episodes: 200
+  threshold: 0.9
+  init_run: null
+seed: 3
