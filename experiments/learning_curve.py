@@ -30,7 +30,7 @@ from sb3_cl_callbacks.persist import save_model, save_vecnormalize
 from sb3_robust_cl.config.zoo import load_config
 from sb3_robust_cl.envs.games.success import spread_covered
 from sb3_robust_cl.run.envs import build_env
-from sb3_robust_cl.run.models import load_model, load_statistics
+from sb3_robust_cl.run.models import build_model, load_model, load_statistics
 from sb3_robust_cl.run.results import atomic_write_text
 
 RULES = ("any", "held", "final")
@@ -190,9 +190,7 @@ def main() -> None:
         print(f"resuming from {ckpt} at {args.resume_at}", flush=True)
     else:
         env = build_env(config, seed=args.seed)
-        model = config.algo_class(
-            config.policy, env, seed=args.seed, verbose=0, device="cpu", **config.algo_kwargs
-        )
+        model = build_model(config, env, seed=args.seed)  # `critic: central` included
         atomic_write_text(
             out / "setup.json",
             json.dumps({"args": vars(args), "entry": config.raw, "total": total}, default=str),

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from sb3_robust_cl.commands.arguments import PROG, CliError
+from sb3_robust_cl.envs.games.mpe2_versions import UnsupportedMPE2Error
 
 __all__ = ["main"]
 
@@ -374,6 +375,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _dispatch(args, parser)
     except CliError as error:
         print(str(error), file=sys.stderr)
+        return 2
+    except UnsupportedMPE2Error as error:  # an install to fix, not a bug: one line, exit 2
+        print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
     except ValueError as error:
         if verbose >= 2:

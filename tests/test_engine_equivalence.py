@@ -112,3 +112,34 @@ def test_render_draws_the_same_world(game):
     assert image.shape == (700, 700, 3) and image.dtype == np.uint8
     assert np.array_equal(image, reference.render("rgb_array"))
     assert (image < 250).any()  # something is drawn on the white background
+
+
+def test_success_on_the_last_cycle_ends_the_same_on_both_backends():
+    """Copies whose capture falls exactly on the last cycle: a termination under mpe2 1.2, a
+    truncation under 1.1; the engine follows the installed mpe2, value for value."""
+    from sb3_robust_cl.envs.games.mpe2_versions import check_mpe2
+
+    def run(max_cycles):
+        """Per copy (N=1: one agent each), the step of its first end and, at ``max_cycles``,
+        whether that step's end was a truncation."""
+        batched, reference = pair(
+            "simple_spread_v3", n_envs=6, N=1, max_cycles=max_cycles, terminate_on_success=True
+        )
+        batched.reset(), reference.reset()
+        ends = np.full(6, -1)
+        for step in range(1, max_cycles + 1):
+            actions = spread_assignment_actions(reference)
+            out_a, out_b = batched.step(actions), reference.step(actions)
+            assert_same_step(out_a, out_b, step)
+            ends[out_a[2] & (ends < 0)] = step
+        truncated = np.array([info.get("TimeLimit.truncated") for info in out_a[3]])
+        return ends, truncated
+
+    ends, _ = run(60)
+    assert (ends > 0).all() and (ends < 60).all()  # every copy captures its landmark early
+    last = int(ends.min())
+    _, truncated = run(last)
+    at_last = ends == last  # these copies capture exactly on the last cycle
+    assert at_last.any() and not at_last.all()
+    assert (truncated[at_last] == (check_mpe2() < (1, 2))).all()  # 1.1: the time limit wins
+    assert truncated[~at_last].all()  # the others run out of time

@@ -322,11 +322,14 @@ def test_a_game_the_engine_does_not_have_points_to_a_factory():
 
 
 def test_a_users_own_pettingzoo_game_through_a_factory():
-    from mpe2 import simple_tag_v3
     from stable_baselines3 import PPO
 
+    from sb3_robust_cl.envs.games.mpe2_versions import import_game
+
+    simple_tag = import_game("simple_tag_v4")  # the installed release's tag (v3 on mpe2 1.1)
+
     def tag():
-        return simple_tag_v3.parallel_env(max_cycles=5)
+        return simple_tag.parallel_env(max_cycles=5)
 
     venv = sb3_robust_cl.make_vec_env(tag, 2, seed=3, noise={"obs": 0.1})
     again = sb3_robust_cl.make_vec_env(tag, 2, seed=3, noise={"obs": 0.1})
@@ -355,6 +358,27 @@ def test_a_users_own_pettingzoo_game_through_a_factory():
     )
     model.learn(64)
     assert model.num_timesteps >= 64
+
+
+def test_a_users_own_v4_spread_through_a_factory_matches_the_engine():
+    """mpe2 1.2's renamed spread, handed over as a user's own game, is the built-in game."""
+    from sb3_robust_cl.envs.games.mpe2_versions import import_game
+
+    spread = import_game("simple_spread_v4")
+    own = sb3_robust_cl.make_vec_env(
+        lambda: spread.parallel_env(N=2, max_cycles=6), 2, seed=5, monitor=False
+    )
+    built_in = sb3_robust_cl.make_vec_env(
+        "simple_spread_v4", 2, seed=5, N=2, max_cycles=6, monitor=False, noise_kinds=()
+    )
+    assert own.num_envs == built_in.num_envs == 4
+    obs_own, obs_built_in = own.reset(), built_in.reset()
+    assert np.array_equal(obs_own[:, : obs_built_in.shape[1]], obs_built_in)
+    for _ in range(6):
+        actions = np.arange(4) % 5
+        out_own, out_built_in = own.step(actions), built_in.step(actions)
+        assert np.array_equal(out_own[1], out_built_in[1])
+    assert out_own[2].all() and out_built_in[2].all()
 
 
 def _layout(agents, landmarks):

@@ -59,3 +59,46 @@ def test_bad_inputs_raise_clear_errors():
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"no action for agent\(s\) \['agent_1'"):
         env.step({"agent_0": np.zeros(5, np.float32)})
+
+
+def _first_capture_step(make, seed):
+    """The step at which the scripted assignment first captures every landmark (N=1)."""
+    env = DirectParallelMPE(
+        make(N=1, max_cycles=200, terminate_on_success=True, continuous_actions=True)
+    )
+    env.reset(seed=seed)
+    for step in range(1, 201):
+        _, _, term, trunc, _ = env.step({"agent_0": _towards_landmark(env)})
+        if term["agent_0"]:
+            return step
+    raise AssertionError("the scripted agent never reached its landmark")
+
+
+def _towards_landmark(env):
+    world = env.unwrapped.world
+    offset = world.landmarks[0].state.p_pos - world.agents[0].state.p_pos
+    action = np.zeros(5, np.float32)
+    action[[2, 4]] = np.clip(offset * 4, 0, 1)
+    action[[1, 3]] = np.clip(-offset * 4, 0, 1)
+    return action
+
+
+def test_success_on_the_last_cycle_ends_as_the_installed_mpe2_says():
+    """mpe2 1.2 made a success on the last cycle a termination (1.1: a truncation); the
+    direct interface follows whichever mpe2 is installed, step for step with aec_to_parallel."""
+    from sb3_robust_cl.envs.games.mpe2_versions import check_mpe2
+
+    make = get_game("simple_spread_v4").raw_env_fn()
+    last = _first_capture_step(make, seed=3)
+    kwargs = dict(N=1, max_cycles=last, terminate_on_success=True, continuous_actions=True)
+    reference = aec_to_parallel(OrderEnforcingWrapper(make(**kwargs)))
+    direct = DirectParallelMPE(make(**kwargs))
+    reference.reset(seed=3), direct.reset(seed=3)
+    for step in range(last):
+        action = _towards_landmark(direct)
+        out_a, out_b = reference.step({"agent_0": action}), direct.step({"agent_0": action})
+        for name, a, b in zip(("obs", "reward", "term", "trunc", "info"), out_a, out_b):
+            assert_same(dict(a), dict(b), f"step {step} {name}")
+    terminated, truncated = out_b[2]["agent_0"], out_b[3]["agent_0"]
+    assert direct.agents == []
+    assert (terminated, truncated) == ((True, False) if check_mpe2() >= (1, 2) else (False, True))

@@ -1,5 +1,6 @@
 """Sweeps on a real local Ray: the smoke grid end to end, kill and resume, failures, bad files."""
 
+import importlib.metadata
 import os
 import signal
 import subprocess
@@ -63,6 +64,11 @@ def test_smoke_sweep_end_to_end_then_rerun_skips_everything(ray_address, tmp_pat
         assert row["timesteps"] > 0 and row["wall_seconds"] > 0
         assert row["evaluations"], row["run_id"]
         assert row["evaluations"][0]["episodes"] == 50
+        versions = row["versions"]  # what made it, down to the worker's mpe2 and Ray
+        assert versions["mpe2"] == importlib.metadata.version("mpe2")
+        assert versions["ray"] == importlib.metadata.version("ray")
+        run_versions = (run_dir / "simple_spread_v3" / "versions.yml").read_text()
+        assert yaml.safe_load(run_versions) == versions
     by_id = frame.set_index("run_id")
     # baseline: evaluated at its fixed level; reward noise is evaluated noise-free
     obs = by_id.loc["simple_spread_v3-baseline-obs0.2-seed0"]

@@ -77,7 +77,10 @@ ZOO_KEYS = (
     "env_wrapper",
     "monitor_kwargs",
 )
-OUR_KEYS = ("noise", "curriculum")
+OUR_KEYS = ("noise", "curriculum", "critic")
+#: what the value network sees: the agent's own observation, or the global state (MAPPO's
+#: centralized critic: ``sb3_robust_cl.policies.CentralCriticPolicy``)
+CRITICS = ("local", "central")
 #: Blocks whose overrides merge into the entry's instead of replacing them.
 MERGED_KEYS = ("env_kwargs", "noise", "curriculum")
 NOISE_KEYS = (*NOISE_KINDS, "truncate", "agents")
@@ -96,6 +99,7 @@ ENV_KWARGS = tuple(
         "truncate",
         "monitor",
         "game_kwargs",
+        "central_state",  # set by the entry's `critic: central`, with the policy to read it
     )
 )
 
@@ -212,6 +216,7 @@ class RunConfig:
     truncate: float = 2.0
     noise_agents: Any = "default"
     curriculum: dict[str, Any] | None = None
+    critic: str = "local"
     raw: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -637,6 +642,14 @@ def build_config(
             raise ValueError(
                 f"unknown env_kwargs key {key!r} for {game}: {suggest(key, known)}use one of {', '.join(sorted(known))}"
             )
+    critic = params.get("critic", "local")
+    if critic not in CRITICS:
+        raise ValueError(f"`critic` must be one of {', '.join(CRITICS)}, got {critic!r}")
+    if critic == "central" and (algo not in ("ppo", "a2c") or policy != "MlpPolicy"):
+        raise ValueError(
+            f"`critic: central` needs an actor-critic (ppo or a2c) with policy MlpPolicy, got "
+            f"{algo} with {policy}"
+        )
     levels, truncate, agents = _noise_block(params.get("noise"))
     n_envs = params.get("n_envs", 8)
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1 or n_envs > MAX_COPIES:
@@ -673,6 +686,7 @@ def build_config(
         truncate=truncate,
         noise_agents=agents,
         curriculum=params.get("curriculum"),
+        critic=critic,
         raw={**params, "env_kwargs": merged_env_kwargs} if merged_env_kwargs else dict(params),
     )
 

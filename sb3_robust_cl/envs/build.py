@@ -27,6 +27,7 @@ import supersuit as ss
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
+from sb3_robust_cl.envs.central_state import VecCentralState
 from sb3_robust_cl.envs.games.batched_vec_env import BatchedMPEVecEnv
 from sb3_robust_cl.envs.games.indicator import (
     ObservationLayout,
@@ -186,6 +187,7 @@ def make_vec_env(
     success_rule: str = "held",
     hold_steps: int = 10,
     agent_ids: bool = False,
+    central_state: bool = False,
     monitor: bool = True,
     **game_kwargs: Any,
 ) -> VecEnv:
@@ -221,6 +223,10 @@ def make_vec_env(
     :param agent_ids: append a one-hot agent index to every observation (breaks the symmetry
         of identical agents under one shared policy); without it, games with two roles get a
         one-hot role indicator. Noise never touches these columns.
+    :param central_state: append each copy's global state (every agent's true observation and
+        the agent's one-hot id) for a centralized critic
+        (:class:`~sb3_robust_cl.envs.central_state.VecCentralState`,
+        :class:`~sb3_robust_cl.policies.CentralCriticPolicy`); observation noise never reaches it.
     :param monitor: wrap a ``VecMonitor`` under the noise (episode returns stay noise-free).
     :param game_kwargs: passed to the mpe2 game (e.g. ``N=3``, ``local_ratio=0.5``).
     :raises ValueError: for an unknown game or backend, ``n_envs`` < 1, bad levels, or game
@@ -296,6 +302,10 @@ def make_vec_env(
         noise_kinds = [k for k in noise_kinds if k != "action"]
     if monitor:
         venv = VecMonitor(venv)
+    if not isinstance(central_state, bool):
+        raise ValueError(f"`central_state` must be true or false, got {central_state!r}")
+    if central_state:
+        venv = VecCentralState(venv)
 
     mask = np.tile(noise_agent_mask(spec, agent_names, noise_agents), n_envs)
     for kind in stack_order(noise_kinds):  # innermost first, as the registry orders them

@@ -39,6 +39,7 @@ def build_env(
         noise=levels,
         noise_agents=config.noise_agents,
         truncate=config.truncate,
+        central_state=config.critic == "central",
         **config.env_kwargs,
     )
     for wrapper_class, kwargs in config.vec_env_wrappers:

@@ -33,6 +33,7 @@ from sb3_cl_callbacks.persist import (
     read_zip_data,
 )
 from sb3_robust_cl.config.zoo import RunConfig
+from sb3_robust_cl.policies import CentralCriticPolicy, central_critic_kwargs
 
 __all__ = [
     "TRUST_PICKLE",
@@ -67,18 +68,23 @@ def build_model(
 
     :param quiet: hide SB3's warnings (e.g. a batch size that does not divide this env's rollout).
     """
+    policy: Any = config.policy
+    kwargs = dict(config.algo_kwargs)
+    if config.critic == "central":  # the actor on the agent's own columns, the critic on all
+        policy = CentralCriticPolicy
+        kwargs["policy_kwargs"] = central_critic_kwargs(env, **kwargs.get("policy_kwargs", {}))
     try:
         with warnings.catch_warnings():
             if quiet:
                 warnings.simplefilter("ignore")
             return config.algo_class(
-                config.policy,
+                policy,
                 env,
                 seed=seed,
                 verbose=0,
                 device="cpu",
                 tensorboard_log=tensorboard_log,
-                **config.algo_kwargs,
+                **kwargs,
             )
     except (AssertionError, ValueError, TypeError, KeyError, RuntimeError) as error:
         raise ValueError(

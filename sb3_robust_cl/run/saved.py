@@ -17,6 +17,7 @@ from sb3_robust_cl.config.zoo import RunConfig, build_config
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.layout import find_run, statistics_path
 from sb3_robust_cl.run.models import load_model, load_statistics
+from sb3_robust_cl.run.versions import warn_on_drift
 
 __all__ = ["SavedRun", "open_run"]
 
@@ -53,6 +54,7 @@ def open_run(
     saved ones (e.g. another ``success_rule``)."""
     zip_path, run_dir, saved = find_run(model)
     algo, env = saved.pop("algo"), saved.pop("env")
+    warn_on_drift(run_dir, str(env), "the run")
     config = build_config(algo, env, saved, env_kwargs=dict(env_kwargs or {}))
     stats = statistics_path(zip_path, run_dir, env)
     venv = build_env(config, seed=0, evaluation=True, n_envs=1)  # the spaces it plays in

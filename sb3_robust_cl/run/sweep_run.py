@@ -19,6 +19,7 @@ from sb3_robust_cl.config.zoo import merge_overrides
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.layout import CURRICULUM_DIR
 from sb3_robust_cl.run.results import ResultsStore, atomic_write_text
+from sb3_robust_cl.run.versions import current_versions
 
 __all__ = ["FINAL_EVAL_SEED", "base_row", "build_run_config", "execute_run", "one_line"]
 
@@ -259,5 +260,6 @@ def execute_run(run: RunSpec, root: str | Path) -> dict[str, Any]:
         row["status"], row["error"] = "failed", one_line(error)
         atomic_write_text(run_root / "error.txt", traceback.format_exc())
     row["wall_seconds"] = round(time.perf_counter() - start, 2)
+    row["versions"] = current_versions()  # what made it (a worker's, on a cluster)
     ResultsStore(root).write_row(row)
     return row

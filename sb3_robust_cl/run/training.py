@@ -69,6 +69,7 @@ from sb3_robust_cl.run.layout import (
     statistics_path,
 )
 from sb3_robust_cl.run.models import build_model, load_model, load_statistics, saved_timesteps
+from sb3_robust_cl.run.versions import VERSIONS_FILE, current_versions, warn_on_drift
 
 __all__ = [
     "DEFAULT_EVAL_FREQ",
@@ -344,6 +345,7 @@ def train(
 
     if resume:
         remove_stale_temp_files(run_dir)  # a killed writer's leftovers
+        warn_on_drift(run_dir, config.env, "the resumed run")
     else:
         _claim_run_dir(run_dir)
         _dump_yaml(
@@ -352,6 +354,7 @@ def train(
         )
         _dump_yaml(run_dir / config.env / ARGS_FILE, {**(args or {}), "seed": seed})
         atomic_write_text(run_dir / COMMAND_FILE, " ".join(shlex.quote(a) for a in sys.argv) + "\n")
+        _dump_yaml(run_dir / config.env / VERSIONS_FILE, current_versions())
 
     remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
     interrupted = False

@@ -1,11 +1,12 @@
 """The three MPE games of the paper, stepped as NumPy arrays over B copies at once.
 
-Each engine reproduces mpe2 1.1.1 bit for bit (``tests/test_engine_equivalence.py`` checks
-it against the ``pettingzoo`` backend): the same draws at reset from one generator per copy
+Each engine reproduces the installed mpe2 (1.1.x or 1.2.x) bit for bit
+(``tests/test_engine_equivalence.py`` checks it against the ``pettingzoo`` backend): the same draws at reset from one generator per copy
 (seeded as mpe2 seeds itself), the same continuous-action force mapping
 ``((a2 - a1), (a4 - a3)) * 5``, the same integration order (position moves with the old
 velocity, then damping, then force), the same soft contact forces between colliding agents,
-summed in mpe2's order, and the same rewards and observation layout. Nothing in
+summed in mpe2's order, the same rewards and observation layout, and the same episode end
+(mpe2 1.2 on: a success on the last cycle terminates; 1.1: the time limit truncates it). Nothing in
 :meth:`BatchedMPE.step` loops over copies or agents; only a reset draws copy by copy,
 because every copy owns a generator, as every mpe2 game does.
 
@@ -16,7 +17,8 @@ sensitivity ``accel``, 5 when unset) scaled by :attr:`BatchedMPE.mass_scale` and
 is mpe2's with ``agent.initial_mass`` and ``agent.accel`` set to the scaled values.
 
 What mpe2 has and these engines do not (``make_vec_env`` refuses them with
-``backend="batched"``): partial observability (``num_*_neighbors``), simple_spread's own
+``backend="batched"``): partial observability (``num_*_neighbors``, and 1.2's ``radius`` and
+``knn_mode``), simple_spread's own
 ``curriculum``, ``u_noise``/``c_noise``, communication, and any other game.
 """
 
@@ -27,6 +29,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from sb3_robust_cl.envs.games.mpe2_versions import success_ends_before_time_limit
 from sb3_robust_cl.envs.games.state import WorldState, distances
 
 __all__ = ["ENGINES", "BatchedAdversary", "BatchedMPE", "BatchedPush", "BatchedSpread"]
@@ -73,6 +76,8 @@ class BatchedMPE:
     def __init__(self, n_copies: int, max_cycles: int) -> None:
         self.n_copies = int(n_copies)
         self.max_cycles = int(max_cycles)
+        #: a success on the last cycle is a termination (mpe2 >= 1.2), not a truncation
+        self.success_ends_first = success_ends_before_time_limit()
         n, n_lm = len(self.agent_names), len(self.landmark_size)
         self.n_agents, self.n_landmarks = n, n_lm
         self.agent_pos = np.zeros((n_copies, n, 2))
@@ -163,8 +168,13 @@ class BatchedMPE:
         self.agent_vel += (force / (_MASS * self.mass_scale)[..., None]) * _DT
         rewards = self._rewards()
         self.steps += 1
-        truncated = self.steps >= self.max_cycles
-        terminated = ~truncated & self._is_terminal()
+        at_limit = self.steps >= self.max_cycles
+        if self.success_ends_first:
+            terminated = self._is_terminal()
+            truncated = at_limit & ~terminated
+        else:
+            truncated = at_limit
+            terminated = ~at_limit & self._is_terminal()
         return rewards, terminated, truncated
 
     def _add_contact_forces(self, force: np.ndarray) -> np.ndarray:

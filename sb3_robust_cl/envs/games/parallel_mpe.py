@@ -14,13 +14,15 @@ from typing import Any
 
 from pettingzoo import ParallelEnv
 
+from sb3_robust_cl.envs.games.mpe2_versions import success_ends_before_time_limit
+
 __all__ = ["DirectParallelMPE"]
 
 
 class DirectParallelMPE(ParallelEnv):
     """Parallel interface to an mpe2 ``SimpleEnv`` (``raw_env``) without the AEC cycle.
 
-    :param raw: the unwrapped mpe2 game, e.g. ``simple_spread_v3.raw_env(...)``.
+    :param raw: the unwrapped mpe2 game, e.g. ``simple_spread_v4.raw_env(...)``.
     """
 
     def __init__(self, raw: Any) -> None:
@@ -31,6 +33,8 @@ class DirectParallelMPE(ParallelEnv):
                     "pass the game's raw_env(), not a wrapped env"
                 )
         self.raw = raw
+        #: a success on the last cycle is a termination (mpe2 >= 1.2), not a truncation
+        self.success_ends_first = success_ends_before_time_limit()
         self.possible_agents = list(raw.possible_agents)
         self.agents: list[str] = []
         self.metadata = getattr(raw, "metadata", {})
@@ -64,8 +68,13 @@ class DirectParallelMPE(ParallelEnv):
             raw.current_actions[raw._index_map[agent]] = actions[agent]
         raw._execute_world_step()
         raw.steps += 1
-        truncated = raw.steps >= raw.max_cycles
-        terminated = not truncated and bool(raw.scenario.is_terminal(raw.world))
+        at_limit = raw.steps >= raw.max_cycles
+        if self.success_ends_first:
+            terminated = bool(raw.scenario.is_terminal(raw.world))
+            truncated = at_limit and not terminated
+        else:
+            truncated = at_limit
+            terminated = not at_limit and bool(raw.scenario.is_terminal(raw.world))
         observations = {agent: raw.observe(agent) for agent in agents}
         rewards = {agent: raw.rewards[agent] for agent in agents}
         terminations = {agent: terminated for agent in agents}

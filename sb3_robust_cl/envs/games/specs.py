@@ -9,12 +9,12 @@ when the two discs overlap, i.e. their centres are closer than the sum of their 
 from __future__ import annotations
 
 import difflib
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from sb3_robust_cl.envs.games.engine import ENGINES, BatchedMPE
+from sb3_robust_cl.envs.games.mpe2_versions import import_game
 from sb3_robust_cl.envs.games.success import GoalFn, good_agent_at_goal, spread_occupied
 
 __all__ = ["GAMES", "GameSpec", "get_game", "is_adversary", "resolve_game"]
@@ -29,7 +29,9 @@ def is_adversary(agent_name: str) -> bool:
 class GameSpec:
     """What the plugin needs to know about one MPE game."""
 
+    #: the id runs, zoo entries and sweeps use: the mpe2 1.1 name, the same game on 1.2
     id: str
+    #: the game's mpe2 module under any supported release's name (``mpe2_versions``)
     module: str
     paper_name: str
     aliases: tuple[str, ...]
@@ -42,8 +44,11 @@ class GameSpec:
         return ENGINES[self.id]
 
     def raw_env_fn(self) -> Callable[..., Any]:
-        """mpe2's ``raw_env`` constructor for this game (imported lazily)."""
-        return importlib.import_module(self.module).raw_env
+        """The installed mpe2's ``raw_env`` constructor for this game (imported lazily).
+
+        :raises UnsupportedMPE2Error: mpe2 is missing or outside the supported range.
+        """
+        return import_game(self.module).raw_env
 
     def is_adversary(self, agent_name: str) -> bool:
         return is_adversary(agent_name)
@@ -54,15 +59,15 @@ GAMES: dict[str, GameSpec] = {
     for spec in (
         GameSpec(
             id="simple_spread_v3",
-            module="mpe2.simple_spread_v3",
+            module="simple_spread_v3",
             paper_name="Cooperative Navigation",
-            aliases=("cooperative_navigation", "cn", "simple_spread"),
+            aliases=("cooperative_navigation", "cn", "simple_spread", "simple_spread_v4"),
             goal_met=spread_occupied,
             default_noise_agents="all",
         ),
         GameSpec(
             id="simple_push_v3",
-            module="mpe2.simple_push_v3",
+            module="simple_push_v3",
             paper_name="Keep Away",
             aliases=("keep_away", "ka", "simple_push"),
             goal_met=good_agent_at_goal,
@@ -70,7 +75,7 @@ GAMES: dict[str, GameSpec] = {
         ),
         GameSpec(
             id="simple_adversary_v3",
-            module="mpe2.simple_adversary_v3",
+            module="simple_adversary_v3",
             paper_name="Physical Deception",
             aliases=("physical_deception", "pd", "simple_adversary"),
             goal_met=good_agent_at_goal,
