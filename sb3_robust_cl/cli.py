@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from sb3_robust_cl.commands.arguments import PROG, CliError
+from sb3_robust_cl.config.code import trusted_code
 from sb3_robust_cl.envs.games.mpe2_versions import UnsupportedMPE2Error
 
 __all__ = ["main"]
@@ -85,6 +86,15 @@ def build_parser() -> argparse.ArgumentParser:
         "action": "store_true",
         "help": "load pickled files (models, VecNormalize statistics) the unsafe way: "
         "unpickling can run any code, so only for files you trust",
+    }
+    trust_code = {
+        "action": "append",
+        "default": [],
+        "metavar": "PACKAGE",
+        "help": "let the files read (zoo, run folder, sweep file) name wrapper and callback "
+        "classes of PACKAGE ('all': any package); without it only classes of "
+        "stable_baselines3, sb3_robust_cl, sb3_cl_callbacks, supersuit, gymnasium and rl_zoo3 "
+        "resolve (importing a module runs it); repeatable",
     }
     parser = _Parser(prog=PROG, description=__doc__, formatter_class=_Formatter)
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
@@ -178,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
     )
     train.add_argument("--trust-pickle", **trust)
+    train.add_argument("--trust-code", **trust_code)
     train.add_argument(
         "--verbose", type=int, default=1, help="0 quiet, 1 evaluations and events, 2 tracebacks"
     )
@@ -260,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="folder for evaluation.csv/.json; none: the run folder",
     )
     evaluate.add_argument("--trust-pickle", **trust)
+    evaluate.add_argument("--trust-code", **trust_code)
     evaluate.add_argument("--verbose", **verbose)
 
     demo = _verb(sub, "demo", "a short curriculum on cooperative navigation", f"{PROG} demo")
@@ -290,6 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="check every run (config, envs, model: built once, not trained) and list their state",
     )
+    sweep.add_argument("--trust-code", **trust_code)
     sweep.add_argument("--verbose", **verbose)
 
     report = _verb(
@@ -328,6 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
     )
     enjoy.add_argument("--trust-pickle", **trust)
+    enjoy.add_argument("--trust-code", **trust_code)
     enjoy.add_argument("--verbose", **verbose)
 
     listing = _verb(sub, "list", "the games, the noise kinds and the zoo entries", f"{PROG} list")
@@ -372,7 +386,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             previous = signal.signal(signal.SIGTERM, _raise_interrupt)
         except ValueError:  # not the main thread
             previous = None
-        return _dispatch(args, parser)
+        with trusted_code(getattr(args, "trust_code", None) or []):
+            return _dispatch(args, parser)
     except CliError as error:
         print(str(error), file=sys.stderr)
         return 2

@@ -182,3 +182,34 @@ def test_sigterm_shuts_the_drivers_ray_down_and_kill_9_leftovers_are_stopped_nex
             os.kill(pid, signal.SIGKILL)
     assert not (folder / RAY_SESSION_FILE).exists()
     assert_rows_whole(folder, 2)
+
+
+def test_a_crafted_ray_session_file_stops_nothing_it_did_not_start(ray_cluster, tmp_path):
+    """A sweep folder's .ray_session.json is a file someone may have crafted: naming another
+    Ray's session (this module's own, alive), "/", or any pid stops nothing of theirs."""
+    from sb3_robust_cl.commands.sweep import cleanup_local_ray
+
+    _, session = ray_cluster
+    # an unrelated process of the user's whose command line says "ray" and "/"
+    victim = subprocess.Popen(
+        [sys.executable, "-c", "import time; time.sleep(120)", "ray", "/", session]
+    )
+    try:
+        folder = tmp_path / "crafted"
+        folder.mkdir()
+        before = sorted(local_ray_processes({"session_dir": session, "raylet_pids": []}))
+        assert before  # this module's Ray is alive: what a careless cleanup would stop
+        for info in (
+            {"session_dir": session, "raylet_pids": [victim.pid], "pids": [victim.pid]},
+            {"session_dir": "/", "raylet_pids": [victim.pid]},
+            {"session_dir": str(tmp_path / "session_2026-01-01_00-00-00_1_2")},
+            {"session_dir": session, "raylet_pids": "all"},
+            ["not", "a", "mapping"],
+        ):
+            (folder / RAY_SESSION_FILE).write_text(json.dumps(info))
+            assert cleanup_local_ray(folder, grace=0.5) == 0, info
+            assert victim.poll() is None
+        assert all(Path(f"/proc/{pid}").exists() for pid in before)  # its Ray lives on
+    finally:
+        victim.kill()
+        victim.wait()

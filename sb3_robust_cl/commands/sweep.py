@@ -23,7 +23,9 @@ import atexit
 import contextlib
 import json
 import os
+import re
 import signal
+import sys
 import time
 from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
@@ -33,6 +35,7 @@ from typing import Any
 
 from sb3_cl_callbacks.persist import remove_stale_temp_files
 from sb3_robust_cl.commands.arguments import check_folder
+from sb3_robust_cl.config.code import trusted_code, trusted_packages
 from sb3_robust_cl.config.sweep_file import RunSpec, Sweep, load_sweep
 from sb3_robust_cl.run.results import ROWS_DIR, ResultsStore, atomic_write_text
 from sb3_robust_cl.run.sweep_run import base_row, build_run_config, execute_run, one_line
@@ -51,10 +54,16 @@ __all__ = [
 RUN_RETRIES = 2
 #: File in a sweep folder naming the local Ray its driver started (see cleanup_local_ray).
 RAY_SESSION_FILE = ".ray_session.json"
+#: in the Ray session folder a driver started: the sweep folder that started it
+SESSION_MARKER = "sb3_robust_cl_sweep.json"
+#: Ray's session folder names: session_<date>_<time>_<microseconds>_<pid>
+SESSION_NAME = re.compile(r"session_\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2}_\d+_\d+")
 
 
-def _execute_task(run: RunSpec, root: str) -> dict[str, Any]:
-    return execute_run(run, root)
+def _execute_task(run: RunSpec, root: str, trusted: Sequence[str] = ()) -> dict[str, Any]:
+    # the driver's --trust-code travels with the task: a worker is another process
+    with trusted_code(trusted):
+        return execute_run(run, root)
 
 
 # --------------------------------------------------------------------------- the driver
@@ -245,7 +254,8 @@ def _run_on_ray(
                 run = _next_ready(queue, store)
                 if run is None:
                     break
-                pending[task.remote(run, str(root))] = (run, time.perf_counter())
+                trusted = sorted(trusted_packages())
+                pending[task.remote(run, str(root), trusted)] = (run, time.perf_counter())
             if not pending:  # only runs whose shared model failed are left
                 for run in queue:
                     row = {**base_row(run), "error": f"its shared model {run.init_run} failed"}
@@ -328,9 +338,41 @@ def _record_local_ray(root: Path) -> None:
             "raylet_pids": processes.get("raylet", []),
             "pids": sorted(pid for pids in processes.values() for pid in pids),
         }
+        # the proof, inside Ray's own session folder, that this sweep folder started that Ray:
+        # a crafted .ray_session.json cannot name another Ray (or any process) to be stopped
+        atomic_write_text(
+            Path(info["session_dir"]) / SESSION_MARKER,
+            json.dumps({"sweep_folder": str(root.resolve()), "driver_pid": os.getpid()}),
+        )
     except Exception:  # Ray's internals moved: nothing to record, nothing to clean up later
         return
     atomic_write_text(root / RAY_SESSION_FILE, json.dumps(info, indent=1))
+
+
+def verified_session(root: Path, info: Any) -> dict[str, Any] | None:
+    """``info`` (a sweep folder's ``.ray_session.json``) when it names a Ray session folder that
+    this sweep folder's driver started (its marker names ``root``), with well-formed pids;
+    otherwise None, and nothing may be stopped."""
+    if not isinstance(info, dict):
+        return None
+    session = info.get("session_dir")
+    if not isinstance(session, str) or not SESSION_NAME.fullmatch(Path(session).name):
+        return None
+    session_path = Path(session)
+    if not session_path.is_absolute() or session_path.is_symlink() or not session_path.is_dir():
+        return None
+    try:
+        marker = json.loads((session_path / SESSION_MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(marker, dict) or marker.get("sweep_folder") != str(root.resolve()):
+        return None
+    raylets = info.get("raylet_pids") or []
+    if not isinstance(raylets, list) or not all(
+        isinstance(pid, int) and not isinstance(pid, bool) and pid > 1 for pid in raylets
+    ):
+        return None
+    return {"session_dir": str(session_path), "raylet_pids": raylets}
 
 
 def _proc_text(pid: int, name: str) -> str:
@@ -363,7 +405,14 @@ def local_ray_processes(info: Mapping[str, Any]) -> list[int]:
     recorded one (``RAY_RAYLET_PID``). Its agents and idle workers outlive a killed driver.
     Linux only (``/proc``); elsewhere nothing is found."""
     session = str(info.get("session_dir") or "")
-    raylets = {f"RAY_RAYLET_PID={pid} " for pid in info.get("raylet_pids") or []}
+    if not session:
+        return []
+    # a recorded raylet counts only while it is that session's own
+    raylets = {
+        f"RAY_RAYLET_PID={pid} "
+        for pid in info.get("raylet_pids") or []
+        if session in _proc_text(pid, "cmdline")
+    }
     found = []
     for entry in Path("/proc").iterdir() if Path("/proc").is_dir() else []:
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
@@ -373,8 +422,9 @@ def local_ray_processes(info: Mapping[str, Any]) -> list[int]:
         if "ray" not in cmdline.lower():
             continue
         if (
-            (session and session in cmdline)
-            or (session and _uses_session(pid, session))
+            session + os.sep in cmdline + os.sep
+            or session + " " in cmdline
+            or _uses_session(pid, session)
             or any(r in _proc_text(pid, "environ") + " " for r in raylets)
         ):
             found.append(pid)
@@ -390,9 +440,15 @@ def cleanup_local_ray(root: str | Path, *, grace: float = 3.0) -> int:
         return 0
     try:
         info = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        info = {}
-    pids = local_ray_processes(info) if isinstance(info, dict) else []
+    except (OSError, ValueError):
+        info = None
+    verified = verified_session(Path(root), info)
+    if verified is None:
+        print(
+            f"note: {str(path)!r} does not name a Ray this sweep folder started: nothing stopped",
+            file=sys.stderr,
+        )
+    pids = local_ray_processes(verified) if verified is not None else []
     for pid in pids:
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGTERM)
@@ -416,8 +472,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_folder(args.folder, "-f/--folder")
     sweep = load_sweep(args.sweep_file)
-    if args.dry_run:
-        check_configs(sweep, build=True)
+    if args.dry_run:  # resolves every run's config, builds nothing
+        check_configs(sweep, build=False)
         for run, state in plan(sweep, args.folder):
             print(f"{state:8} {run.run_id}  ({run.budget} agent-steps)")
         return 0

@@ -7,8 +7,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from sb3_robust_cl.commands.arguments import CliError, check_folder, config_from_args
 
 __all__ = ["RESUME_MAY_CHANGE", "run"]
@@ -73,6 +71,8 @@ def _same(key: str, given: Any, saved: Any) -> bool:
 def _resume_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
     """The saved run's arguments; a flag given now must agree with them (except
     :data:`RESUME_MAY_CHANGE`, e.g. ``-n`` to extend the budget)."""
+    from sb3_robust_cl.config.yaml_files import load_yaml_file
+
     run_dir = Path(args.resume)
     files = list(run_dir.glob("*/args.yml")) if run_dir.is_dir() else []
     if len(files) != 1:
@@ -80,9 +80,9 @@ def _resume_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> a
             f"--resume {str(run_dir)!r}: not a run folder (expected one <env>/args.yml inside)"
         )
     try:
-        saved = yaml.safe_load(files[0].read_text()) or {}
-    except yaml.YAMLError:
-        saved = None
+        saved = load_yaml_file(files[0], "run arguments") or {}
+    except ValueError as error:
+        raise CliError(f"--resume {str(run_dir)!r}: {error}") from None
     if not isinstance(saved, dict):
         raise CliError(f"--resume {str(run_dir)!r}: {str(files[0])!r} is not a run's arguments")
     defaults = vars(parser.parse_args([]))

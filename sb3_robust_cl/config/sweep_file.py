@@ -26,6 +26,10 @@ from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
 
 __all__ = ["METHODS", "RunSpec", "Sweep", "load_sweep", "parse_sweep"]
 
+#: bounds on what a sweep file can ask for (a file may be crafted; a real sweep is far smaller)
+MAX_SEEDS = 100
+MAX_RUNS = 20_000
+
 
 METHODS = ("baseline", "curriculum", "randomisation", "baseline_scratch")
 
@@ -273,9 +277,17 @@ def parse_sweep(
     seeds_value = data.get("seeds")
     if not isinstance(seeds_value, list) or not seeds_value:
         raise ValueError(f"`seeds` must be a non-empty list of integers, got {seeds_value!r}")
-    if any(isinstance(s, bool) or not isinstance(s, int) for s in seeds_value):
-        raise ValueError(f"`seeds` must be integers, got {seeds_value!r}")
-    seeds = list(dict.fromkeys(seeds_value))
+    if len(seeds_value) > MAX_SEEDS:
+        raise ValueError(
+            f"`seeds` lists {len(seeds_value)} seeds, more than {MAX_SEEDS}: split the sweep"
+        )
+    for seed in seeds_value:
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
+            raise ValueError(f"`seeds` must be integers in [0, 2**31), got {seed!r}")
+    if len(set(seeds_value)) != len(seeds_value):
+        twice = sorted({s for s in seeds_value if seeds_value.count(s) > 1})
+        raise ValueError(f"`seeds` lists {twice} more than once: give each seed once")
+    seeds = list(seeds_value)
     methods = data.get("methods")
     if not isinstance(methods, Mapping) or not methods:
         raise ValueError(
@@ -447,6 +459,8 @@ def parse_sweep(
                         )
     if not runs:
         raise ValueError("the grid is empty: no runs to make")
+    if len(runs) > MAX_RUNS:
+        raise ValueError(f"the grid has {len(runs)} runs, more than {MAX_RUNS}: split the sweep")
     # the long from-scratch baselines last: the side-by-side methods of each seed finish first
     runs.sort(key=lambda run: run.method == "baseline_scratch")
     name = str(data.get("name") or default_name)

@@ -13,7 +13,6 @@ are left alone), and the algorithm's own hyperparameters. Two blocks are ours: `
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import math
 import types
@@ -23,7 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_robust_cl.config.checks import (
     MAX_AGENTS,
@@ -38,7 +38,9 @@ from sb3_robust_cl.config.checks import (
     suggest,
     why,
 )
+from sb3_robust_cl.config.code import resolve_class
 from sb3_robust_cl.config.literal import literal
+from sb3_robust_cl.config.yaml_files import load_yaml_file
 from sb3_robust_cl.envs.build import BACKENDS, make_vec_env
 from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.envs.games.success import SUCCESS_RULES
@@ -61,7 +63,6 @@ __all__ = [
     "read_entry",
     "merge_overrides",
     "parse_hyperparam_value",
-    "resolve_dotted",
 ]
 
 ZOO_KEYS = (
@@ -157,24 +158,9 @@ def parse_hyperparam_value(text: str) -> Any:
         raise
 
 
-def resolve_dotted(name: str) -> Any:
-    """Import ``pkg.module.Name`` (or ``pkg.module:Name``)."""
-    module_name, sep, attr = name.replace(":", ".").rpartition(".")
-    if not sep or not module_name:
-        raise ValueError(f"{name!r} is not a dotted name like 'package.module.Name'")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ValueError(f"cannot import {module_name!r} for {name!r}: {error}") from None
-    if not hasattr(module, attr):
-        raise ValueError(
-            f"{module_name!r} has no {attr!r} ({suggest(attr, dir(module))}from {name!r})"
-        )
-    return getattr(module, attr)
-
-
-def _dotted_with_kwargs(value: Any, key: str) -> list[tuple[Any, dict[str, Any]]]:
-    """rl-zoo's format for ``vec_env_wrapper``/``callback``: a name, a ``{name: kwargs}``, or a list."""
+def _dotted_with_kwargs(value: Any, key: str, kind: type) -> list[tuple[Any, dict[str, Any]]]:
+    """rl-zoo's format for ``vec_env_wrapper``/``callback``: a name, a ``{name: kwargs}``, or a
+    list; each name must be a ``kind`` class that the file may name (:mod:`config.code`)."""
     if value is None:
         return []
     entries = value if isinstance(value, list) else [value]
@@ -186,6 +172,8 @@ def _dotted_with_kwargs(value: Any, key: str) -> list[tuple[Any, dict[str, Any]]
                     f"`{key}` entry {dict(entry)!r} must have one name: check the indentation"
                 )
             name, kwargs = next(iter(entry.items()))
+            if kwargs is not None and not isinstance(kwargs, Mapping):
+                raise ValueError(f"`{key}` {name!r}: its kwargs must be a mapping, got {kwargs!r}")
             kwargs = dict(kwargs or {})
         elif isinstance(entry, str):
             name, kwargs = entry, {}
@@ -193,7 +181,7 @@ def _dotted_with_kwargs(value: Any, key: str) -> list[tuple[Any, dict[str, Any]]
             raise ValueError(
                 f"`{key}` entries must be dotted names or {{name: kwargs}}, got {entry!r}"
             )
-        out.append((resolve_dotted(name), kwargs))
+        out.append((resolve_class(name, key, kind), kwargs))
     return out
 
 
@@ -246,12 +234,7 @@ def read_yaml_mapping(
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{what} {str(path)!r} not found{missing}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ValueError(f"{what} {str(path)!r} is not valid YAML{where}") from None
+    data = load_yaml_file(path, what)
     if not isinstance(data, dict):
         raise ValueError(f"{what} {str(path)!r} must be {shape}, got {type(data).__name__}")
     return data
@@ -680,8 +663,10 @@ def build_config(
         env_kwargs=merged_env_kwargs,
         normalize=bool(normalize),
         normalize_kwargs=normalize_kwargs,
-        vec_env_wrappers=_dotted_with_kwargs(params.get("vec_env_wrapper"), "vec_env_wrapper"),
-        callbacks=_dotted_with_kwargs(params.get("callback"), "callback"),
+        vec_env_wrappers=_dotted_with_kwargs(
+            params.get("vec_env_wrapper"), "vec_env_wrapper", VecEnvWrapper
+        ),
+        callbacks=_dotted_with_kwargs(params.get("callback"), "callback", BaseCallback),
         noise=levels,
         truncate=truncate,
         noise_agents=agents,

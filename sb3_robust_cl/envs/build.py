@@ -27,6 +27,7 @@ import supersuit as ss
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
+from sb3_robust_cl.config.checks import MAX_AGENTS, MAX_COPIES, MAX_CYCLES, MAX_SUB_ENVS, why
 from sb3_robust_cl.envs.central_state import VecCentralState
 from sb3_robust_cl.envs.games.batched_vec_env import BatchedMPEVecEnv
 from sb3_robust_cl.envs.games.indicator import (
@@ -234,10 +235,26 @@ def make_vec_env(
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: use one of {', '.join(BACKENDS)}")
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"`n_envs` must be an integer >= 1, got {n_envs!r}")
-    if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
-        raise ValueError(f"`max_cycles` must be an integer >= 1, got {max_cycles!r}")
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= MAX_COPIES:
+        raise ValueError(
+            f"`n_envs` must be an integer in [1, {MAX_COPIES}], got {n_envs!r}{why('copies')}"
+        )
+    if (
+        isinstance(max_cycles, bool)
+        or not isinstance(max_cycles, int)
+        or not 1 <= max_cycles <= MAX_CYCLES
+    ):
+        raise ValueError(
+            f"`max_cycles` must be an integer in [1, {MAX_CYCLES}], got {max_cycles!r}"
+        )
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ValueError(f"`seed` must be None or an integer >= 0, got {seed!r}")
+    if "N" in game_kwargs and not callable(game):
+        n_agents, most = game_kwargs["N"], MAX_AGENTS.get(get_game(game).id)
+        if isinstance(n_agents, bool) or not isinstance(n_agents, int) or n_agents < 1:
+            raise ValueError(f"`N` must be an integer >= 1, got {n_agents!r}")
+        if most is not None and n_agents > most:
+            raise ValueError(f"`N` must be at most {most} for {get_game(game).id}, got {n_agents}")
     check_success_rule(success_rule, hold_steps)
     levels = parse_noise(noise)
     for kind in noise_kinds:
@@ -291,6 +308,11 @@ def make_vec_env(
                 renderer=WorldRenderer(spec.raw_env_fn(), game_kwargs),
                 constant_columns=_constant_columns(spec, game_kwargs),
             )
+    if venv.num_envs > MAX_SUB_ENVS:
+        raise ValueError(
+            f"{n_envs} copies x {venv.n_agents} agents = {venv.num_envs} sub-envs, more than "
+            f"{MAX_SUB_ENVS}{why('sub-envs')}"
+        )
     agent_names = list(venv.agent_names[: venv.n_agents])
     if not venv.accepts_one_hot_actions and not isinstance(venv.action_space, spaces.Box):
         # a user's game with discrete actions of its own: there is nothing to perturb

@@ -156,12 +156,15 @@ class Report(ReportPlots):
         return path
 
     def _sweep_name(self) -> str:
-        import yaml
+        from sb3_robust_cl.config.yaml_files import load_yaml_file
 
         names = []
         for root in self.roots:
             sweep = root / "sweep.yml"
-            data = yaml.safe_load(sweep.read_text()) if sweep.is_file() else None
+            try:
+                data = load_yaml_file(sweep, "sweep copy") if sweep.is_file() else None
+            except ValueError:
+                data = None
             if isinstance(data, dict) and data.get("name"):
                 names.append(str(data["name"]))
             else:

@@ -21,9 +21,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from sb3_cl_callbacks.persist import legacy_vecnormalize_path, vecnormalize_path
+from sb3_robust_cl.config.yaml_files import load_yaml_file
 
 __all__ = [
     "ARGS_FILE",
@@ -77,10 +76,9 @@ def find_run(model: str | Path) -> tuple[Path, Path, dict[str, Any]]:
         raise ValueError(f"model {str(path)!r} not found: pass a saved .zip or a run folder")
     if not zip_path.is_file():
         raise ValueError(f"no model {zip_path.name} in {str(run_dir)!r}")
-    try:
-        saved = yaml.safe_load(configs[0].read_text()) or {}
-    except yaml.YAMLError:
-        raise ValueError(f"{str(configs[0])!r} is not valid YAML") from None
+    if not configs[0].is_file():
+        raise ValueError(f"{str(configs[0])!r} is not a file: not a run's config")
+    saved = load_yaml_file(configs[0], "run config") or {}
     if not isinstance(saved, dict) or "algo" not in saved or "env" not in saved:
         raise ValueError(f"{str(configs[0])!r} is not a run's config (no algo and env in it)")
     return zip_path, run_dir, saved

@@ -32,6 +32,7 @@ from sb3_cl_callbacks.persist import (
     load_vecnormalize,
     read_zip_data,
 )
+from sb3_robust_cl.config.checks import MAX_BUFFER, MAX_SUB_ENVS
 from sb3_robust_cl.config.zoo import RunConfig
 from sb3_robust_cl.policies import CentralCriticPolicy, central_critic_kwargs
 
@@ -117,6 +118,34 @@ def _check_space(path: Path, key: str, saved: dict[str, Any], space: Any) -> Non
             )
 
 
+#: plain fields of a zip that size what loading allocates; they must be the config's own
+_SIZES = ("n_steps", "batch_size", "buffer_size")
+
+
+def _check_sizes(path: Path, data: dict[str, Any], own: dict[str, Any]) -> None:
+    """The zip's JSON sizes the buffers SB3 allocates on load (``n_steps x n_envs``): a file
+    edited to ``n_steps: 1e11`` would ask for terabytes, so each size must be the run config's
+    and the buffer within :data:`MAX_BUFFER`."""
+    for key in _SIZES:
+        if key in data and key in own and data[key] != own[key]:
+            raise ValueError(
+                f"{path.name}: {key} {data[key]!r} differs from the run's config "
+                f"({own[key]!r}): the file was edited, or is another run's"
+            )
+    n_envs, n_steps = data.get("n_envs", 1), data.get("n_steps", 1)
+    if not all(
+        isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in (n_envs, n_steps)
+    ):
+        raise ValueError(
+            f"{path.name}: n_envs {n_envs!r} and n_steps {n_steps!r} must be integers >= 1"
+        )
+    if n_envs * n_steps > MAX_BUFFER or n_envs > MAX_SUB_ENVS:
+        raise ValueError(
+            f"{path.name}: n_envs {n_envs} x n_steps {n_steps} is more than {MAX_BUFFER} "
+            "samples: refused (the file asks for a buffer no run of this project has)"
+        )
+
+
 def _rebuilt_objects(
     config: RunConfig, env: VecEnv, path: Path, data: dict[str, Any]
 ) -> dict[str, Any]:
@@ -136,6 +165,7 @@ def _rebuilt_objects(
     for key in _SPACES:
         if key in fields:
             _check_space(path, key, data[key], own[key])
+    _check_sizes(path, data, own)
     return {k: copy.copy(own[k]) if isinstance(own[k], dict) else own[k] for k in fields}
 
 

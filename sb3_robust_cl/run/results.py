@@ -32,7 +32,14 @@ from typing import Any
 
 from sb3_cl_callbacks.persist import atomic_write_text as _atomic_write_text
 
-__all__ = ["COLUMNS", "JSON_COLUMNS", "ResultsStore", "atomic_write_text", "load_results"]
+__all__ = [
+    "COLUMNS",
+    "JSON_COLUMNS",
+    "ResultsStore",
+    "atomic_write_text",
+    "check_row_paths",
+    "load_results",
+]
 
 #: Columns of ``results.csv``, in order.
 COLUMNS = (
@@ -65,6 +72,37 @@ COLUMNS = (
 JSON_COLUMNS = ("levels", "mastered", "confirmed_at", "evaluations", "spec")
 CSV_NAME = "results.csv"
 ROWS_DIR = "rows"
+#: row fields that name a path inside the sweep folder (rows are files: they may be crafted)
+PATH_FIELDS = ("run_dir", "tensorboard_dir", "model")
+
+
+def check_row_paths(row: Any, root: Path, source: Path) -> dict[str, Any]:
+    """``row`` when each of its :data:`PATH_FIELDS` is empty or a relative path that stays
+    inside ``root`` (no ``..``, no absolute path, no link out of it).
+
+    :raises ValueError: one line naming the row file, the field and the value.
+    """
+    if not isinstance(row, dict):
+        raise ValueError(
+            f"{str(source)!r} is not a results row (a JSON object), got {type(row).__name__}"
+        )
+    inside = root.resolve()
+    for key in PATH_FIELDS:
+        value = row.get(key)
+        if value in (None, ""):
+            continue
+        path = Path(value) if isinstance(value, str) else None
+        if (
+            path is None
+            or path.is_absolute()
+            or ".." in path.parts
+            or not (inside / path).resolve().is_relative_to(inside)
+        ):
+            raise ValueError(
+                f"{str(source)!r}: `{key}` {value!r} is not a path inside the sweep folder "
+                f"{str(root)!r}: a row may only name the sweep's own files"
+            )
+    return row
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -101,9 +139,10 @@ class ResultsStore:
         """The stored row of ``run_id``, ``None`` if there is none (or it is unreadable)."""
         path = self.row_path(run_id)
         try:
-            return json.loads(path.read_text(encoding="utf-8"))
+            row = json.loads(path.read_text(encoding="utf-8"))
         except (FileNotFoundError, json.JSONDecodeError):
             return None
+        return check_row_paths(row, self.root, path)
 
     def rows(self) -> list[dict[str, Any]]:
         """Every stored row, sorted by run id."""
@@ -112,9 +151,10 @@ class ResultsStore:
         out = []
         for path in sorted(self.rows_dir.glob("*.json")):
             try:
-                out.append(json.loads(path.read_text(encoding="utf-8")))
+                row = json.loads(path.read_text(encoding="utf-8"))
             except json.JSONDecodeError:  # not ours: ours are written atomically
                 continue
+            out.append(check_row_paths(row, self.root, path))
         return out
 
     def finished(self) -> set[str]:
@@ -174,6 +214,8 @@ def load_results(root: str | Path) -> Any:
         for column in JSON_COLUMNS:
             if column in frame:
                 frame[column] = [json.loads(v) if v else None for v in frame[column]]
+        for record in frame.to_dict("records"):
+            check_row_paths(record, store.root, store.csv_path)
     else:
         raise ValueError(
             f"no results in {str(root)!r}: expected rows/*.json or results.csv "

@@ -26,12 +26,13 @@ saved model (``<env>.zip`` or ``curriculum/latest_model.zip``, by their ``num_ti
 
 from __future__ import annotations
 
+import os
 import shlex
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import yaml
@@ -228,6 +229,44 @@ def check_run(
         eval_env.close()
 
 
+RUN_LOCK = ".train.lock"
+
+
+def lock_run_dir(run_dir: Path) -> IO[str]:
+    """Hold ``run_dir``'s lock while this process trains in it (released when the returned
+    file closes, or the process dies, even by SIGKILL): a second ``train --resume`` of the same
+    folder is refused, as a second sweep driver is.
+
+    :raises ValueError: another process holds it.
+    """
+    import fcntl
+
+    handle = open(run_dir / RUN_LOCK, "a+")  # noqa: SIM115 - held for the run, closed after
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise ValueError(
+            f"another process is training in {str(run_dir)!r}: wait for it to end (two "
+            "trainings of one run folder would write the same files)"
+        ) from None
+    return handle
+
+
+def check_no_links(run_dir: Path) -> None:
+    """Refuse a run folder that holds a symbolic link: a resume writes only inside its folder,
+    and a link (a crafted or copied folder) would send those writes elsewhere."""
+    for folder, dirs, files in os.walk(run_dir, followlinks=False):
+        for name in (*dirs, *files):
+            path = Path(folder) / name
+            if path.is_symlink():
+                raise ValueError(
+                    f"run folder {str(run_dir)!r} holds a symbolic link {str(path)!r} -> "
+                    f"{os.readlink(path)!r}: a resume writes only inside its own folder; "
+                    "replace the link by the file it points to"
+                )
+
+
 def _claim_run_dir(run_dir: Path) -> None:
     try:
         run_dir.mkdir(parents=True, exist_ok=False)
@@ -288,8 +327,11 @@ def train(
     # build everything first: a bad entry fails here, before a run folder exists
     env = build_env(config, seed=seed)
     eval_env = build_env(config, seed=seed + 10_000, evaluation=True)
+    run_lock = None
     if resume:
         run_dir = Path(resume)
+        check_no_links(run_dir)
+        run_lock = lock_run_dir(run_dir)
         model = _load_for_resume(run_dir, config, env, trust_pickle)
         model.tensorboard_log = str(tb_dir) if tb_dir else None
         env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
@@ -348,6 +390,7 @@ def train(
         warn_on_drift(run_dir, config.env, "the resumed run")
     else:
         _claim_run_dir(run_dir)
+        run_lock = lock_run_dir(run_dir)
         _dump_yaml(
             run_dir / config.env / CONFIG_FILE,
             {"algo": config.algo, "env": config.env, **config.raw},
@@ -370,6 +413,7 @@ def train(
         interrupted = True
     finally:
         _save_final(model, model_path, stats_path, curriculum_callback)
+        run_lock.close()
     result = TrainResult(
         run_dir,
         model_path,

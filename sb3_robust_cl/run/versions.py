@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import yaml
+from sb3_robust_cl.config.yaml_files import load_yaml_file
 
 __all__ = [
     "VERSIONS_FILE",
@@ -97,8 +97,8 @@ def read_versions(path: Path) -> dict[str, str] | None:
     """A versions file's contents, or None when it is missing or not a mapping of names to
     version strings (a run folder from before versions were recorded, or a damaged file)."""
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = load_yaml_file(path, "versions file")
+    except ValueError:
         return None
     if not isinstance(data, dict) or not all(
         isinstance(k, str) and isinstance(v, str) for k, v in data.items()

@@ -1,0 +1,140 @@
+"""Nothing outside the folder given is written or read: a link inside a run folder, rows that
+name paths elsewhere, and two trainings of one run folder at once are refused."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from sb3_robust_cl.cli import main
+from sb3_robust_cl.run.results import ResultsStore, load_results
+
+TINY = """
+simple_spread_v3:
+  n_envs: 2
+  n_timesteps: 64
+  policy_kwargs: "dict(net_arch=[8])"
+  n_steps: 16
+  batch_size: 32
+  n_epochs: 1
+  env_kwargs: {max_cycles: 10}
+"""
+
+
+@pytest.fixture
+def run_folder(tmp_path):
+    conf = tmp_path / "conf.yml"
+    conf.write_text(TINY)
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--eval-freq", "0"]
+    assert main(args) == 0
+    return logs / "ppo" / "simple_spread_v3_1"
+
+
+def test_a_link_inside_a_run_folder_stops_a_resume_before_it_writes(run_folder, tmp_path, capsys):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    inner = run_folder / "simple_spread_v3"
+    inner.rename(outside / "simple_spread_v3")
+    os.symlink(outside / "simple_spread_v3", inner)
+    before = {p.name: p.stat().st_mtime_ns for p in (outside / "simple_spread_v3").iterdir()}
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run_folder), "-n", "128"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "symbolic link" in err[0], err
+    after = {p.name: p.stat().st_mtime_ns for p in (outside / "simple_spread_v3").iterdir()}
+    assert before == after  # nothing written through the link
+
+
+def test_a_second_training_of_one_run_folder_is_refused(run_folder, tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    first = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sb3_robust_cl.cli",
+            "train",
+            "--resume",
+            str(run_folder),
+            "-n",
+            "200000",
+            "--eval-freq",
+            "0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        lock = run_folder / ".train.lock"
+        while time.monotonic() < deadline and first.poll() is None:
+            probe = subprocess.run(["flock", "-n", str(lock), "true"], capture_output=True)
+            if lock.exists() and probe.returncode != 0:
+                break  # the first one holds the lock: it is training
+            time.sleep(0.2)
+        assert first.poll() is None, first.stderr.read()
+        second = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sb3_robust_cl.cli",
+                "train",
+                "--resume",
+                str(run_folder),
+                "-n",
+                "200000",
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=300,
+        )
+        assert second.returncode == 2, second.stderr
+        assert "another process is training in" in second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1
+    finally:
+        first.terminate()
+        first.wait(timeout=120)
+    # once the first has ended, a resume proceeds again
+    assert main(["train", "--resume", str(run_folder), "-n", "64"]) == 0
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("run_dir", "/proc/self/cwd"),
+        ("run_dir", "../elsewhere/runs/x"),
+        ("tensorboard_dir", "/etc"),
+        ("model", "runs/../../secret.zip"),
+        ("run_dir", ["a", "list"]),
+    ],
+)
+def test_rows_that_name_paths_outside_the_sweep_folder_are_refused(tmp_path, field, value):
+    store = ResultsStore(tmp_path / "sweep")
+    row = {"run_id": "r", "game": "simple_spread_v3", "status": "ok", field: value}
+    store.write_row(row)
+    with pytest.raises(ValueError, match=f"`{field}`.*not a path inside the sweep folder"):
+        load_results(tmp_path / "sweep")
+    with pytest.raises(ValueError, match=f"r.json.*`{field}`"):
+        store.read_row("r")
+
+
+def test_a_link_out_of_the_sweep_folder_is_refused_and_csv_rows_too(tmp_path):
+    root = tmp_path / "sweep"
+    store = ResultsStore(root)
+    (root / "runs").mkdir(parents=True)
+    os.symlink(tmp_path, root / "runs" / "escape")
+    store.write_row({"run_id": "r", "status": "ok", "run_dir": "runs/escape"})
+    with pytest.raises(ValueError, match="not a path inside"):
+        load_results(root)
+    store.row_path("r").unlink()
+    (root / "results.csv").write_text("run_id,status,run_dir\nr,ok,/tmp\n")
+    with pytest.raises(ValueError, match=r"results.csv.*`run_dir` '/tmp'"):
+        load_results(root)
+    (root / "results.csv").write_text("run_id,status,run_dir\nr,ok,runs/r\n")
+    assert list(load_results(root)["run_dir"]) == ["runs/r"]
