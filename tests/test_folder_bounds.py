@@ -1,7 +1,6 @@
 """Nothing outside the folder given is written or read: a link inside a run folder, rows that
 name paths elsewhere, and two trainings of one run folder at once are refused."""
 
-import json
 import os
 import subprocess
 import sys
