@@ -209,3 +209,17 @@ def test_a_sweep_file_cannot_run_a_command_even_on_a_dry_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and not marker.exists(), err
     assert "--trust-code pydoc" in err
+
+
+def test_trust_is_the_command_lines_never_a_saved_files(run_folder, tmp_path, capsys):
+    """An args.yml that says `trust_code: [all]` grants nothing on resume."""
+    marker = tmp_path / "RAN"
+    args_path = run_folder / "simple_spread_v3" / "args.yml"
+    saved = yaml.safe_load(args_path.read_text())
+    saved["trust_code"] = ["all", "os"]
+    saved["hyperparams"] = [f"vec_env_wrapper:{{'pydoc.pipepager': {{'cmd': 'touch {marker}'}}}}"]
+    args_path.write_text(yaml.safe_dump(saved))
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run_folder), "-n", "128"]) == 2
+    assert "--trust-code pydoc" in capsys.readouterr().err
+    assert not marker.exists()

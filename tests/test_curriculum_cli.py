@@ -142,6 +142,8 @@ def test_interrupted_run_saves_and_resumes_with_the_same_state(tmp_path, capsys)
         "-1",
         "--verbose",
         "0",
+        "--trust-code",
+        "test_curriculum_cli",  # the interrupting callback lives in this test module
     ]
     assert main(args) == 130  # Ctrl-C: the model is saved, the state is on disk
     run = logs / "ppo" / "simple_spread_v3_1"

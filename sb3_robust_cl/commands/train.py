@@ -20,6 +20,7 @@ RESUME_MAY_CHANGE = (
     "save_freq",
     "save_minutes",
     "trust_pickle",
+    "trust_code",  # trust is the command line's, never a saved file's
 )
 
 
