@@ -157,6 +157,45 @@ def find_level_holders(env: Any, kind: str) -> list[Any]:
     ]
 
 
+#: the fields of ``curriculum_state.json`` beside the schedule, and the types they must have
+_STATE_FIELDS: dict[str, tuple[type, ...]] = {
+    "num_timesteps": (int,),
+    "n_evaluations": (int,),
+    "n_held": (int,),
+    "skip_ahead_jumps": (int,),
+    "last_model_path": (str, type(None)),
+    "latest_model_path": (str, type(None)),
+    "schedule": (dict,),
+}
+
+
+def read_state_file(path: Path) -> dict[str, Any]:
+    """A ``curriculum_state.json``, checked: a JSON object with each field of
+    :data:`_STATE_FIELDS` of its type (counts >= 0); the schedule is checked by its class.
+
+    :raises ValueError: one line naming the file, the field and the value.
+    """
+    try:
+        state = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise ValueError(
+            f"{path}: not a readable curriculum state ({type(error).__name__})"
+        ) from None
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: a curriculum state is a JSON object, got {type(state).__name__}")
+    for field, types in _STATE_FIELDS.items():
+        if field not in state:
+            if field in ("n_held", "skip_ahead_jumps"):
+                continue
+            raise ValueError(f"{path}: no `{field}` in the curriculum state")
+        value = state[field]
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise ValueError(f"{path}: `{field}` {value!r} has the wrong type")
+        if isinstance(value, int) and value < 0:
+            raise ValueError(f"{path}: `{field}` {value!r} must be >= 0")
+    return state
+
+
 def walk_vec_env(env: Any) -> Iterator[Any]:
     """Every layer of a VecEnv wrapper chain, outermost first: ``env``, then down through
     ``.venv`` while the layer is a ``VecEnvWrapper`` (as SB3's ``unwrap_vec_wrapper``), the
@@ -923,8 +962,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         assert path is not None  # checked in __init__
         if not path.exists():
             return
-        with open(path, encoding="utf-8") as file:
-            state = json.load(file)
+        state = read_state_file(path)
         if state.get("version") != _STATE_VERSION:
             raise ValueError(
                 f"{path}: state version {state.get('version')!r} is not {_STATE_VERSION}"
@@ -938,7 +976,10 @@ class LookaheadCurriculumCallback(BaseCallback):
                 f"callback runs {self.schedule.algorithm!r} ({_class_path(self.schedule)}); "
                 "resume with the same algorithm, or use a new save_path"
             )
-        saved = type(self.schedule).from_dict(state["schedule"])
+        try:
+            saved = type(self.schedule).from_dict(state["schedule"])
+        except ValueError as error:
+            raise ValueError(f"{path}: {error}") from None
         if saved.to_dict()["config"] != self.schedule.to_dict()["config"]:
             raise ValueError(
                 f"{path} was written for a different curriculum: saved "
@@ -958,6 +999,6 @@ class LookaheadCurriculumCallback(BaseCallback):
 
         :param save_path: the callback's ``save_path``.
         :return: the state dict; see :meth:`state_dict`.
+        :raises ValueError: one line naming the file and what is wrong with it.
         """
-        with open(Path(save_path) / STATE_FILE, encoding="utf-8") as file:
-            return json.load(file)
+        return read_state_file(Path(save_path) / STATE_FILE)

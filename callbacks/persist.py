@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import re
 import zipfile
@@ -236,10 +237,15 @@ def _rms_from(data: Any, prefix: str) -> Any:
 
     if f"{prefix}_keys" in data:
         return {str(k): _rms_from(data, f"{prefix}/{k}") for k in data[f"{prefix}_keys"]}
-    mean = data[f"{prefix}_mean"]
+    mean, var = data[f"{prefix}_mean"], data[f"{prefix}_var"]
+    count = float(data[f"{prefix}_count"])
+    if mean.shape != var.shape or not (np.isfinite(mean).all() and np.isfinite(var).all()):
+        raise ValueError(f"`{prefix}` mean and var must be finite arrays of one shape")
+    if (var < 0).any() or not (math.isfinite(count) and count > 0):
+        raise ValueError(f"`{prefix}` needs variances >= 0 and a count > 0")
     rms = RunningMeanStd(shape=mean.shape)
-    rms.mean, rms.var = mean.copy(), data[f"{prefix}_var"].copy()
-    rms.count = float(data[f"{prefix}_count"])
+    rms.mean, rms.var = mean.copy(), var.copy()
+    rms.count = count
     return rms
 
 
@@ -259,9 +265,10 @@ def read_vecnormalize(path: str | os.PathLike[str]) -> tuple[Any, Any, int | Non
                 _rms_from(data, "ret_rms"),
                 (None if steps < 0 else steps),
             )
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as error:
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as error:
+        text = str(error) or type(error).__name__
         raise ValueError(
-            f"cannot read VecNormalize statistics {str(path)!r}: {error} (plain arrays only)"
+            f"cannot read VecNormalize statistics {str(path)!r}: {text} (plain arrays only)"
         ) from None
 
 

@@ -124,6 +124,20 @@ class KindSchedule:
         return dataclasses.asdict(self)
 
 
+def _index(value: Any, what: str, high: int) -> int:
+    """A saved count or index: an integer in ``[0, high]`` (a saved state may be edited)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= high:
+        raise ValueError(f"state[{what!r}] must be an integer in [0, {high}], got {value!r}")
+    return value
+
+
+def _most_steps(kind: Any) -> int:
+    """The most steps a kind can be raised: to its limit, or a million without one."""
+    if getattr(kind, "limit", None) is None:
+        return 10**6
+    return int(math.floor((kind.limit - kind.start) / kind.step + 1e-9)) + 1
+
+
 def _check_patience(value: Any, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(
@@ -584,24 +598,55 @@ class CurriculumSchedule:
                 confirm_z=config.get("confirm_z"),
             )
             n = len(schedule.kinds)
+            if not isinstance(state, Mapping):
+                raise TypeError(f"state is {type(state).__name__}, not a mapping")
+            for key in ("k", "mastered_k", "saturated", "probe_queue", "history"):
+                if not isinstance(state[key], list):
+                    raise TypeError(f"state[{key!r}] is {state[key]!r}, not a list")
             for key in ("k", "mastered_k", "saturated"):
                 if len(state[key]) != n:
                     raise ValueError(f"state[{key!r}] has {len(state[key])} entries, not {n}")
-            schedule._k = [int(k) for k in state["k"]]
-            schedule._mastered_k = [None if k is None else int(k) for k in state["mastered_k"]]
-            schedule._saturated = [bool(s) for s in state["saturated"]]
+            most = [_most_steps(kind) for kind in schedule.kinds]
+            schedule._k = [_index(k, f"k[{i}]", most[i]) for i, k in enumerate(state["k"])]
+            schedule._mastered_k = [
+                None if k is None else _index(k, f"mastered_k[{i}]", most[i])
+                for i, k in enumerate(state["mastered_k"])
+            ]
+            if not all(isinstance(v, bool) for v in state["saturated"]):
+                raise TypeError(
+                    f"state['saturated'] must hold true/false, got {state['saturated']!r}"
+                )
+            schedule._saturated = list(state["saturated"])
+            for key in ("raising", "last_raised"):
+                if state[key] is not None:
+                    _index(state[key], key, n - 1)
             schedule._raising = state["raising"]
             schedule._last_raised = state["last_raised"]
-            schedule._evals_at_level = int(state["evals_at_level"])
-            schedule._stage = int(state["stage"])
-            schedule._done = bool(state["done"])
-            schedule._probe_queue = [int(i) for i in state["probe_queue"]]
-            schedule._skip_ahead_jumps = int(state["skip_ahead_jumps"])
+            schedule._evals_at_level = _index(state["evals_at_level"], "evals_at_level", 10**9)
+            schedule._stage = _index(state["stage"], "stage", 10**9)
+            if not isinstance(state["done"], bool):
+                raise TypeError(f"state['done'] must be true or false, got {state['done']!r}")
+            schedule._done = state["done"]
+            schedule._probe_queue = [_index(i, "probe_queue", n - 1) for i in state["probe_queue"]]
+            schedule._skip_ahead_jumps = _index(
+                state["skip_ahead_jumps"], "skip_ahead_jumps", 10**9
+            )
             pending = state.get("confirming")
+            if pending is not None and (
+                not isinstance(pending, list)
+                or len(pending) != 2
+                or pending[0] not in ("train", "probe")
+                or (pending[1] is not None and _index(pending[1], "confirming", n - 1) is None)
+            ):
+                raise ValueError(f"state['confirming'] is not a pending confirmation: {pending!r}")
             schedule._confirming = None if pending is None else (str(pending[0]), pending[1])
+            if not all(isinstance(entry, Mapping) for entry in state["history"]):
+                raise TypeError("state['history'] must be a list of evaluations")
             schedule.history = copy.deepcopy(list(state["history"]))
-        except (KeyError, TypeError) as error:
-            raise ValueError(f"not a saved {cls.__name__} (see to_dict()): {error!r}") from error
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(
+                f"not a saved {cls.__name__} (see to_dict()): {type(error).__name__}: {error}"
+            ) from None
         return schedule
 
     def __repr__(self) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import io
+import zipfile
 from collections import deque
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,29 @@ from sb3_robust_cl.noise.wrappers import find_noise_wrappers
 from sb3_robust_cl.run.episodes import evaluate_games, good_agent_rows
 
 __all__ = ["GameEvalCallback", "NoiseLoggerCallback", "RunInfoCallback"]
+
+
+def read_evaluations(path: Path) -> dict[str, np.ndarray]:
+    """A run's ``evaluations.npz`` (plain arrays), checked: a ``timesteps`` vector and arrays
+    with one row per evaluation.
+
+    :raises ValueError: one line naming the file, for an unreadable or malformed history.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as error:
+        raise ValueError(
+            f"{str(path)!r} is not a readable evaluation history ({type(error).__name__}): "
+            "move it away to resume"
+        ) from None
+    steps = arrays.get("timesteps")
+    if steps is None or steps.ndim != 1 or not np.issubdtype(steps.dtype, np.number):
+        raise ValueError(f"{str(path)!r}: no `timesteps` vector in the evaluation history")
+    for key, value in arrays.items():
+        if value.ndim == 0 or len(value) != len(steps):
+            raise ValueError(f"{str(path)!r}: `{key}` has {value.shape[:1]} rows, not {len(steps)}")
+    return arrays
 
 
 class NoiseLoggerCallback(BaseCallback):
@@ -110,8 +134,7 @@ class GameEvalCallback(BaseCallback):
         saved = self.model.num_timesteps
         npz = self.log_path / "evaluations.npz"
         if npz.exists():
-            with np.load(npz, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
+            arrays = read_evaluations(npz)
             keep = arrays["timesteps"] <= saved
             if not keep.all():
                 self._write_npz({k: v[keep] for k, v in arrays.items()})
@@ -121,7 +144,13 @@ class GameEvalCallback(BaseCallback):
         with path.open(newline="") as handle:
             reader = csv.DictReader(handle)
             fields, rows = reader.fieldnames or [], list(reader)
-        kept = [row for row in rows if int(float(row["timesteps"])) <= saved]
+        try:
+            kept = [row for row in rows if int(float(row["timesteps"])) <= saved]
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(
+                f"{str(path)!r} is not an evaluation history (a row without a number in "
+                "`timesteps`): move it away to resume"
+            ) from None
         if len(kept) != len(rows):
             self._write_csv(fields, kept)
         self.best_success = max((float(r["success_mean"]) for r in kept), default=-np.inf)
@@ -173,10 +202,7 @@ class GameEvalCallback(BaseCallback):
     def _write(self, stats: Any, record: dict[str, Any]) -> None:
         self.log_path.mkdir(parents=True, exist_ok=True)
         npz = self.log_path / "evaluations.npz"
-        previous = {}
-        if npz.exists():
-            with np.load(npz, allow_pickle=False) as data:
-                previous = {k: data[k] for k in data.files}
+        previous = read_evaluations(npz) if npz.exists() else {}
 
         def stack(key: str, row: np.ndarray) -> np.ndarray:
             if key in previous and previous[key].shape[1:] == row.shape:

@@ -19,6 +19,7 @@ is refused with one line naming ``--trust-pickle``; with it, the file is loaded 
 from __future__ import annotations
 
 import copy
+import json
 import warnings
 from pathlib import Path
 from typing import Any
@@ -131,6 +132,17 @@ def _check_sizes(path: Path, data: dict[str, Any], own: dict[str, Any]) -> None:
             raise ValueError(
                 f"{path.name}: {key} {data[key]!r} differs from the run's config "
                 f"({own[key]!r}): the file was edited, or is another run's"
+            )
+    saved_kwargs, own_kwargs = data.get("policy_kwargs"), own.get("policy_kwargs")
+    if isinstance(saved_kwargs, dict) and ":serialized:" not in saved_kwargs:
+        try:
+            same = json.loads(json.dumps(own_kwargs)) == saved_kwargs
+        except TypeError:  # the config's holds classes: the zip's would be serialized
+            same = False
+        if not same:
+            raise ValueError(
+                f"{path.name} was trained with policy_kwargs {saved_kwargs}, but the run's "
+                f"config builds {own_kwargs}: the config was edited, or the zip is another run's"
             )
     n_envs, n_steps = data.get("n_envs", 1), data.get("n_steps", 1)
     if not all(

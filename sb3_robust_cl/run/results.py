@@ -37,6 +37,7 @@ __all__ = [
     "JSON_COLUMNS",
     "ResultsStore",
     "atomic_write_text",
+    "check_row",
     "check_row_paths",
     "load_results",
 ]
@@ -74,6 +75,81 @@ CSV_NAME = "results.csv"
 ROWS_DIR = "rows"
 #: row fields that name a path inside the sweep folder (rows are files: they may be crafted)
 PATH_FIELDS = ("run_dir", "tensorboard_dir", "model")
+
+
+_NUMBER = (int, float)
+#: each field of a row: the types it may have, and whether every row (or every ``ok`` row) has it
+ROW_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
+    "run_id": ((str,), "always"),
+    "game": ((str,), "always"),
+    "method": ((str,), "always"),
+    "status": ((str,), "always"),
+    "kinds": ((str,), "optional"),
+    "error": ((str,), "optional"),
+    "run_dir": ((str,), "optional"),
+    "tensorboard_dir": ((str,), "optional"),
+    "model": ((str,), "optional"),
+    "init_run": ((str, type(None)), "optional"),
+    "levels": ((dict, type(None)), "optional"),
+    "mastered": ((dict, type(None)), "optional"),
+    "confirmed_at": ((dict, type(None)), "optional"),
+    "spec": ((dict, type(None)), "optional"),
+    "versions": ((dict, type(None)), "optional"),
+    "evaluations": ((list,), "ok"),
+    "seed": ((int,), "optional"),
+    "budget": ((int,), "optional"),
+    "timesteps": ((int,), "optional"),
+    "threshold": (_NUMBER, "ok"),
+    "wall_seconds": (_NUMBER + (type(None),), "optional"),
+    "success_mean": (_NUMBER + (type(None),), "optional"),
+    "success_std": (_NUMBER + (type(None),), "optional"),
+    "return_mean": (_NUMBER + (type(None),), "optional"),
+    "skip_ahead": ((bool, type(None)), "optional"),
+    "converged": ((bool, type(None)), "optional"),
+}
+_FRACTIONS = ("success_mean", "threshold")
+
+
+def _bad(source: Path, field: str, value: Any, what: str) -> ValueError:
+    shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+    return ValueError(f"{str(source)!r}: `{field}` {shown} {what}")
+
+
+def check_row(row: Any, root: Path, source: Path) -> dict[str, Any]:
+    """``row`` (read from ``source``) when it has the fields and types of a results row and
+    names no path outside ``root`` (:func:`check_row_paths`).
+
+    :raises ValueError: one line naming the file, the field and the value.
+    """
+    if not isinstance(row, dict):
+        raise ValueError(
+            f"{str(source)!r} is not a results row (a JSON object), got {type(row).__name__}"
+        )
+    for field, (types, need) in ROW_FIELDS.items():
+        if field not in row:
+            if need == "always" or (need == "ok" and row.get("status") == "ok"):
+                raise ValueError(f"{str(source)!r}: no `{field}` in the row")
+            continue
+        value = row[field]
+        if isinstance(value, bool) and bool not in types or not isinstance(value, types):
+            names = "/".join("null" if t is type(None) else t.__name__ for t in types)
+            raise _bad(source, field, value, f"must be {names}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise _bad(source, field, value, "must be finite")
+        if field in _FRACTIONS and value is not None and not 0 <= value <= 1:
+            raise _bad(source, field, value, "must be in [0, 1]")
+    if row["status"] not in ("ok", "failed"):
+        raise _bad(source, "status", row["status"], "must be 'ok' or 'failed'")
+    for k, evaluation in enumerate(row.get("evaluations") or []):
+        success = evaluation.get("success_mean") if isinstance(evaluation, dict) else None
+        if (
+            not isinstance(evaluation, dict)
+            or isinstance(success, bool)
+            or not isinstance(success, _NUMBER)
+            or not 0 <= success <= 1
+        ):
+            raise _bad(source, f"evaluations[{k}]", evaluation, "is not an evaluation")
+    return check_row_paths(row, root, source)
 
 
 def check_row_paths(row: Any, root: Path, source: Path) -> dict[str, Any]:
@@ -142,7 +218,7 @@ class ResultsStore:
             row = json.loads(path.read_text(encoding="utf-8"))
         except (FileNotFoundError, json.JSONDecodeError):
             return None
-        return check_row_paths(row, self.root, path)
+        return check_row(row, self.root, path)
 
     def rows(self) -> list[dict[str, Any]]:
         """Every stored row, sorted by run id."""
@@ -154,7 +230,7 @@ class ResultsStore:
                 row = json.loads(path.read_text(encoding="utf-8"))
             except json.JSONDecodeError:  # not ours: ours are written atomically
                 continue
-            out.append(check_row_paths(row, self.root, path))
+            out.append(check_row(row, self.root, path))
         return out
 
     def finished(self) -> set[str]:
@@ -210,10 +286,23 @@ def load_results(root: str | Path) -> Any:
                 values = [None if _missing(v) else v for v in series]
                 frame[column] = pd.Series(values, index=frame.index, dtype=object)
     elif store.csv_path.is_file():
-        frame = pd.read_csv(store.csv_path, keep_default_na=False, dtype={"error": str})
-        for column in JSON_COLUMNS:
-            if column in frame:
-                frame[column] = [json.loads(v) if v else None for v in frame[column]]
+        try:
+            frame = pd.read_csv(store.csv_path, keep_default_na=False, dtype={"error": str})
+            for column in JSON_COLUMNS:
+                if column in frame:
+                    frame[column] = [json.loads(v) if v else None for v in frame[column]]
+        except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as error:
+            first = " ".join(str(error).split())[:120]
+            raise ValueError(
+                f"{str(store.csv_path)!r} is not a results table ({first}); the rows/ "
+                "folder is the truth: rebuild it with `sb3-robust-cl sweep`"
+            ) from None
+        needed = [f for f, (_, need) in ROW_FIELDS.items() if need == "always"]
+        missing = [f for f in needed if f not in frame.columns]
+        if missing:
+            raise ValueError(
+                f"{str(store.csv_path)!r} is not a results table: no column {missing[0]!r}"
+            )
         for record in frame.to_dict("records"):
             check_row_paths(record, store.root, store.csv_path)
     else:
