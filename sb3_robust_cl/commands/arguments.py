@@ -31,6 +31,14 @@ def check_folder(path: str | Path, flag: str) -> Path:
     """A folder that exists or can be made: not a file, not below a file, writable. Checked
     by making (and removing) an empty folder in its nearest existing parent, so nothing is
     left behind."""
+    if not str(path).strip():
+        raise CliError(f"{flag} is empty: name a folder")
+    long_parts = [part for part in Path(path).parts if len(os.fsencode(part)) > 255]
+    if long_parts:
+        raise CliError(
+            f"{flag}: the name {long_parts[0][:40]!r}... is longer than 255 bytes, more than "
+            "a file system takes: use a shorter name"
+        )
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise CliError(f"{flag} {str(path)!r} is a file, not a folder: name a folder")
@@ -59,6 +67,8 @@ def key_values(values: Sequence[str], flag: str) -> dict[str, Any]:
         key, sep, text = item.partition(":")
         if not sep or not key:
             raise CliError(f"{flag} expects key:value pairs, got {item!r}")
+        if key in out:
+            raise CliError(f"{flag} gives {key!r} twice ({item!r}): give each key once")
         try:
             out[key] = parse_hyperparam_value(text)
         except ValueError as error:

@@ -33,6 +33,9 @@ from sb3_robust_cl.run.results import atomic_write_text
 
 __all__ = ["SAMPLERS", "PRUNERS", "optimize", "sample_ppo_params"]
 
+#: the database URL schemes of SQLAlchemy's own dialects that Optuna's RDB storage takes
+STORAGE_SCHEMES = ("sqlite", "postgresql", "mysql", "oracle", "mssql")
+
 SAMPLERS = ("tpe", "random")
 PRUNERS = ("median", "none")
 NET_ARCHS = {"small": [64, 64], "medium": [128, 128], "big": [256, 256]}
@@ -214,6 +217,20 @@ def run(args: argparse.Namespace) -> int:
     """``train -optimize``: search the hyperparameters of the entry ``args`` names."""
     if not args.env:
         raise CliError("train -optimize: --env is required (e.g. --env simple_spread_v3)")
+    if args.curriculum:
+        raise CliError(
+            "train -optimize searches a fixed-noise run's hyperparameters; --curriculum does not "
+            "apply: drop it (train the curriculum with the best entry afterwards)"
+        )
+    if args.algo != "ppo":
+        raise CliError(
+            f"train -optimize samples PPO's hyperparameters: --algo {args.algo} is not supported"
+        )
+    if args.storage and args.storage.split("://")[0].split("+")[0] not in STORAGE_SCHEMES:
+        raise CliError(
+            f"--storage {args.storage!r}: use a database URL Optuna takes "
+            f"({', '.join(s + '://' for s in STORAGE_SCHEMES)}), e.g. sqlite:///study.db"
+        )
     check_folder(args.log_folder, "-f/--log-folder")
     config = config_from_args(args)
     if args.storage and args.storage.startswith("sqlite:///"):

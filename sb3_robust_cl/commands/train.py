@@ -33,6 +33,17 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         args = _resume_args(args, parser)
     if not args.env:
         raise CliError("train: --env is required (e.g. --env simple_spread_v3)")
+    if args.skip_ahead and not args.curriculum:
+        raise CliError("train: --skip-ahead is a curriculum option: add --curriculum KIND ...")
+    curriculum_noise = sorted(
+        set(args.curriculum or []) & {item.split("=")[0] for item in args.noise or []}
+    )
+    if curriculum_noise:
+        kind = curriculum_noise[0]
+        raise CliError(
+            f"train: --noise {kind}=... and --curriculum {kind}: the curriculum sets the {kind} "
+            f"level itself; drop one"
+        )
     if not args.resume:
         check_folder(args.log_folder, "-f/--log-folder")
     if args.tensorboard_log:

@@ -12,6 +12,7 @@ Example::
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -28,6 +29,8 @@ __all__ = ["METHODS", "RunSpec", "Sweep", "load_sweep", "parse_sweep"]
 
 #: bounds on what a sweep file can ask for (a file may be crafted; a real sweep is far smaller)
 MAX_SEEDS = 100
+#: what a run id (a folder and a file name) and a sweep's name may hold
+RUN_ID = re.compile(r"[A-Za-z0-9_.+-]{1,200}")
 MAX_RUNS = 20_000
 
 
@@ -120,6 +123,14 @@ class RunSpec:
     grid_episodes: int = 100
     threshold: float = 0.9
     init_run: str | None = None  # the run (a shared noise-free model) this one starts from
+
+    def __post_init__(self) -> None:
+        # the id names the run's folder (runs/<run_id>) and its row (rows/<run_id>.json)
+        if not RUN_ID.fullmatch(self.run_id) or ".." in self.run_id:
+            raise ValueError(
+                f"run id {self.run_id!r} is not a plain file name (letters, digits, '_.+-'): "
+                "a run's folder must stay inside the sweep folder"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -464,6 +475,10 @@ def parse_sweep(
     # the long from-scratch baselines last: the side-by-side methods of each seed finish first
     runs.sort(key=lambda run: run.method == "baseline_scratch")
     name = str(data.get("name") or default_name)
+    if not RUN_ID.fullmatch(name) or ".." in name:
+        raise ValueError(
+            f"`name` {name!r} must be a plain name (letters, digits, '_.+-', at most 200)"
+        )
     return Sweep(name=name, path=None, runs=runs)
 
 

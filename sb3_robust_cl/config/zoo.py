@@ -487,7 +487,7 @@ def _schedules(kwargs: dict[str, Any]) -> None:
         if key not in kwargs:
             continue
         value = kwargs[key]
-        positive = key == "learning_rate"
+        positive = True  # a rate, a clip range, an exploration std: each must be > 0
         if isinstance(value, str) and numeric(value) is not None:
             value = numeric(value)  # PyYAML reads 3e-4 (no dot) as text
         if isinstance(value, str):
@@ -503,8 +503,8 @@ def _schedules(kwargs: dict[str, Any]) -> None:
             initial = check_real(number, key, low=0.0, low_open=positive)
             kwargs[key] = LinearSchedule(initial)
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            check_real(value, key, **({"low": 0.0, "low_open": True} if positive else {}))
-            kwargs[key] = ConstantSchedule(value) if value >= 0 else value
+            check_real(value, key, low=0.0, low_open=positive)
+            kwargs[key] = ConstantSchedule(value)
         elif value is None and key != "learning_rate":
             continue
         else:

@@ -9,6 +9,17 @@ from typing import Any
 
 from sb3_robust_cl.report.statistics import pooled
 
+#: what Markdown would interpret inside a cell or a title (an underscore only at a word's edge)
+_MARKDOWN = re.compile(r"([\\`*\[\]|~]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9]))")
+
+
+def escape(text: Any) -> str:
+    """Text from a file (a row's error, its run id, a sweep's name) as inert Markdown: HTML
+    and Markdown syntax are shown, not interpreted, and it stays on one line of one cell."""
+    plain = " ".join(str(text).split())
+    plain = plain.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return _MARKDOWN.sub(r"\\\1", plain)
+
 
 def fmt_level(level: float) -> str:
     return format(float(level), "g")

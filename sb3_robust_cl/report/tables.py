@@ -10,7 +10,16 @@ from typing import Any
 
 from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.noise.registry import NOISE_KINDS
-from sb3_robust_cl.report.markdown import bold, cell, duration, fmt_level, span, table, yes_no
+from sb3_robust_cl.report.markdown import (
+    bold,
+    cell,
+    duration,
+    escape,
+    fmt_level,
+    span,
+    table,
+    yes_no,
+)
 from sb3_robust_cl.report.plots import ReportPlots
 from sb3_robust_cl.report.statistics import (
     FINAL_ROLES,
@@ -73,7 +82,7 @@ class Report(ReportPlots):
         self.plots: list[str] = []
 
     def write(self) -> Path:
-        name = self._sweep_name()
+        name = escape(self._sweep_name())
         frame, ok = self.all, self.ok
         n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
         folders = ", ".join(f"`{root}`" for root in self.roots)
@@ -378,7 +387,7 @@ class Report(ReportPlots):
         failed = self.all[self.all["status"] != "ok"]
         if failed.empty:
             return
-        rows = [[r["run_id"], str(r["error"]).replace("|", "/")] for _, r in failed.iterrows()]
+        rows = [[escape(r["run_id"]), escape(r["error"])] for _, r in failed.iterrows()]
         self.lines += [
             "## Failed runs",
             "",

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import json
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
@@ -204,6 +205,12 @@ def load_model(
         custom = _rebuilt_objects(config, env, path, data)
     else:
         custom = None
+        fields = serialized_fields(data)
+        print(
+            f"note: {TRUST_PICKLE}: unpickling {path.name} ({len(fields)} pickled field(s): "
+            f"{', '.join(fields) or 'none'}) as SB3 does; this runs any code the file holds",
+            file=sys.stderr,
+        )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -231,6 +238,7 @@ def load_statistics(norm: VecNormalize, path: Path, *, trust_pickle: bool = Fals
             f"{str(legacy)!r} holds VecNormalize statistics as a pickle (an older version wrote "
             f"it), and unpickling can run code; pass {TRUST_PICKLE} to read it if you trust it"
         )
+    print(f"note: {TRUST_PICKLE}: unpickling the statistics {legacy.name}", file=sys.stderr)
     saved = VecNormalize.load(str(legacy), norm.venv)
     norm.obs_rms, norm.ret_rms = saved.obs_rms, saved.ret_rms
     return True

@@ -185,7 +185,14 @@ class VecNoiseWrapper(VecEnvWrapper):
 
 def find_noise_wrappers(venv: VecEnv, kind: str | None = None) -> list[VecNoiseWrapper]:
     """Every noise wrapper in ``venv``'s wrapper chain (of ``kind``, if given), outermost first
-    (the chain walked by ``sb3_cl_callbacks.walk_vec_env``, the project's one walker)."""
+    (the chain walked by ``sb3_cl_callbacks.walk_vec_env``, the project's one walker).
+
+    :raises ValueError: for a ``kind`` that is not a noise kind (a typo would find nothing).
+    """
+    if kind is not None:
+        from sb3_robust_cl.noise.registry import get_kind
+
+        get_kind(kind, "`kind`")
     return [
         layer
         for layer in walk_vec_env(venv)
