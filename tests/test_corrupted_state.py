@@ -230,3 +230,32 @@ def test_a_garbage_results_csv(tmp_path, capsys):
     (tmp_path / "results.csv").write_text("run_id,status\na,ok\n")  # parses, but no `game`
     assert main(["report", str(tmp_path), "-o", str(tmp_path / "r")]) == 2
     assert "no column 'game'" in one_line(capsys)
+
+
+def _set_timesteps(path, steps):
+    import zipfile
+
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(members["data"])
+    data["num_timesteps"] = steps
+    members["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, blob in members.items():
+            archive.writestr(name, blob)
+
+
+@pytest.mark.parametrize("newest", ["final", "latest"])
+def test_resume_starts_from_the_newest_save(run, newest, tmp_path):
+    from sb3_robust_cl.config.zoo import load_config
+    from sb3_robust_cl.run.envs import build_env
+    from sb3_robust_cl.run.training import _load_for_resume
+
+    final, latest = run / "simple_spread_v3.zip", run / "curriculum" / "latest_model.zip"
+    _set_timesteps(final, 300 if newest == "final" else 100)
+    _set_timesteps(latest, 100 if newest == "final" else 300)
+    conf = tmp_path / "cl.yml"
+    conf.write_text(CONF)
+    config = load_config("ppo", "cn", conf)
+    model = _load_for_resume(run, config, build_env(config, seed=0))
+    assert model.num_timesteps == 300

@@ -194,10 +194,14 @@ def test_same_seed_same_episode_and_copies_differ(spread):
 
 
 def test_unseeded_copies_are_distinct(spread):
-    venv = spread(3)
-    venv.reset()
+    venv, again = spread(3), spread(3)
+    venv.reset(), again.reset()
     starts = positions(venv)
-    assert not np.allclose(starts[0], starts[1])
+    assert starts.shape[0] == 3 and np.abs(starts).max() <= 1.0  # mpe2's uniform(-1, 1)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert np.abs(starts[i] - starts[j]).min() > 0, (i, j)  # no shared coordinate
+    assert np.abs(starts - positions(again)).min() > 0  # unseeded: another draw each time
 
 
 def test_discrete_action_equals_its_one_hot_row(spread):
@@ -261,6 +265,12 @@ def test_goal_distance_is_the_sum_of_entity_sizes(game, radius):
     assert spec.goal_met(state).tolist() == [True]
     place(radius + 0.005)
     assert spec.goal_met(state).tolist() == [False]
+    if game != "simple_spread_v3":
+        # the adversary on the goal, every good agent away: not the good team's success
+        adversary = np.flatnonzero(state.is_adversary)
+        state.agent_pos[0] = 5.0
+        state.agent_pos[0, adversary] = targets[0]
+        assert spec.goal_met(state).tolist() == [False]
 
 
 BACKENDS = ["batched", "pettingzoo"]

@@ -956,3 +956,27 @@ def test_from_config_builds_a_ramp_callback_from_a_yaml_block():
 def test_bad_config_blocks_raise_value_error(block, match):
     with pytest.raises(ValueError, match=match):
         LookaheadCurriculumCallback.from_config(make_venv("obs"), block)
+
+
+def test_the_wilson_confirmation_counts_the_confirmations_own_episodes():
+    """0.93 over 500 confirmation episodes has a Wilson lower bound above 0.9 (0.905); over the
+    evaluation's 20 it would not (0.77): the bound must be taken with the confirmation's count."""
+    from sb3_cl_callbacks.schedule import wilson_lower_bound
+
+    assert wilson_lower_bound(0.93, 500) > 0.9 > wilson_lower_bound(0.93, 20)
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = SequenceEval([0.95, 0.93, 0.0, 0.0])
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        n_eval_episodes=20,
+        confirm_episodes=500,
+        confirm_z=1.96,
+        patience=1,
+        evaluate_fn=evaluate,
+    )
+    make_model(PPO, env).learn(BUDGET, callback=callback)
+    assert evaluate.episodes[:2] == [20, 500]
+    events = [e["event"] for e in callback.history]
+    assert events[:3] == ["confirming", "mastered", "raised"], events

@@ -2,6 +2,7 @@
 
 import optuna
 import pytest
+import yaml
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.zoo import load_config
@@ -25,6 +26,15 @@ def test_two_trials_then_a_third_resumed_from_the_storage(tmp_path):
     assert rollout % config.algo_kwargs["batch_size"] == 0
     assert config.env_kwargs["N"] == 1
     assert "success" in best.read_text().splitlines()[0]
+    # best.yml holds the best trial: its number in the header, its sampled values in the entry
+    study = optuna.load_study(study_name="s", storage=storage)
+    winner = study.best_trial
+    assert f"trial {winner.number}," in best.read_text().splitlines()[0]
+    assert f"success {winner.user_attrs['success']:.3f}" in best.read_text().splitlines()[0]
+    assert winner.value == max(t.value for t in study.trials if t.value is not None)
+    written = yaml.safe_load(best.read_text())["simple_spread_v3"]
+    for key in ("n_envs", "n_steps", "n_epochs", "gamma", "gae_lambda", "clip_range"):
+        assert written[key] == winner.params[key], key
 
 
 @pytest.mark.parametrize(

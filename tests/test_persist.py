@@ -50,8 +50,12 @@ def tiny_model(env=None):
 def test_atomic_write_replaces_whole_and_leaves_no_temporary_file(tmp_path):
     path = tmp_path / "sub" / "file.bin"
     atomic_write_bytes(path, b"old")
-    atomic_write_bytes(path, b"new")
+    inode = path.stat().st_ino
+    with open(path, "rb") as reader:  # a reader that opened the old file ...
+        atomic_write_bytes(path, b"new")
+        assert reader.read() == b"old"  # ... still sees the old file whole (not rewritten in place)
     assert path.read_bytes() == b"new"
+    assert path.stat().st_ino != inode  # a new file renamed over the old one
     assert sorted(p.name for p in path.parent.iterdir()) == ["file.bin"]
 
 

@@ -324,3 +324,14 @@ def test_one_report_of_several_sweep_folders_counts_each_game_and_refuses_a_run_
         write_report([cn, ka], tmp_path / "o3")
     assert main(["report", str(cn), str(tmp_path / "nowhere"), "-o", str(tmp_path / "o4")]) == 2
     assert "nowhere" in capsys.readouterr().err
+
+
+def test_iqm_is_rliables_trimmed_mean_at_every_seed_count():
+    """rliable's IQM is scipy's trim_mean(x, 0.25): int(n / 4) values cut from each end. At 6
+    and 7 seeds rounding would cut two (the old mutation), so every count up to 12 is checked."""
+    from scipy.stats import trim_mean
+
+    rng = np.random.default_rng(3)
+    for n in range(1, 13):
+        values = rng.normal(size=n) * 10
+        assert iqm(values) == pytest.approx(trim_mean(values, 0.25), abs=1e-12), n

@@ -14,7 +14,15 @@ SPREAD = truncated_normal_std(2.0)  # std of the noise over its level at 2 sigma
 
 
 def assert_noise_std(samples, level, rel=0.05):
-    """``samples`` are truncated-normal noise of ``level``: std 0.8796 level, bounds 2 level."""
+    """``samples`` are truncated-normal noise of ``level``: std 0.8796 level, bounds 2 level.
+    Given per step (a list of arrays, one per step), each step's draws must also be fresh: a
+    stream frozen at its first draw, which pools to the same statistics, is caught."""
+    steps = [np.asarray(step, dtype=np.float64).ravel() for step in samples]
+    if len(steps) > 1 and all(len(step) == len(steps[0]) and len(step) > 1 for step in steps):
+        for before, after in zip(steps, steps[1:]):
+            assert not np.array_equal(before, after), "the same noise drawn at two steps"
+        lagged = np.corrcoef(np.concatenate(steps[:-1]), np.concatenate(steps[1:]))[0, 1]
+        assert abs(lagged) < 0.2, f"noise correlated from one step to the next: {lagged:.2f}"
     samples = np.asarray(samples, dtype=np.float64).ravel()
     assert np.abs(samples).max() <= 2 * level + 1e-5
     assert samples.std() == pytest.approx(SPREAD * level, rel=rel)
@@ -142,7 +150,11 @@ def test_terminal_observation_is_perturbed_too(spread):
     for _ in range(3):
         _, _, _, ci = clean.step(np.zeros(3, dtype=int))
         _, _, _, ni = noisy.step(np.zeros(3, dtype=int))
-    assert not np.allclose(ci[0]["terminal_observation"], ni[0]["terminal_observation"])
+    diff = ni[0]["terminal_observation"] - ci[0]["terminal_observation"]
+    features = noisy.obs_feature_mask[0]
+    assert np.all(diff[features] != 0)  # every feature of the last view is perturbed ...
+    assert np.all(diff[~features] == 0)  # ... padding and constant columns never
+    assert np.abs(diff).max() <= 2 * 0.5 + 1e-5  # truncated at 2 sigma of 0.5
 
 
 def test_mask_leaves_unperturbed_agents_bitwise_untouched():
