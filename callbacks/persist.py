@@ -124,6 +124,22 @@ def save_model(model: Any, path: str | os.PathLike[str]) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
+#: what an SB3 zip of this project can hold once unpacked; a zip bomb is refused before reading
+MAX_UNPACKED = 2 * 1024**3
+MAX_DATA = 64 * 1024**2
+
+
+def _check_unpacked(path: str | os.PathLike[str], archive: zipfile.ZipFile) -> None:
+    infos = archive.infolist()
+    total = sum(info.file_size for info in infos)
+    data = sum(info.file_size for info in infos if info.filename == "data")
+    if total > MAX_UNPACKED or data > MAX_DATA:
+        raise ValueError(
+            f"{str(path)!r} unpacks to {total / 1024**2:.0f} MiB ({data / 1024**2:.0f} MiB of "
+            f"`data`): more than a model of this project holds; refused"
+        )
+
+
 def read_zip_data(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The JSON ``data`` of an SB3 zip as plain JSON (nothing is unpickled).
 
@@ -131,6 +147,7 @@ def read_zip_data(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     try:
         with zipfile.ZipFile(path) as archive:
+            _check_unpacked(path, archive)
             if "data" not in archive.namelist():
                 raise ValueError(f"{str(path)!r} is not a Stable-Baselines3 model: no `data` in it")
             return json.loads(archive.read("data").decode("utf-8"))
@@ -148,6 +165,7 @@ def _read_pth_members(path: str | os.PathLike[str], skip: tuple[str, ...] = ()) 
     members: dict[str, Any] = {}
     try:
         with zipfile.ZipFile(path) as archive:
+            _check_unpacked(path, archive)
             for name in archive.namelist():
                 stem, suffix = os.path.splitext(name)
                 if suffix != ".pth" or stem in skip:

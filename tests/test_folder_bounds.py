@@ -115,9 +115,11 @@ def test_a_second_training_of_one_run_folder_is_refused(run_folder, tmp_path):
 )
 def test_rows_that_name_paths_outside_the_sweep_folder_are_refused(tmp_path, field, value):
     store = ResultsStore(tmp_path / "sweep")
-    row = {"run_id": "r", "game": "simple_spread_v3", "status": "ok", field: value}
+    row = {"run_id": "r", "game": "simple_spread_v3", "method": "baseline", "status": "failed"}
+    row[field] = value
     store.write_row(row)
-    with pytest.raises(ValueError, match=f"`{field}`.*not a path inside the sweep folder"):
+    why = "must be str" if isinstance(value, list) else "not a path inside the sweep folder"
+    with pytest.raises(ValueError, match=f"`{field}`.*{why}"):
         load_results(tmp_path / "sweep")
     with pytest.raises(ValueError, match=f"r.json.*`{field}`"):
         store.read_row("r")
@@ -128,12 +130,60 @@ def test_a_link_out_of_the_sweep_folder_is_refused_and_csv_rows_too(tmp_path):
     store = ResultsStore(root)
     (root / "runs").mkdir(parents=True)
     os.symlink(tmp_path, root / "runs" / "escape")
-    store.write_row({"run_id": "r", "status": "ok", "run_dir": "runs/escape"})
+    store.write_row(
+        {"run_id": "r", "game": "g", "method": "m", "status": "failed", "run_dir": "runs/escape"}
+    )
     with pytest.raises(ValueError, match="not a path inside"):
         load_results(root)
     store.row_path("r").unlink()
-    (root / "results.csv").write_text("run_id,status,run_dir\nr,ok,/tmp\n")
+    (root / "results.csv").write_text("run_id,game,method,status,run_dir\nr,g,m,ok,/tmp\n")
     with pytest.raises(ValueError, match=r"results.csv.*`run_dir` '/tmp'"):
         load_results(root)
-    (root / "results.csv").write_text("run_id,status,run_dir\nr,ok,runs/r\n")
+    (root / "results.csv").write_text("run_id,game,method,status,run_dir\nr,g,m,ok,runs/r\n")
     assert list(load_results(root)["run_dir"]) == ["runs/r"]
+
+
+def test_a_resume_follows_a_saved_tensorboard_folder_only_where_the_run_logged(
+    run_folder, tmp_path, capsys
+):
+    import yaml
+
+    args_path = run_folder / "simple_spread_v3" / "args.yml"
+    saved = yaml.safe_load(args_path.read_text())
+    saved["tensorboard_log"] = str(tmp_path / "elsewhere")  # never a log of this run
+    (tmp_path / "elsewhere").mkdir()
+    args_path.write_text(yaml.safe_dump(saved))
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run_folder), "-n", "128"]) == 2
+    assert "holds no logs of this run" in capsys.readouterr().err
+    assert list((tmp_path / "elsewhere").iterdir()) == []
+    tb = tmp_path / "tb"  # given on the command line, it is the user's choice
+    assert main(["train", "--resume", str(run_folder), "-n", "128", "-tb", str(tb)]) == 0
+    assert (tb / "simple_spread_v3").is_dir()
+
+
+def test_a_sweep_folder_whose_runs_or_rows_are_links_is_refused(tmp_path):
+    from sb3_robust_cl.commands.sweep import run_sweep
+    from sb3_robust_cl.config.sweep_file import load_sweep
+
+    sweep = load_sweep("zoo_configs/sweeps/smoke.yml")
+    for name in ("runs", "rows"):
+        root = tmp_path / name / "sweep"
+        root.mkdir(parents=True)
+        (tmp_path / name / "victim").mkdir()
+        os.symlink(tmp_path / name / "victim", root / name)
+        with pytest.raises(ValueError, match="is a symbolic link"):
+            run_sweep(sweep, root)
+        assert list((tmp_path / name / "victim").iterdir()) == []
+
+
+def test_a_model_zip_that_unpacks_to_more_than_a_model_is_refused(run_folder, monkeypatch):
+    import sb3_cl_callbacks.persist as persist
+
+    model = run_folder / "simple_spread_v3.zip"
+    assert persist.read_zip_data(model)  # a real model reads
+    monkeypatch.setattr(persist, "MAX_UNPACKED", 1000)  # as a zip bomb would exceed 2 GiB
+    with pytest.raises(ValueError, match="unpacks to .* MiB.*refused"):
+        persist.read_zip_data(model)
+    with pytest.raises(ValueError, match="refused"):
+        persist.load_weights(model)

@@ -169,6 +169,12 @@ def run_sweep(
     root = Path(root).resolve()
     check_configs(sweep)
     started = time.perf_counter()
+    for name in (ROWS_DIR, "runs", "sweep.yml", "results.csv"):
+        if (root / name).is_symlink():  # a sweep deletes and rewrites below these
+            raise ValueError(
+                f"{str(root / name)!r} is a symbolic link: a sweep writes and deletes only "
+                "inside its own folder; replace the link by a folder"
+            )
     with _sweep_lock(root):
         cleaned = cleanup_local_ray(root)  # what a killed driver of this folder left running
         if cleaned:

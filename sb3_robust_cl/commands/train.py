@@ -21,7 +21,10 @@ RESUME_MAY_CHANGE = (
     "save_minutes",
     "trust_pickle",
     "trust_code",  # trust is the command line's, never a saved file's
+    "tensorboard_log",  # where the resumed run logs, when given
 )
+#: of those, the ones that keep the saved run's value when the flag is left out
+KEPT_UNLESS_GIVEN = ("n_timesteps", "tensorboard_log")
 
 
 def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -117,8 +120,23 @@ def _resume_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> a
         **{**vars(args), **{k: v for k, v in saved.items() if k in vars(args)}}
     )
     merged.resume = str(run_dir)
+    saved_tb = saved.get("tensorboard_log")
+    if saved_tb and not args.tensorboard_log:
+        # a folder the run's own file names: followed only where this run already logged
+        from sb3_robust_cl.envs.games import get_game
+
+        try:
+            env_id = get_game(str(saved.get("env"))).id
+        except ValueError:
+            env_id = None
+        if env_id is None or not (Path(str(saved_tb)) / env_id).is_dir():
+            raise CliError(
+                f"--resume {str(run_dir)!r}: its args.yml names the TensorBoard folder "
+                f"{str(saved_tb)!r}, which holds no logs of this run; pass -tb to say where "
+                "the resumed run logs"
+            )
     for key in RESUME_MAY_CHANGE:  # these are the command's now
-        if key != "n_timesteps" or args.n_timesteps is not None:
+        if key not in KEPT_UNLESS_GIVEN or getattr(args, key):
             setattr(merged, key, getattr(args, key))
     if isinstance(merged.n_timesteps, bool) or not isinstance(merged.n_timesteps, int):
         merged.n_timesteps = None
