@@ -16,3 +16,46 @@ def spread():
 def positions(venv):
     """True positions of every agent of every copy, (copies, agents, 2)."""
     return venv.world_state().agent_pos
+
+
+#: the smallest zoo entry that trains: 2 copies of navigation, 10-step episodes, a tiny net
+TINY_ENTRY = """
+simple_spread_v3:
+  n_envs: 2
+  n_timesteps: {steps}
+  policy_kwargs: "dict(net_arch=[8])"
+  n_steps: 16
+  batch_size: 32
+  n_epochs: 1
+  env_kwargs: {{max_cycles: 10}}
+{extra}
+"""
+
+
+def write_tiny_zoo(path, extra="", steps=64):
+    """Write :data:`TINY_ENTRY` (``extra``: more keys of the entry, YAML) to ``path``."""
+    import textwrap
+
+    path.write_text(TINY_ENTRY.format(steps=steps, extra=textwrap.indent(extra, "  ")))
+    return path
+
+
+@pytest.fixture
+def tiny_zoo(tmp_path):
+    """``tiny_zoo(extra="", steps=64)``: a zoo file of the tiny entry in ``tmp_path``."""
+
+    def write(extra="", steps=64):
+        return write_tiny_zoo(tmp_path / "conf.yml", extra, steps)
+
+    return write
+
+
+@pytest.fixture
+def run_folder(tmp_path, tiny_zoo):
+    """A run folder of the tiny entry, trained by the CLI (no evaluations)."""
+    from sb3_robust_cl.cli import main
+
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(tiny_zoo()), "-f", str(logs), "--eval-freq", "0"]
+    assert main(args) == 0
+    return logs / "ppo" / "simple_spread_v3_1"

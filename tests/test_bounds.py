@@ -89,17 +89,8 @@ def test_make_vec_env_refuses_what_it_cannot_hold(n_envs, kwargs, match):
         sb3_robust_cl.make_vec_env("cn", n_envs, **kwargs)
 
 
-def test_a_model_zip_that_asks_for_a_huge_buffer_is_refused(tmp_path, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(
-        "simple_spread_v3:\n  n_envs: 2\n  n_timesteps: 64\n  n_steps: 16\n  batch_size: 32\n"
-        "  n_epochs: 1\n  policy_kwargs: 'dict(net_arch=[8])'\n  env_kwargs: {max_cycles: 10}\n"
-    )
-    logs = tmp_path / "logs"
-    assert (
-        main(["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--eval-freq", "0"]) == 0
-    )
-    run = logs / "ppo" / "simple_spread_v3_1"
+def test_a_model_zip_that_asks_for_a_huge_buffer_is_refused(tmp_path, capsys, run_folder):
+    run = run_folder
     model = run / "simple_spread_v3.zip"
     for key, value, match in (
         ("n_steps", 10**11, "n_steps 100000000000 differs from the run's config"),

@@ -7,28 +7,15 @@ import textwrap
 
 import pytest
 import yaml
+from conftest import write_tiny_zoo
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.code import resolve_class, trusted_code
 from sb3_robust_cl.config.zoo import load_config
 
-TINY = """
-simple_spread_v3:
-  n_envs: 2
-  n_timesteps: 64
-  policy_kwargs: "dict(net_arch=[8])"
-  n_steps: 16
-  batch_size: 32
-  n_epochs: 1
-  env_kwargs: {{max_cycles: 10}}
-{extra}
-"""
-
 
 def conf(tmp_path, extra=""):
-    path = tmp_path / "conf.yml"
-    path.write_text(TINY.format(extra=textwrap.indent(extra, "  ")))
-    return path
+    return write_tiny_zoo(tmp_path / "conf.yml", extra)
 
 
 def probes(marker):
@@ -139,16 +126,6 @@ def test_safe_packages_resolve_and_a_users_own_package_with_trust_code(
             pass
 
 
-@pytest.fixture
-def run_folder(tmp_path):
-    logs = tmp_path / "logs"
-    path = conf(tmp_path)
-    assert (
-        main(["train", "--env", "cn", "-conf", str(path), "-f", str(logs), "--eval-freq", "0"]) == 0
-    )
-    return logs / "ppo" / "simple_spread_v3_1"
-
-
 def test_a_run_folders_config_cannot_run_a_command_on_evaluate_or_enjoy(
     run_folder, tmp_path, capsys
 ):
@@ -176,9 +153,7 @@ def test_a_run_folders_args_cannot_run_a_command_on_resume(run_folder, tmp_path,
     assert main(["train", "--resume", str(run_folder), "-n", "128"]) == 2
     assert not marker.exists()
     evil = tmp_path / "evil.yml"
-    evil.write_text(
-        TINY.format(extra=f"  callback: [{{os.system: {{command: 'touch {marker}'}}}}]")
-    )
+    write_tiny_zoo(evil, f"callback: [{{os.system: {{command: 'touch {marker}'}}}}]")
     saved["hyperparams"], saved["conf_file"] = [], str(evil)
     args_path.write_text(yaml.safe_dump(saved))
     capsys.readouterr()

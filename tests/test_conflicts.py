@@ -11,17 +11,6 @@ from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.sweep_file import load_sweep
 from sb3_robust_cl.run.results import ResultsStore
 
-TINY = """
-simple_spread_v3:
-  n_envs: 2
-  n_timesteps: {steps}
-  policy_kwargs: "dict(net_arch=[8])"
-  n_steps: 16
-  batch_size: 32
-  n_epochs: 1
-  env_kwargs: {{max_cycles: 10}}
-"""
-
 
 def refused(capsys, argv, match, tmp_path=None):
     code = main(argv)
@@ -45,9 +34,8 @@ def refused(capsys, argv, match, tmp_path=None):
         (["--hyperparams", "n_timesteps:1.5"], "`n_timesteps` must be an integer"),
     ],
 )
-def test_train_flags_that_conflict(tmp_path, capsys, extra, match):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(TINY.format(steps=64))
+def test_train_flags_that_conflict(tmp_path, capsys, tiny_zoo, extra, match):
+    conf = tiny_zoo()
     argv = ["train", "--env", "cn", "-conf", str(conf), "-f", str(tmp_path / "logs"), *extra]
     refused(capsys, argv, match, tmp_path)
 
@@ -58,9 +46,8 @@ def test_folder_names_that_cannot_be(tmp_path, capsys):
     refused(capsys, ["train", "--env", "cn", "-f", long], "longer than 255 bytes")
 
 
-def test_a_zoo_n_timesteps_that_is_not_whole(tmp_path, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(TINY.format(steps=1.5))
+def test_a_zoo_n_timesteps_that_is_not_whole(tmp_path, capsys, tiny_zoo):
+    conf = tiny_zoo(steps=1.5)
     argv = ["train", "--env", "cn", "-conf", str(conf), "-f", str(tmp_path / "logs")]
     refused(capsys, argv, "`n_timesteps` must be an integer", tmp_path)
 
@@ -88,14 +75,8 @@ def test_finding_a_noise_kind_that_does_not_exist():
         sb3_robust_cl.find_noise_wrappers(venv, "bogus")
 
 
-def test_trust_pickle_says_that_it_unpickles(tmp_path, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(TINY.format(steps=64))
-    logs = tmp_path / "logs"
-    assert (
-        main(["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--eval-freq", "0"]) == 0
-    )
-    run = logs / "ppo" / "simple_spread_v3_1"
+def test_trust_pickle_says_that_it_unpickles(tmp_path, capsys, run_folder):
+    run = run_folder
     capsys.readouterr()
     args = ["evaluate", str(run), "--n-episodes", "2", "-o", str(tmp_path / "e")]
     assert main(args) == 0

@@ -11,27 +11,6 @@ import pytest
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.run.results import ResultsStore, load_results
 
-TINY = """
-simple_spread_v3:
-  n_envs: 2
-  n_timesteps: 64
-  policy_kwargs: "dict(net_arch=[8])"
-  n_steps: 16
-  batch_size: 32
-  n_epochs: 1
-  env_kwargs: {max_cycles: 10}
-"""
-
-
-@pytest.fixture
-def run_folder(tmp_path):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(TINY)
-    logs = tmp_path / "logs"
-    args = ["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--eval-freq", "0"]
-    assert main(args) == 0
-    return logs / "ppo" / "simple_spread_v3_1"
-
 
 def test_a_link_inside_a_run_folder_stops_a_resume_before_it_writes(run_folder, tmp_path, capsys):
     outside = tmp_path / "outside"

@@ -6,17 +6,6 @@ from sb3_robust_cl.cli import main
 from sb3_robust_cl.run import versions
 from sb3_robust_cl.run.versions import VERSIONS_FILE, current_versions, version_drift
 
-TINY = """
-simple_spread_v3:
-  n_envs: 2
-  n_timesteps: 128
-  policy_kwargs: "dict(net_arch=[8])"
-  n_steps: 16
-  batch_size: 32
-  n_epochs: 1
-  env_kwargs: {max_cycles: 10}
-"""
-
 
 def test_current_versions_name_the_stack():
     found = current_versions()
@@ -42,9 +31,8 @@ def test_drift_names_only_what_changed():
     assert "\n" not in line
 
 
-def test_a_run_records_its_versions_and_later_uses_say_when_they_differ(tmp_path, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(TINY)
+def test_a_run_records_its_versions_and_later_uses_say_when_they_differ(tmp_path, capsys, tiny_zoo):
+    conf = tiny_zoo(steps=128)
     logs = tmp_path / "logs"
     args = ["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--eval-freq", "0"]
     assert main(args) == 0
