@@ -31,7 +31,8 @@ def test_two_trials_then_a_third_resumed_from_the_storage(tmp_path):
     winner = study.best_trial
     assert f"trial {winner.number}," in best.read_text().splitlines()[0]
     assert f"success {winner.user_attrs['success']:.3f}" in best.read_text().splitlines()[0]
-    assert winner.value == max(t.value for t in study.trials if t.value is not None)
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert winner.value == max(t.value for t in complete)  # pruned trials are not candidates
     written = yaml.safe_load(best.read_text())["simple_spread_v3"]
     for key in ("n_envs", "n_steps", "n_epochs", "gamma", "gae_lambda", "clip_range"):
         assert written[key] == winner.params[key], key

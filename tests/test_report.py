@@ -105,7 +105,7 @@ def test_report_cli_and_failed_runs(smoke_results, tmp_path, capsys):
     # without run folders (moved results): tables still, no curriculum/TensorBoard plots
     assert main(["report", str(root), "-o", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "report.md").read_text()
-    assert "## Failed runs" in text and "x-failed" in text and "boom / bang" in text
+    assert "## Failed runs" in text and "x-failed" in text and r"boom \| bang" in text
     assert "Runs: 7 (6 ok, 1 failed)" in text
     assert main(["report", str(tmp_path / "missing"), "-o", str(tmp_path / "o2")]) == 2
     err = capsys.readouterr().err
@@ -265,11 +265,23 @@ def test_results_are_read_from_the_rows_so_a_deleted_row_is_gone_at_once(tmp_pat
     """results.csv is rebuilt only when a sweep ends: while one runs, or after a row is deleted
     to redo its run, the rows are the truth the report reads."""
     store = ResultsStore(tmp_path)
+
+    def row(run_id, success):
+        return {
+            "run_id": run_id,
+            "game": "simple_spread_v3",
+            "method": "baseline",
+            "status": "ok",
+            "success_mean": success,
+            "threshold": 0.9,
+            "evaluations": [],
+        }
+
     for run_id, success in (("a-seed0", 0.5), ("b-seed0", 0.9)):
-        store.write_row({"run_id": run_id, "status": "ok", "success_mean": success})
+        store.write_row(row(run_id, success))
     store.rebuild_csv()
     (tmp_path / "rows" / "a-seed0.json").unlink()
-    store.write_row({"run_id": "c-seed0", "status": "ok", "success_mean": 0.7})
+    store.write_row(row("c-seed0", 0.7))
     frame = load_results(tmp_path)
     assert sorted(frame["run_id"]) == ["b-seed0", "c-seed0"]
     assert sorted(frame["success_mean"]) == [0.7, 0.9]
