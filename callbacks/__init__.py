@@ -11,6 +11,7 @@ from .lookahead import (
     LookaheadCurriculumCallback,
     evaluate_success_rate,
     find_level_holders,
+    nearest_attr,
     resolve_setter,
     vecnormalize_path,
     walk_vec_env,
@@ -54,5 +55,6 @@ __all__ = [
     "save_vecnormalize",
     "schedule_class",
     "vecnormalize_path",
+    "nearest_attr",
     "walk_vec_env",
 ]

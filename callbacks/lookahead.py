@@ -207,6 +207,18 @@ def walk_vec_env(env: Any) -> Iterator[Any]:
         env = env.venv
 
 
+def nearest_attr(env: Any, name: str, default: Any = None) -> Any:
+    """Attribute ``name`` of the outermost layer of ``env``'s chain that holds it itself.
+
+    SB3's ``VecEnvWrapper.__getattr__`` refuses an attribute held at two layers (a wrapper that
+    widens ``obs_feature_mask`` or keeps its own ``copy_index``, below a ``VecNormalize``), so a
+    plain ``getattr`` with a default silently returns the default there."""
+    for layer in walk_vec_env(env):
+        if name in vars(layer) or isinstance(getattr(type(layer), name, None), property):
+            return getattr(layer, name)
+    return default
+
+
 def resolve_setter(setter: Setter | str, kind: str = "?") -> Setter:
     """Turn a setter given as a callable or a dotted name into a callable.
 

@@ -473,3 +473,40 @@ def test_saved_config_records_cli_env_kwargs(tmp_path, tiny_conf):
     saved = yaml.safe_load((run / "simple_spread_v3" / "config.yml").read_text())
     assert saved["env_kwargs"] == {"max_cycles": 10, "N": 2, "agent_ids": True}
     assert main(["evaluate", str(run), "--n-episodes", "2"]) == 0  # rebuilt with N=2
+
+
+def test_keep_away_with_normalize_evaluates_its_good_agent(tmp_path):
+    """VecNormalize above the noise hid `copy_index` and `agent_names` (SB3's recursive getattr
+    refuses an attribute two layers hold), so the evaluation found no good agent in a copy."""
+    logs = tmp_path / "logs"
+    args = [
+        "train",
+        "--env",
+        "ka",
+        "--hyperparams",
+        "normalize:True",
+        "n_envs:2",
+        "n_steps:16",
+        "batch_size:64",
+        "n_epochs:1",
+        "-n",
+        "1000",
+        "--eval-freq",
+        "500",
+        "--eval-episodes",
+        "4",
+        "-f",
+        str(logs),
+        "--verbose",
+        "0",
+    ]
+    assert main(args) == 0
+    run = logs / "ppo" / "simple_push_v3_1"
+    with np.load(run / "evaluations.npz") as data:
+        assert len(data["timesteps"]) >= 1 and data["successes"].shape[1] == 4
+    from sb3_cl_callbacks import nearest_attr
+
+    config = load_config("ppo", "ka", hyperparams={"normalize": True, "n_envs": 2})
+    env = build_env(config, seed=0, evaluation=True)
+    assert list(nearest_attr(env, "copy_index")) == [0, 0, 1, 1]
+    assert nearest_attr(env, "agent_names") == ["adversary_0", "agent_0"] * 2

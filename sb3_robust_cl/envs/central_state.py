@@ -21,6 +21,8 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
+from sb3_cl_callbacks import nearest_attr
+
 __all__ = ["VecCentralState"]
 
 
@@ -39,7 +41,7 @@ class VecCentralState(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv) -> None:
-        n_agents = getattr(venv, "n_agents", None)
+        n_agents = nearest_attr(venv, "n_agents")
         if not isinstance(n_agents, int) or n_agents < 1 or venv.num_envs % n_agents:
             raise ValueError(
                 f"a central state needs a shared-policy VecEnv of make_vec_env (n_agents sub-envs "
@@ -65,7 +67,7 @@ class VecCentralState(VecEnvWrapper):
         ).astype(np.float32)
         super().__init__(venv, observation_space=spaces.Box(low, high, dtype=np.float32))
         self._ids = np.tile(np.eye(n_agents, dtype=np.float32), (self._copies, 1))
-        base_mask = getattr(venv, "obs_feature_mask", None)
+        base_mask = nearest_attr(venv, "obs_feature_mask")
         if base_mask is None:
             base_mask = np.ones((venv.num_envs, self.actor_dim), dtype=bool)
         #: noise acts on the actor's columns only (the critic's state stays true)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
+from sb3_cl_callbacks import nearest_attr
 from sb3_robust_cl.envs.games.specs import is_adversary
 
 __all__ = ["EpisodeStats", "evaluate_games", "good_agent_rows"]
@@ -54,7 +55,7 @@ class EpisodeStats:
 
 def good_agent_rows(venv: VecEnv) -> np.ndarray:
     """Bool mask of the sub-envs that play the good side (every agent in cooperative games)."""
-    names = getattr(venv, "agent_names", None)
+    names = nearest_attr(venv, "agent_names")
     if names is None:
         return np.ones(venv.num_envs, dtype=bool)
     return np.array([not is_adversary(n) for n in names])
@@ -81,7 +82,7 @@ def evaluate_games(
         raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes}")
     if train_env is not None and isinstance(venv, VecNormalize):
         sync_envs_normalization(train_env, venv)
-    copy_index = np.asarray(getattr(venv, "copy_index", np.arange(venv.num_envs)))
+    copy_index = np.asarray(nearest_attr(venv, "copy_index", np.arange(venv.num_envs)))
     good = good_agent_rows(venv)
     n_copies = int(copy_index.max()) + 1
     reporters = np.array([np.flatnonzero((copy_index == c) & good)[0] for c in range(n_copies)])

@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from sb3_cl_callbacks import walk_vec_env
+from sb3_cl_callbacks import nearest_attr, walk_vec_env
 from sb3_robust_cl.noise.sampling import TruncatedNormalStream, check_std, check_truncate
 
 __all__ = ["VecNoiseWrapper", "find_noise_wrappers"]
@@ -47,7 +47,7 @@ class VecNoiseWrapper(VecEnvWrapper):
         seed: int | None = None,
     ) -> None:
         super().__init__(venv)
-        self.copy_index = np.asarray(getattr(venv, "copy_index", np.arange(self.num_envs)))
+        self.copy_index = np.asarray(nearest_attr(venv, "copy_index", np.arange(self.num_envs)))
         self.n_copies = int(self.copy_index.max()) + 1
         self.truncate = check_truncate(truncate)
         self.rng = self._make_rng(seed)
@@ -142,7 +142,7 @@ class VecNoiseWrapper(VecEnvWrapper):
             return array.copy()
         if array.dtype.kind not in "US":
             raise ValueError(f"`mask` must be None, agent names or a bool array, got {mask!r}")
-        names = getattr(self.venv, "agent_names", None)
+        names = nearest_attr(self.venv, "agent_names")
         if names is None:
             raise ValueError(
                 f"`mask` names agents {list(mask)!r}, but this venv has no `agent_names`; "

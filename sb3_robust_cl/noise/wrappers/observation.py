@@ -7,7 +7,7 @@ from typing import Any, ClassVar
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sb3_cl_callbacks import walk_vec_env
+from sb3_cl_callbacks import nearest_attr
 from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper
 
 __all__ = ["VecObservationNoise"]
@@ -42,15 +42,8 @@ class VecObservationNoise(VecNoiseWrapper):
                 f"observation noise needs flat Box observations, got {venv.observation_space}"
             )
         # the nearest layer's mask (a central state below widens it with columns noise must
-        # not reach); SB3's recursive getattr refuses an attribute held at two layers
-        features = next(
-            (
-                vars(layer)["obs_feature_mask"]
-                for layer in walk_vec_env(venv)
-                if "obs_feature_mask" in vars(layer)
-            ),
-            None,
-        )
+        # not reach)
+        features = nearest_attr(venv, "obs_feature_mask")
         if features is None:
             features = np.ones((self.num_envs, shape[0]), dtype=bool)
         self.feature_mask = np.asarray(features, dtype=bool) & self.agent_mask[:, None]
