@@ -126,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
         "-conf", "--conf-file", default=None, help="zoo YAML; none: zoo_configs/<algo>.yml"
     )
     train.add_argument(
+        "-params",
         "--hyperparams",
         nargs="+",
         default=[],

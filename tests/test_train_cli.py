@@ -510,3 +510,17 @@ def test_keep_away_with_normalize_evaluates_its_good_agent(tmp_path):
     env = build_env(config, seed=0, evaluation=True)
     assert list(nearest_attr(env, "copy_index")) == [0, 0, 1, 1]
     assert nearest_attr(env, "agent_names") == ["adversary_0", "agent_0"] * 2
+
+
+def test_hyperparams_take_yaml_words_and_rl_zoos_params_spelling():
+    from sb3_robust_cl.cli import build_parser
+    from sb3_robust_cl.commands.arguments import key_values
+
+    assert key_values(["normalize:true", "x:false", "y:null", "z:True"], "-params") == {
+        "normalize": True,
+        "x": False,
+        "y": None,
+        "z": True,
+    }
+    args = build_parser().parse_args(["train", "--env", "ka", "-params", "normalize:true"])
+    assert args.hyperparams == ["normalize:true"]

@@ -149,7 +149,11 @@ class ConstantSchedule:
 
 def parse_hyperparam_value(text: str) -> Any:
     """A ``--hyperparams key:value`` value: a Python literal (rl-zoo evaluates it; we parse it
-    safely), or the text itself when it is a bare word such as ``lin_3e-4``."""
+    safely), YAML's ``true``/``false``/``null`` (the spelling of the zoo files), or the text
+    itself when it is a bare word such as ``lin_3e-4``."""
+    yaml_words = {"true": True, "false": False, "null": None}
+    if text in yaml_words:
+        return yaml_words[text]
     try:
         return literal(text)
     except ValueError:
