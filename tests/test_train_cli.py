@@ -524,3 +524,19 @@ def test_hyperparams_take_yaml_words_and_rl_zoos_params_spelling():
     }
     args = build_parser().parse_args(["train", "--env", "ka", "-params", "normalize:true"])
     assert args.hyperparams == ["normalize:true"]
+
+
+def test_resume_logs_to_its_own_tensorboard_folder_not_the_newest(tmp_path, tiny_conf):
+    logs, tb = tmp_path / "logs", tmp_path / "tb"
+    base = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "-tb", str(tb)]
+    base += ["--eval-freq", "0", "--verbose", "0"]
+    assert main(base) == 0 and main(base) == 0  # runs 1 and 2: PPO_1 and PPO_2
+    first = logs / "ppo" / "simple_spread_v3_1"
+    recorded = (first / "simple_spread_v3" / "tensorboard_run.txt").read_text().strip()
+    assert recorded == str(tb / "simple_spread_v3" / "PPO_1")
+    before = {p.name: len(list(p.iterdir())) for p in (tb / "simple_spread_v3").iterdir()}
+    assert main(["train", "--resume", str(first), "-n", "512", "--verbose", "0"]) == 0
+    after = {p.name: len(list(p.iterdir())) for p in (tb / "simple_spread_v3").iterdir()}
+    assert set(after) == {"PPO_1", "PPO_2"}  # no PPO_3, and ...
+    assert after["PPO_2"] == before["PPO_2"]  # ... nothing written into run 2's folder
+    assert after["PPO_1"] == before["PPO_1"] + 1  # the resumed run's events, in its own

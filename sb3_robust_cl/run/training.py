@@ -27,6 +27,7 @@ saved model (``<env>.zip`` or ``curriculum/latest_model.zip``, by their ``num_ti
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import sys
 from collections.abc import Mapping, Sequence
@@ -38,6 +39,8 @@ import numpy as np
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure as configure_logger
+from stable_baselines3.common.utils import get_latest_run_id
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_cl_callbacks import (
@@ -267,6 +270,31 @@ def check_no_links(run_dir: Path) -> None:
                 )
 
 
+TENSORBOARD_FILE = "tensorboard_run.txt"
+
+
+def _tensorboard_run(run_dir: Path, config: RunConfig, tb_dir: Path, *, resume: bool) -> Path:
+    """The TensorBoard folder this run logs to: a new ``<ALGO>_<N>`` under ``tb_dir`` (SB3's
+    numbering), or, on resume, the one the run recorded (``<env>/tensorboard_run.txt``), so a
+    resumed run appends to its own curves and never to the newest folder of another run."""
+    name = config.algo.upper()
+    recorded = run_dir / config.env / TENSORBOARD_FILE
+    if resume and recorded.is_file():
+        folder = Path(recorded.read_text(encoding="utf-8", errors="replace").strip())
+        # a run folder's file: followed only to a run folder of this TensorBoard root
+        if (
+            re.fullmatch(rf"{name}_\d+", folder.name)
+            and folder.parent.resolve() == tb_dir.resolve()
+        ):
+            return folder
+        print(
+            f"note: {str(recorded)!r} does not name a {name}_<N> folder of {str(tb_dir)!r}: "
+            "the resumed run logs to a new one",
+            file=sys.stderr,
+        )
+    return tb_dir / f"{name}_{get_latest_run_id(str(tb_dir), name) + 1}"
+
+
 def _claim_run_dir(run_dir: Path) -> None:
     try:
         run_dir.mkdir(parents=True, exist_ok=False)
@@ -385,6 +413,10 @@ def train(
     )
     callbacks.append(saver)  # last: it saves after the curriculum has set up
 
+    tb_run = None
+    if tb_dir is not None:
+        tb_run = _tensorboard_run(run_dir, config, tb_dir, resume=bool(resume))
+        model.set_logger(configure_logger(str(tb_run), ["tensorboard"]))
     if resume:
         remove_stale_temp_files(run_dir)  # a killed writer's leftovers
         warn_on_drift(run_dir, config.env, "the resumed run")
@@ -398,6 +430,8 @@ def train(
         _dump_yaml(run_dir / config.env / ARGS_FILE, {**(args or {}), "seed": seed})
         atomic_write_text(run_dir / COMMAND_FILE, " ".join(shlex.quote(a) for a in sys.argv) + "\n")
         _dump_yaml(run_dir / config.env / VERSIONS_FILE, current_versions())
+    if tb_run is not None:
+        atomic_write_text(run_dir / config.env / TENSORBOARD_FILE, str(tb_run) + "\n")
 
     remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
     interrupted = False
