@@ -27,7 +27,7 @@ lock:
 	$(UV) pip compile setup.cfg -c requirements/test.lock $(LOCK_FLAGS) -o requirements/run.lock
 
 demo: install
-	sb3-robust-cl demo
+	$(PYTHON) -m sb3_robust_cl.cli demo
 
 test: install-test
 	$(PYTHON) -m ruff check .
