@@ -59,7 +59,19 @@ def _finite(text: str) -> float:
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Every flag's default in its help; examples kept as written."""
+    """Every flag's default in its help where it says something (not for required flags,
+    switches, or flags whose default is "none"); examples kept as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            action.required
+            or action.default in (None, argparse.SUPPRESS, [])
+            or isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+            or "%(default)" in text
+        ):
+            return text
+        return super()._get_help_string(action)
 
 
 def _verb(sub: Any, name: str, summary: str, example: str) -> argparse.ArgumentParser:
@@ -247,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
         dest="deterministic",
         action="store_true",
         default=True,
-        help="deterministic actions",
+        help="deterministic actions (the default)",
     )
     group.add_argument(
         "--stochastic", dest="deterministic", action="store_false", help="sampled actions"

@@ -45,3 +45,12 @@ def test_list_shows_games_kinds_and_entries(capsys):
     assert "adversary_0, agent_0" in out
     assert "reward: step 1; no (training only)" in out and "obs: step 0.05; yes" in out
     assert "ppo.yml: simple_spread_v3, simple_push_v3, simple_adversary_v3" in out
+
+
+@pytest.mark.parametrize("verb", ["train", "evaluate", "enjoy", "sweep", "report", "demo", "list"])
+def test_help_shows_only_defaults_that_say_something(verb, capsys):
+    with pytest.raises(SystemExit):
+        main([verb, "--help"])
+    text = capsys.readouterr().out
+    assert "(default: None)" not in text and "(default: [])" not in text
+    assert "(default: True)" not in text and "(default: False)" not in text
