@@ -110,3 +110,9 @@ def test_the_report_shows_a_rows_text_and_never_interprets_it(tmp_path):
     assert "&lt;script&gt;" in text and "\\| &lt;script" in text
     failed = [line for line in text.splitlines() if "onerror" in line]
     assert len(failed) == 1 and failed[0].count(" | ") == 1  # one row, two cells
+
+
+@pytest.mark.parametrize("flag, name", [("--gif", "x.png"), ("--mp4", "x.gif"), ("--gif", "x")])
+def test_enjoy_writes_only_the_format_its_file_names(tmp_path, capsys, flag, name):
+    refused(capsys, ["enjoy", "some_run", flag, str(tmp_path / name)], f"name a .{flag[2:]} file")
+    assert not (tmp_path / name).exists()

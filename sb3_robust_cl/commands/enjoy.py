@@ -194,6 +194,9 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: int) -> Pat
 
 def run(args: argparse.Namespace) -> int:
     out = args.gif or args.mp4
+    for flag, value, suffix in (("--gif", args.gif, ".gif"), ("--mp4", args.mp4, ".mp4")):
+        if value is not None and Path(value).suffix.lower() != suffix:
+            raise CliError(f"{flag} {value!r}: name a {suffix} file (it writes that format)")
     if out is not None and not Path(out).parent.is_dir():
         raise CliError(f"no folder {str(Path(out).parent)!r} for {out!r}: create it first")
     if out is not None and Path(out).is_dir():
