@@ -540,3 +540,19 @@ def test_resume_logs_to_its_own_tensorboard_folder_not_the_newest(tmp_path, tiny
     assert set(after) == {"PPO_1", "PPO_2"}  # no PPO_3, and ...
     assert after["PPO_2"] == before["PPO_2"]  # ... nothing written into run 2's folder
     assert after["PPO_1"] == before["PPO_1"] + 1  # the resumed run's events, in its own
+
+
+def test_evaluating_another_zip_of_a_run_keeps_the_runs_evaluation(tmp_path, tiny_conf, capsys):
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "--eval-freq"]
+    assert main([*args, "64", "--eval-episodes", "2", "--verbose", "0"]) == 0
+    run = logs / "ppo" / "simple_spread_v3_1"
+    assert main(["evaluate", str(run), "--n-episodes", "4"]) == 0
+    own = (run / "evaluation.json").read_text()
+    capsys.readouterr()
+    assert main(["evaluate", str(run / "best_model.zip"), "--n-episodes", "4", "--stochastic"]) == 0
+    out = capsys.readouterr().out
+    assert (run / "evaluation.json").read_text() == own  # not overwritten
+    assert json.loads((run / "evaluation_best_model.json").read_text())["deterministic"] is False
+    title = " ".join(out.split())
+    assert "best_model.zip" in title and "stochastic actions" in title  # says what it is

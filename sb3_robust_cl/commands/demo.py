@@ -73,8 +73,12 @@ def run_demo(
         f"levels mastered: obs {mastered if mastered is not None else 'none (level 0 not yet mastered)'}"
     )
     levels = sorted({0.0, *([mastered] if mastered else []), round((mastered or 0.0) + 0.2, 10)})
-    evaluate_run(
-        result.mastered_model_path or result.model_path, {"obs": levels}, n_episodes=100, seed=1
+    evaluate_run(  # the demo's result is this model: its table is the run's evaluation.*
+        result.mastered_model_path or result.model_path,
+        {"obs": levels},
+        n_episodes=100,
+        seed=1,
+        output=result.run_dir,
     )
     print(f"model: {result.model_path}")
     print(f"curriculum checkpoints and state: {result.run_dir / 'curriculum'}")

@@ -76,11 +76,14 @@ def evaluate_run(
             }
         )
     out_dir = Path(output) if output else run.run_dir
+    # into the run folder, the run's own model writes evaluation.*; another zip of the run
+    # (best_model.zip, a checkpoint) evaluation_<stem>.*, so it never overwrites the run's
+    stem = "evaluation" if output or zip_path.stem == env else f"evaluation_{zip_path.stem}"
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
     writer.writeheader()
     writer.writerows(rows)
-    atomic_write_text(out_dir / "evaluation.csv", buffer.getvalue())
+    atomic_write_text(out_dir / f"{stem}.csv", buffer.getvalue())
     meta = {
         "model": str(zip_path),
         "env": env,
@@ -90,17 +93,21 @@ def evaluate_run(
         "deterministic": deterministic,
         "success_rule": config.env_kwargs.get("success_rule", "held"),
     }
-    atomic_write_text(out_dir / "evaluation.json", json.dumps({**meta, "rows": rows}, indent=2))
+    atomic_write_text(out_dir / f"{stem}.json", json.dumps({**meta, "rows": rows}, indent=2))
     if print_table:
-        _print(rows, meta, out_dir)
+        _print(rows, meta, out_dir, stem)
     return rows
 
 
-def _print(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> None:
+def _print(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path, stem: str) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{meta['env']} ({meta['algo']}): success rule {meta['success_rule']!r}")
+    policy = "deterministic" if meta["deterministic"] else "stochastic"
+    table = Table(
+        title=f"{Path(meta['model']).name} ({meta['env']}, {meta['algo']}, {policy} actions): "
+        f"success rule {meta['success_rule']!r}"
+    )
     noise_cols = [k for k in rows[0] if k.startswith("noise_")]
     for col in [*noise_cols, "success", "true return", "episodes"]:
         table.add_column(col, justify="right")
@@ -113,4 +120,4 @@ def _print(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> N
         )
     console = Console()
     console.print(table)
-    console.print(f"written: {out_dir / 'evaluation.csv'}, {out_dir / 'evaluation.json'}")
+    console.print(f"written: {out_dir / (stem + '.csv')}, {out_dir / (stem + '.json')}")
