@@ -59,3 +59,21 @@ def run_folder(tmp_path, tiny_zoo):
     args = ["train", "--env", "cn", "-conf", str(tiny_zoo()), "-f", str(logs), "--eval-freq", "0"]
     assert main(args) == 0
     return logs / "ppo" / "simple_spread_v3_1"
+
+
+def edit_zip_data(path, **fields):
+    """Set ``fields`` in an SB3 model zip's JSON ``data`` (as an edited or crafted file would);
+    returns the values they replaced."""
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(members["data"])
+    before = {key: data.get(key) for key in fields}
+    data.update(fields)
+    members["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, blob in members.items():
+            archive.writestr(name, blob)
+    return before

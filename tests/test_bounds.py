@@ -3,9 +3,9 @@ before anything large is built."""
 
 import json
 import textwrap
-import zipfile
 
 import pytest
+from conftest import edit_zip_data
 
 import sb3_robust_cl
 from sb3_robust_cl.cli import main
@@ -96,21 +96,9 @@ def test_a_model_zip_that_asks_for_a_huge_buffer_is_refused(tmp_path, capsys, ru
         ("n_steps", 10**11, "n_steps 100000000000 differs from the run's config"),
         ("n_envs", 10**9, "more than 10000000 samples"),
     ):
-        with zipfile.ZipFile(model) as archive:
-            members = {name: archive.read(name) for name in archive.namelist()}
-        data = json.loads(members["data"])
-        original = data[key]
-        data[key] = value
-        members["data"] = json.dumps(data).encode()
-        with zipfile.ZipFile(model, "w") as archive:
-            for name, blob in members.items():
-                archive.writestr(name, blob)
+        original = edit_zip_data(model, **{key: value})
         capsys.readouterr()
         assert main(["evaluate", str(run), "--n-episodes", "2", "-o", str(tmp_path / "e")]) == 2
         assert match in capsys.readouterr().err
-        data[key] = original
-        members["data"] = json.dumps(data).encode()
-        with zipfile.ZipFile(model, "w") as archive:
-            for name, blob in members.items():
-                archive.writestr(name, blob)
+        edit_zip_data(model, **original)
     assert main(["evaluate", str(run), "--n-episodes", "2", "-o", str(tmp_path / "e")]) == 0

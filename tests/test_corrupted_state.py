@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 import yaml
+from conftest import edit_zip_data
 
 from sb3_cl_callbacks.persist import STATS_FORMAT
 from sb3_cl_callbacks.schedule import CurriculumSchedule
@@ -232,19 +233,6 @@ def test_a_garbage_results_csv(tmp_path, capsys):
     assert "no column 'game'" in one_line(capsys)
 
 
-def _set_timesteps(path, steps):
-    import zipfile
-
-    with zipfile.ZipFile(path) as archive:
-        members = {name: archive.read(name) for name in archive.namelist()}
-    data = json.loads(members["data"])
-    data["num_timesteps"] = steps
-    members["data"] = json.dumps(data).encode()
-    with zipfile.ZipFile(path, "w") as archive:
-        for name, blob in members.items():
-            archive.writestr(name, blob)
-
-
 @pytest.mark.parametrize("newest", ["final", "latest"])
 def test_resume_starts_from_the_newest_save(run, newest, tmp_path):
     from sb3_robust_cl.config.zoo import load_config
@@ -252,8 +240,8 @@ def test_resume_starts_from_the_newest_save(run, newest, tmp_path):
     from sb3_robust_cl.run.training import _load_for_resume
 
     final, latest = run / "simple_spread_v3.zip", run / "curriculum" / "latest_model.zip"
-    _set_timesteps(final, 300 if newest == "final" else 100)
-    _set_timesteps(latest, 100 if newest == "final" else 300)
+    edit_zip_data(final, num_timesteps=300 if newest == "final" else 100)
+    edit_zip_data(latest, num_timesteps=100 if newest == "final" else 300)
     conf = tmp_path / "cl.yml"
     conf.write_text(CONF)
     config = load_config("ppo", "cn", conf)
