@@ -36,6 +36,7 @@ from sb3_cl_callbacks.persist import (
 )
 from sb3_robust_cl.config.checks import MAX_BUFFER, MAX_SUB_ENVS
 from sb3_robust_cl.config.zoo import RunConfig
+from sb3_robust_cl.fast_update import speed_up
 from sb3_robust_cl.policies import CentralCriticPolicy, central_critic_kwargs
 
 __all__ = [
@@ -64,12 +65,15 @@ def build_model(
     seed: int | None = None,
     tensorboard_log: str | None = None,
     quiet: bool = False,
+    fast_update: bool = True,
 ) -> BaseAlgorithm:
     """``config.algo``'s model on ``env`` from the entry's hyperparameters; an error of SB3's
     constructor (an ``assert`` on ``batch_size``, a bad ``policy_kwargs``, ...) becomes one
     ``ValueError`` line naming the algorithm and game.
 
     :param quiet: hide SB3's warnings (e.g. a batch size that does not divide this env's rollout).
+    :param fast_update: fuse the policy's Linear+Tanh pairs (:func:`~sb3_robust_cl.fast_update.
+        speed_up`: the same function and parameters, a faster update).
     """
     policy: Any = config.policy
     kwargs = dict(config.algo_kwargs)
@@ -80,7 +84,7 @@ def build_model(
         with warnings.catch_warnings():
             if quiet:
                 warnings.simplefilter("ignore")
-            return config.algo_class(
+            model = config.algo_class(
                 policy,
                 env,
                 seed=seed,
@@ -94,6 +98,9 @@ def build_model(
             f"{config.algo} cannot be built from the entry for {config.env}: "
             f"{type(error).__name__}: {_first_line(error)}"
         ) from None
+    if fast_update:
+        speed_up(model.policy)
+    return model
 
 
 def serialized_fields(data: dict[str, Any]) -> list[str]:
@@ -166,7 +173,7 @@ def _rebuilt_objects(
 
     fields = serialized_fields(data)
     with torch.random.fork_rng(devices=[]):  # building it leaves the caller's random streams be
-        fresh = build_model(config, env, quiet=True)
+        fresh = build_model(config, env, quiet=True, fast_update=False)
     own = vars(fresh)
     unknown = [k for k in fields if k not in own]
     if unknown:
@@ -214,7 +221,7 @@ def load_model(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return config.algo_class.load(
+            model = config.algo_class.load(
                 path, env=env if attach else None, device="cpu", custom_objects=custom
             )
     except (AssertionError, ValueError, TypeError, KeyError, RuntimeError) as error:
@@ -222,6 +229,8 @@ def load_model(
             f"{path.name} does not load with its run's {config.algo} config: "
             f"{type(error).__name__}: {_first_line(error)}"
         ) from None
+    speed_up(model.policy)
+    return model
 
 
 def load_statistics(norm: VecNormalize, path: Path, *, trust_pickle: bool = False) -> bool:

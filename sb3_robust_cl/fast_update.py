@@ -1,0 +1,146 @@
+"""A faster SB3 update with the same arithmetic: fused Linear+Tanh layers and action
+distributions that skip argument validation.
+
+On one CPU thread SB3's update spends as much time outside its matrix products as in them:
+PyTorch's ``tanh`` costs most of the 128x128 product it follows, autograd's layout makes the
+thin first layers' weight gradients slow, and ``torch.distributions`` checks its arguments
+(and takes a second softmax for the entropy) on every call. :func:`speed_up` swaps the policy's ``nn.Sequential`` MLPs for
+:class:`FusedSequential`, which computes each Linear+Tanh pair as
+``tanh(x W^T + b) = 2 sigmoid(2 (x W^T + b)) - 1`` in place on the product (the same function,
+within 2e-7 in float32) with its own backward (the fastest product layout for each weight
+gradient), and builds the action distribution with ``validate_args=False`` (SB3 only hands it
+logits and actions it made itself; the categorical entropy reuses the normalised logits). Parameters, their names, the optimizer,
+``model.save``/``load`` and SB3's PPO loss are untouched: a saved model loads into plain SB3
+and acts the same; only the speed differs (``benchmarks/update_speed.py``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.distributions import (
+    CategoricalDistribution,
+    DiagGaussianDistribution,
+)
+from torch import nn
+from torch.distributions import Categorical, Normal
+
+__all__ = [
+    "FusedSequential",
+    "UncheckedCategoricalDistribution",
+    "UncheckedDiagGaussianDistribution",
+    "linear_tanh",
+    "speed_up",
+]
+
+
+def _weight_grad(grad_out: th.Tensor, x: th.Tensor, weight: th.Tensor) -> th.Tensor:
+    """``grad_out^T @ x`` in the faster of its two layouts: for a thin first layer (21 inputs,
+    128 outputs) ``(x^T @ grad_out)^T`` runs twice as fast as autograd's ``grad_out^T @ x``;
+    for a square or narrowing layer the latter is as fast or faster."""
+    if weight.shape[1] < weight.shape[0]:
+        return (x.t() @ grad_out).t()
+    return grad_out.t() @ x
+
+
+class _LinearTanh(th.autograd.Function):
+    """``tanh(x @ weight.T + bias)`` in place on the product, with its own backward."""
+
+    @staticmethod
+    def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
+        # 2 (x W^T + b) in one product, then tanh(z) = 2 sigmoid(2z) - 1 in place
+        out = th.addmm(bias, x, weight.t(), beta=2.0, alpha=2.0)
+        out.sigmoid_().mul_(2.0).sub_(1.0)
+        ctx.save_for_backward(x, weight, out)
+        return out
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        x, weight, out = ctx.saved_tensors
+        grad_z = th.ops.aten.tanh_backward(grad, out)
+        grad_x = grad_z @ weight if ctx.needs_input_grad[0] else None
+        grad_w = _weight_grad(grad_z, x, weight) if ctx.needs_input_grad[1] else None
+        grad_b = grad_z.sum(0) if ctx.needs_input_grad[2] else None
+        return grad_x, grad_w, grad_b
+
+
+def linear_tanh(x: th.Tensor, layer: nn.Linear) -> th.Tensor:
+    """``tanh(layer(x))``, fused for a 2-D ``x`` (other shapes go through PyTorch's own ops)."""
+    if x.dim() != 2 or layer.bias is None:
+        return th.tanh(layer(x))
+    return _LinearTanh.apply(x, layer.weight, layer.bias)
+
+
+class FusedSequential(nn.Sequential):
+    """``nn.Sequential`` holding the same modules, running each ``Linear`` + ``Tanh`` pair as
+    one fused step (:func:`linear_tanh`); other modules run as they are."""
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        modules = list(self)
+        i = 0
+        while i < len(modules):
+            module = modules[i]
+            if (
+                type(module) is nn.Linear
+                and i + 1 < len(modules)
+                and type(modules[i + 1]) is nn.Tanh
+            ):
+                x = linear_tanh(x, module)
+                i += 2
+            else:
+                x = module(x)
+                i += 1
+        return x
+
+
+class UncheckedCategoricalDistribution(CategoricalDistribution):
+    """SB3's categorical distribution without ``torch.distributions``' argument checks."""
+
+    def proba_distribution(self, action_logits: th.Tensor) -> UncheckedCategoricalDistribution:
+        self.distribution = Categorical(logits=action_logits, validate_args=False)
+        return self
+
+    def entropy(self) -> th.Tensor:
+        # the distribution's logits are already normalised: exp() is its softmax, cheaper
+        log_p = self.distribution.logits.clamp(min=th.finfo(self.distribution.logits.dtype).min)
+        return -(log_p.exp() * log_p).sum(-1)
+
+
+class UncheckedDiagGaussianDistribution(DiagGaussianDistribution):
+    """SB3's diagonal Gaussian without ``torch.distributions``' argument checks."""
+
+    def proba_distribution(
+        self, mean_actions: th.Tensor, log_std: th.Tensor
+    ) -> UncheckedDiagGaussianDistribution:
+        action_std = th.ones_like(mean_actions) * log_std.exp()
+        self.distribution = Normal(mean_actions, action_std, validate_args=False)
+        return self
+
+
+_UNCHECKED = {
+    CategoricalDistribution: UncheckedCategoricalDistribution,
+    DiagGaussianDistribution: UncheckedDiagGaussianDistribution,
+}
+
+
+def speed_up(policy: nn.Module) -> int:
+    """Speed up the update of ``policy`` (an SB3 policy, or a model: its ``policy``) in place:
+    every ``nn.Sequential`` holding a Linear+Tanh pair becomes a :class:`FusedSequential` of
+    the same modules, and a categorical or diagonal-Gaussian action distribution the
+    unchecked one. Returns how many MLPs were swapped. The state dict's keys and the
+    optimizer's parameters stay the same; calling it again changes nothing.
+    """
+    policy = getattr(policy, "policy", policy)
+    action_dist = getattr(policy, "action_dist", None)
+    unchecked = _UNCHECKED.get(type(action_dist))
+    if unchecked is not None:
+        policy.action_dist = unchecked(action_dist.action_dim)
+    swapped = 0
+    for parent in list(policy.modules()):
+        for name, child in list(parent.named_children()):
+            kinds = [type(m) for m in child] if type(child) is nn.Sequential else []
+            if any(a is nn.Linear and b is nn.Tanh for a, b in zip(kinds, kinds[1:], strict=False)):
+                setattr(parent, name, FusedSequential(*child))
+                swapped += 1
+    return swapped

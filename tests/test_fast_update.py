@@ -1,0 +1,121 @@
+"""The faster update computes what SB3's computes: same outputs, gradients, updates and files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.distributions import CategoricalDistribution
+from torch import nn
+
+import sb3_robust_cl
+from sb3_robust_cl.fast_update import (
+    FusedSequential,
+    UncheckedCategoricalDistribution,
+    linear_tanh,
+    speed_up,
+)
+from sb3_robust_cl.policies import CentralCriticPolicy, central_critic_kwargs
+
+
+def _pair(central: bool, seed: int = 0) -> tuple[PPO, PPO, object]:
+    """Two identical PPO models, each on its own copy of one env; the second sped up."""
+    models = []
+    for _ in range(2):
+        env = sb3_robust_cl.make_vec_env("cn", 4, seed=seed, agent_ids=True, central_state=central)
+        kwargs: dict = {"net_arch": [32, 32]}
+        policy: object = "MlpPolicy"
+        if central:
+            policy, kwargs = CentralCriticPolicy, central_critic_kwargs(env, **kwargs)
+        models.append(
+            PPO(policy, env, n_steps=16, batch_size=96, n_epochs=2, policy_kwargs=kwargs, seed=seed)
+        )
+    assert speed_up(models[1]) == 2  # the actor's and the critic's MLP
+    return models[0], models[1], env
+
+
+def test_linear_tanh_is_tanh_of_the_layer_with_its_gradients():
+    torch.manual_seed(0)
+    layer = nn.Linear(21, 64)
+    x = torch.randn(300, 21, requires_grad=True) * 3
+    grad = torch.randn(300, 64)
+    plain = torch.tanh(layer(x))
+    (px, pw, pb) = torch.autograd.grad(plain, (x, layer.weight, layer.bias), grad)
+    fused = linear_tanh(x, layer)
+    (fx, fw, fb) = torch.autograd.grad(fused, (x, layer.weight, layer.bias), grad)
+    assert torch.allclose(fused, plain, atol=1e-6)
+    for a, b in ((fx, px), (fw, pw), (fb, pb)):
+        assert torch.allclose(a, b, rtol=1e-4, atol=1e-5)
+    assert fused.abs().max() <= 1.0  # saturates exactly like tanh, no overflow
+    big = linear_tanh(torch.full((2, 21), 1e4), layer)
+    assert torch.isfinite(big).all() and torch.allclose(big.abs(), torch.ones_like(big))
+    # other shapes fall back to PyTorch's own ops
+    assert torch.allclose(linear_tanh(x[0], layer), torch.tanh(layer(x[0])))
+
+
+def test_speed_up_keeps_parameters_names_and_optimizer_and_is_idempotent():
+    plain, fast, _ = _pair(central=True)
+    assert isinstance(fast.policy.mlp_extractor.policy_net, FusedSequential)
+    assert isinstance(fast.policy.action_dist, UncheckedCategoricalDistribution)
+    assert list(fast.policy.state_dict()) == list(plain.policy.state_dict())
+    for (name, a), b in zip(fast.policy.state_dict().items(), plain.policy.state_dict().values()):
+        assert torch.equal(a, b), name  # the same draw: speeding up consumed no randomness
+    optimized = {id(p) for group in fast.policy.optimizer.param_groups for p in group["params"]}
+    assert optimized == {id(p) for p in fast.policy.parameters()}
+    assert speed_up(fast) == 0
+    relu = nn.Sequential(nn.Linear(3, 4), nn.ReLU())
+    holder = nn.Module()
+    holder.net = relu
+    assert speed_up(holder) == 0 and holder.net is relu
+
+
+@pytest.mark.parametrize("central", [False, True])
+def test_sped_up_model_evaluates_and_trains_like_sb3(central):
+    plain, fast, env = _pair(central)
+    obs = torch.as_tensor(
+        np.random.default_rng(0).normal(size=(64, env.observation_space.shape[0]))
+    )
+    obs = obs.float()
+    actions = torch.as_tensor(np.random.default_rng(1).integers(0, 5, 64))
+    for model in (plain, fast):
+        model.policy.set_training_mode(False)
+    with torch.no_grad():
+        a = plain.policy.evaluate_actions(obs, actions)
+        b = fast.policy.evaluate_actions(obs, actions)
+    for x, y in zip(a, b):
+        assert torch.allclose(x, y, atol=1e-5)
+    # the same rollouts and updates: the two differ by float rounding only, a tiny part of
+    # how far training moved the parameters
+    initial = {k: v.clone() for k, v in plain.policy.state_dict().items()}
+    for model in (plain, fast):
+        model.set_random_seed(0)
+        model.learn(192)
+    assert plain.num_timesteps == fast.num_timesteps == 192
+    for name, x in fast.policy.state_dict().items():
+        y = plain.policy.state_dict()[name]
+        moved = (y - initial[name]).abs().max()
+        assert moved > 1e-4, name
+        assert (x - y).abs().max() < 0.01 * moved, name
+
+
+def test_entropy_of_a_degenerate_categorical_is_finite_like_sb3():
+    logits = torch.tensor([[0.0, -float("inf"), 1.0, 2.0, -float("inf")], [5.0, 0, 0, 0, 0]])
+    plain = CategoricalDistribution(5).proba_distribution(logits)
+    fast = UncheckedCategoricalDistribution(5).proba_distribution(logits)
+    assert torch.allclose(fast.entropy(), plain.entropy())
+    assert torch.isfinite(fast.entropy()).all()
+    actions = torch.tensor([2, 0])
+    assert torch.allclose(fast.log_prob(actions), plain.log_prob(actions))
+
+
+def test_a_sped_up_model_saves_and_loads_into_plain_sb3(tmp_path):
+    _, fast, env = _pair(central=False)
+    fast.learn(192)
+    fast.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
+    assert not isinstance(loaded.policy.mlp_extractor.policy_net, FusedSequential)
+    obs = env.reset()
+    fast_actions, _ = fast.predict(obs, deterministic=True)
+    plain_actions, _ = loaded.predict(obs, deterministic=True)
+    assert np.array_equal(fast_actions, plain_actions)
