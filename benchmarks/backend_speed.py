@@ -28,6 +28,7 @@ import sb3_robust_cl
 from sb3_robust_cl.config.zoo import load_config
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
+from sb3_robust_cl.run.models import build_model
 
 GAMES = ("simple_spread_v3", "simple_push_v3", "simple_adversary_v3")
 
@@ -105,9 +106,7 @@ def ppo_speed(backend: str, steps: int, hyperparams: dict | None = None) -> dict
         env.venv = timed
     else:
         env = timed = _TimedSteps(env)
-    model = config.algo_class(
-        config.policy, env, seed=0, verbose=0, device="cpu", **config.algo_kwargs
-    )
+    model = build_model(config, env, seed=0)  # as `train` builds it (the faster update on)
     update = [0.0]
     train = model.train
 

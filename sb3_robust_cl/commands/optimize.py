@@ -29,6 +29,7 @@ from sb3_robust_cl.commands.arguments import CliError, check_folder, config_from
 from sb3_robust_cl.config.zoo import build_config
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
+from sb3_robust_cl.run.models import build_model
 from sb3_robust_cl.run.results import atomic_write_text
 
 __all__ = ["SAMPLERS", "PRUNERS", "optimize", "sample_ppo_params"]
@@ -164,14 +165,7 @@ def optimize(
         eval_env = build_env(
             config, seed=1_000_000 + seed + trial.number, evaluation=True, n_envs=100
         )
-        model = config.algo_class(
-            config.policy,
-            env,
-            seed=seed + trial.number,
-            verbose=0,
-            device="cpu",
-            **config.algo_kwargs,
-        )
+        model = build_model(config, env, seed=seed + trial.number)
         pruning = _Pruning(trial, eval_env, every, eval_episodes)
         model.learn(n_timesteps, callback=pruning)
         if pruning.pruned:
