@@ -556,3 +556,33 @@ def test_evaluating_another_zip_of_a_run_keeps_the_runs_evaluation(tmp_path, tin
     assert json.loads((run / "evaluation_best_model.json").read_text())["deterministic"] is False
     title = " ".join(out.split())
     assert "best_model.zip" in title and "stochastic actions" in title  # says what it is
+
+
+@pytest.mark.parametrize("game", ["cn", "ka"])
+def test_true_return_mean_averages_the_last_100_game_episodes(game):
+    """One entry per game episode (copies that end together count one each), the good agents'
+    mean return of each: the window SB3 keeps for ``ep_rew_mean``, not 100 steps of endings."""
+    from sb3_robust_cl import make_vec_env
+    from sb3_robust_cl.run.callbacks import NoiseLoggerCallback
+    from sb3_robust_cl.run.episodes import good_agent_rows
+
+    venv = make_vec_env(game, 8, seed=0, max_cycles=5)
+    model = PPO("MlpPolicy", venv, n_steps=8, policy_kwargs={"net_arch": [8]}, seed=0)
+    callback = NoiseLoggerCallback()
+    callback.init_callback(model)
+    callback.on_training_start({}, {})
+    good = good_agent_rows(venv)
+    copy = np.repeat(np.arange(8), venv.num_envs // 8)
+    episodes: list[float] = []
+    rng = np.random.default_rng(0)
+    venv.reset()
+    for _ in range(5 * 20):  # 20 episodes per copy, all 8 copies ending together
+        _, _, dones, infos = venv.step(rng.integers(0, 5, venv.num_envs))
+        for c in np.unique(copy[dones & good]):
+            rows = np.flatnonzero((copy == c) & good)
+            episodes.append(float(np.mean([infos[i]["episode"]["r"] for i in rows])))
+        callback.update_locals({"dones": dones, "infos": infos})
+        callback.on_step()
+    assert len(episodes) == 160
+    assert len(callback._returns) == 100
+    assert np.isclose(np.mean(callback._returns), np.mean(episodes[-100:]))

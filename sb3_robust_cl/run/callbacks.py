@@ -17,7 +17,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
-from sb3_cl_callbacks import vecnormalize_path
+from sb3_cl_callbacks import nearest_attr, vecnormalize_path
 from sb3_cl_callbacks.persist import (
     atomic_write_bytes,
     atomic_write_text,
@@ -55,28 +55,32 @@ def read_evaluations(path: Path) -> dict[str, np.ndarray]:
 
 class NoiseLoggerCallback(BaseCallback):
     """Log ``noise/<kind>`` (the training env's current levels) and the true game-episode
-    return ``rollout/true_return_mean`` (noise-free, good agents) at every rollout end."""
+    return ``rollout/true_return_mean`` (noise-free, mean over a game's good agents) at every
+    rollout end, over the last ``window`` game episodes (SB3's ``ep_rew_mean`` window)."""
 
     def __init__(self, window: int = 100) -> None:
         super().__init__()
         self._returns: deque[float] = deque(maxlen=window)
         self._good: np.ndarray | None = None
+        self._copy: np.ndarray | None = None
 
     def _on_training_start(self) -> None:
         self._good = good_agent_rows(self.training_env)
+        copies = nearest_attr(self.training_env, "copy_index")
+        n = self.training_env.num_envs
+        self._copy = np.arange(n) if copies is None else np.asarray(copies)
 
     def _on_step(self) -> bool:
         dones = self.locals.get("dones")
         infos = self.locals.get("infos")
-        if dones is None or infos is None or self._good is None:
+        if dones is None or infos is None or self._good is None or self._copy is None:
             return True
-        ended = [
-            infos[i]["episode"]["r"]
-            for i in np.flatnonzero(dones & self._good)
-            if "episode" in infos[i]
-        ]
-        if ended:
-            self._returns.append(float(np.mean(ended)))
+        by_copy: dict[int, list[float]] = {}
+        for i in np.flatnonzero(dones & self._good):
+            if "episode" in infos[i]:
+                by_copy.setdefault(int(self._copy[i]), []).append(infos[i]["episode"]["r"])
+        # one entry per game episode: copies ending together count one each
+        self._returns.extend(float(np.mean(returns)) for returns in by_copy.values())
         return True
 
     def _on_rollout_end(self) -> None:
