@@ -1,7 +1,8 @@
-"""``sb3-robust-cl``: train, evaluate, demo, sweep, report.
+"""sb3-robust-cl: shared-policy SB3 training on multi-agent games that stays robust to noisy
+rewards, observations and actions (train, evaluate, enjoy, demo, sweep, report, list).
 
 Bad input is one line on stderr and exit code 2, checked before anything is built or written;
-another failure is one line and exit code 1 (``--verbose 2`` adds the traceback); Ctrl-C or
+another failure is one line and exit code 1 (--verbose 2 adds the traceback); Ctrl-C or
 SIGTERM saves what there is and exits with 130.
 """
 
@@ -118,7 +119,13 @@ def build_parser() -> argparse.ArgumentParser:
         "train from a zoo YAML entry (fixed noise or curriculum)",
         f"{PROG} train --env simple_spread_v3 --curriculum obs --skip-ahead -tb logs/tb",
     )
-    train.add_argument("--algo", default="ppo", type=str.lower, choices=ALGOS, help="algorithm")
+    train.add_argument(
+        "--algo",
+        default="ppo",
+        type=str.lower,
+        choices=ALGOS,
+        help="algorithm (zoo_configs/ has ppo and a2c entries; the others need your own -conf)",
+    )
     train.add_argument("--env", help="game id or paper alias, e.g. simple_spread_v3 or cn")
     train.add_argument(
         "-n",

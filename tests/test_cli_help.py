@@ -54,3 +54,17 @@ def test_help_shows_only_defaults_that_say_something(verb, capsys):
     text = capsys.readouterr().out
     assert "(default: None)" not in text and "(default: [])" not in text
     assert "(default: True)" not in text and "(default: False)" not in text
+
+
+def test_top_help_names_every_verb_without_markup_and_algo_help_says_which_have_entries(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    description = text.split("positional arguments")[0]
+    assert "``" not in description
+    for verb in VERBS:
+        assert verb in description
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "ppo and a2c entries" in text
