@@ -50,3 +50,27 @@ def test_bad_search_input_is_one_line_and_exit_2(tmp_path, capsys, extra, messag
     assert main([*BASE, "-f", str(tmp_path), *extra]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_a_resumed_study_draws_new_values_and_writes_rl_zoos_report(tmp_path):
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    args = [*BASE, "--storage", storage, "--study-name", "r", "-f", str(tmp_path)]
+    args += ["--sampler", "random", "--pruner", "none", "--seed", "3"]
+    assert main([*args, "--n-trials", "1"]) == 0
+    assert main([*args, "--n-trials", "1"]) == 0  # the same seed, resumed
+    first, second = optuna.load_study(study_name="r", storage=storage).trials
+    assert first.params != second.params
+    out = tmp_path / "optimize" / "r"
+    rows = (out / "trials.csv").read_text().splitlines()
+    assert len(rows) == 3 and "success" in rows[0] and "params_n_envs" in rows[0]
+    for name in ("optimization_history.png", "param_importances.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    from stable_baselines3 import PPO
+
+    for trial in (first, second):
+        assert PPO.load(out / "trials" / f"trial_{trial.number}.zip").num_timesteps >= 1024
+    # best.yml trains what the entry trains: its budget and its curriculum block, not -n's
+    written = yaml.safe_load((out / "best.yml").read_text())["simple_spread_v3"]
+    shipped = load_config("ppo", "simple_spread_v3")
+    assert written["n_timesteps"] == shipped.n_timesteps
+    assert written["curriculum"] == shipped.raw["curriculum"]

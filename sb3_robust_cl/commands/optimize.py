@@ -8,14 +8,22 @@ size so that every batch divides the rollout, gamma and GAE lambda from short li
 evaluations to the pruner, and returns the final evaluation's success over game episodes plus
 a tie-break of ``1e-6`` x the true return (so equal success prefers the higher return). The
 study lives in ``storage`` (e.g. ``sqlite:///study.db``) and resumes from it: trials already
-there are kept, ``n_trials`` more are run. The best trial is written as a ready zoo YAML
-entry (the game's entry with the trial's values) and printed.
+there are kept, ``n_trials`` more are run, with the sampler seeded by ``seed`` plus the number
+of trials already stored (a resumed study draws new values, not trial 0's again).
+
+Written to ``output/<study>/``, as rl-zoo's ``-optimize`` does: ``best.yml`` (the game's whole
+entry with the best trial's values: its ``n_timesteps`` and curriculum block kept, so
+``-conf best.yml`` trains what the entry trained), ``trials.csv`` (every trial: state, value,
+success, return, sampled values), ``optimization_history.png`` and, with two or more finished
+trials, ``param_importances.png`` (Optuna's matplotlib plots), and each finished trial's model
+``trials/trial_<n>.zip`` (with its ``VecNormalize`` statistics beside it).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -150,6 +158,14 @@ def optimize(
         direction="maximize",
         load_if_exists=True,
     )
+    if study.trials:  # resumed: the same seed must not draw trial 0's values again
+        resumed_seed = seed + len(study.trials)
+        study.sampler = (
+            optuna.samplers.TPESampler(n_startup_trials=n_startup_trials, seed=resumed_seed)
+            if sampler == "tpe"
+            else optuna.samplers.RandomSampler(seed=resumed_seed)
+        )
+    out = Path(output) / name
     base = {k: v for k, v in base_entry.items() if k not in ("curriculum",)}
     n_agents = build_env(build_config(algo, game, base), seed=0, n_envs=1).num_envs
     every = max(n_timesteps // n_evaluations, 1)
@@ -173,6 +189,7 @@ def optimize(
         if isinstance(eval_env, VecNormalize):
             eval_env.obs_rms = env.obs_rms
         stats = evaluate_games(model, eval_env, eval_episodes, train_env=env)
+        _save_trial_model(model, env, out / "trials" / f"trial_{trial.number}.zip")
         ret = float(np.nanmean(stats.true_return)) if len(stats.true_return) else 0.0
         trial.set_user_attr("success", stats.success_rate)
         trial.set_user_attr("true_return", ret)
@@ -191,20 +208,69 @@ def optimize(
     if not complete:
         raise ValueError(f"no trial of study {name!r} finished (all pruned or failed)")
     best = study.best_trial
-    entry = {k: v for k, v in best.user_attrs["entry"].items() if k != "n_timesteps"}
-    out = Path(output) / name
+    # the whole entry with the trial's values: its budget and curriculum block as they were
+    entry = {
+        **base_entry,
+        **{k: v for k, v in best.user_attrs["entry"].items() if k != "n_timesteps"},
+    }
     out.mkdir(parents=True, exist_ok=True)
     path = out / "best.yml"
     header = (
         f"# best of {len(complete)} finished trials of study {name!r}: trial {best.number}, "
         f"success {best.user_attrs['success']:.3f}, true return "
-        f"{best.user_attrs['true_return']:.2f} after {n_timesteps:,} agent-steps\n"
+        f"{best.user_attrs['true_return']:.2f} after {n_timesteps:,} agent-steps "
+        f"(trials train -n; n_timesteps below is the entry's)\n"
     )
     atomic_write_text(path, header + yaml.safe_dump({game: entry}, sort_keys=False))
+    _write_trials_report(study, out)
     if verbose:
         print(path.read_text(), end="")
-        print(f"written: {path}")
+        print(f"written: {path}, {out / 'trials.csv'} and the plots beside them")
     return study, path
+
+
+def _save_trial_model(model: Any, env: Any, path: Path) -> None:
+    """A finished trial's model (and its ``VecNormalize`` statistics), written atomically."""
+    from sb3_cl_callbacks import vecnormalize_path
+    from sb3_cl_callbacks.persist import save_model, save_vecnormalize
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_model(model, path)
+    if isinstance(env, VecNormalize):
+        save_vecnormalize(env, vecnormalize_path(path))
+
+
+def _write_trials_report(study: Any, out: Path) -> None:
+    """``trials.csv`` and Optuna's optimisation-history and importance plots."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna
+
+    frame = study.trials_dataframe(attrs=("number", "state", "value", "duration", "params"))
+    for key in ("success", "true_return"):
+        frame[key] = [t.user_attrs.get(key) for t in study.trials]
+    atomic_write_text(out / "trials.csv", frame.to_csv(index=False))
+    plots = {"optimization_history.png": optuna.visualization.matplotlib.plot_optimization_history}
+    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if len(finished) >= 2:
+        plots["param_importances.png"] = optuna.visualization.matplotlib.plot_param_importances
+    for filename, plot in plots.items():
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                axes = plot(study)
+        except (ValueError, RuntimeError) as error:  # e.g. every value equal: no importances
+            print(f"note: {filename} not drawn: {error}")
+            continue
+        figure = axes.figure
+        figure.set_size_inches(8, 5)
+        figure.tight_layout()
+        tmp = out / f".{filename}.tmp"
+        figure.savefig(tmp, dpi=100, format="png")
+        plt.close(figure)
+        tmp.replace(out / filename)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -231,10 +297,15 @@ def run(args: argparse.Namespace) -> int:
         folder = Path(args.storage[len("sqlite:///") :]).parent
         if not folder.is_dir():
             raise CliError(f"--storage {args.storage!r}: no folder {str(folder)!r}")
+    from sb3_robust_cl.config.zoo import read_entry
+
+    # best.yml keeps the entry's own budget; -n is each trial's
+    budget = read_entry(config.algo, config.env, args.conf_file).get("n_timesteps")
+    base = {**config.raw, "n_timesteps": budget} if budget is not None else dict(config.raw)
     optimize(
         config.algo,
         config.env,
-        config.raw,
+        base,
         n_trials=args.n_trials,
         n_timesteps=config.n_timesteps,
         n_jobs=args.n_jobs,
