@@ -96,3 +96,39 @@ def test_bad_input_is_one_line_and_exit_2(run, capsys, extra, message):
 def test_a_missing_model_is_one_line(tmp_path, capsys):
     assert main(["enjoy", str(tmp_path / "nothing")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_panels_name_the_method_and_the_last_frame_the_outcome(run):
+    from sb3_robust_cl.commands.enjoy import Episode, frame_caption, method_label
+
+    assert method_label(load_policy(run)) == "trained without noise"
+    episode = Episode(states=[None] * 4, met=[True, True, False, False], success=True)
+    assert frame_caption("t", "g", episode, 0, 1, 2).endswith("goal held 2/2")
+    assert frame_caption("t", "g", episode, 0, 2, 2).endswith("goal not met")
+    last = frame_caption("t", "g", episode, 0, 3, 2)  # goal not met now, but the episode held it
+    assert last.endswith("episode SUCCESS") and "not met" not in last
+
+
+def test_an_unperturbed_agent_draws_no_belief_and_the_legend_names_the_roles():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sb3_robust_cl import make_vec_env
+    from sb3_robust_cl.commands.enjoy import _draw, _legend
+
+    venv = make_vec_env("pd", 1, seed=0)
+    venv.reset()
+    state = venv.unwrapped.world_state()
+    truth = np.repeat(state.landmark_pos[0][None], len(state.agent_size), axis=0)
+    beliefs = truth.copy()
+    beliefs[1] += 0.3  # only agent 1's observation is perturbed
+    fig, ax = plt.subplots()
+    _draw(ax, state, beliefs, "x")
+    n_landmarks = truth.shape[1]
+    assert len(ax.lines) == 2 * n_landmarks  # a line and a marker per landmark, agent 1 only
+    _legend(fig, state, with_beliefs=True)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[:4] == ["good agent", "adversary", "goal landmark", "landmark"]
+    plt.close(fig)

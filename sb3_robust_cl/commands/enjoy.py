@@ -2,11 +2,13 @@
 
 Plays deterministic episodes of a saved model (a run folder or a ``.zip`` inside one, as
 ``evaluate`` takes) on one game copy and draws every step of the true world with matplotlib:
-agents coloured by role (blue good, red adversary), landmarks grey, the goal green, and the
-caption (game, noise levels, step, whether the goal is met now and for how many steps, the
-episode's success at its end). Under observation noise each agent's *belief* is drawn too: the
-landmarks where its noisy observation puts them, mapped back to the world from the agent's
-true position (hollow markers in the agent's colour, joined to the true landmark). With
+agents coloured by role (blue good, red adversary), landmarks grey, the goal green, a legend,
+each panel titled by how its policy was trained (curriculum, fixed noise levels, or
+noise-free) above its folder, and the caption (game, noise levels, step, whether the goal is
+met now and for how many steps; on an episode's last frame its outcome). Under observation
+noise each perturbed agent's *belief* is drawn too: the landmarks where its noisy observation
+puts them, mapped back to the world from the agent's true position (hollow markers in the
+agent's colour, joined to the true landmark); an agent the noise leaves alone has none. With
 ``compare`` two policies play side by side on the same seeds and the same noise draws (the
 noise wrappers are seeded alike and draw the same number of samples each step).
 
@@ -26,9 +28,18 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_robust_cl.commands.arguments import CliError, parse_noise_levels, refuse_training_only
 from sb3_robust_cl.noise.registry import evaluable
+from sb3_robust_cl.run.layout import CURRICULUM_DIR
 from sb3_robust_cl.run.saved import SavedRun, open_run
 
-__all__ = ["Episode", "Policy", "load_policy", "play", "render_frames", "write_video"]
+__all__ = [
+    "Episode",
+    "Policy",
+    "load_policy",
+    "method_label",
+    "play",
+    "render_frames",
+    "write_video",
+]
 
 
 #: A policy to watch: a saved run opened for use (kept under the name ``enjoy`` used).
@@ -104,6 +115,58 @@ def play(
 
 
 _ROLE_COLOURS = {True: "#d62728", False: "#1f77b4"}  # adversary red, good agent blue
+_GOAL, _LANDMARK = "#2ca02c", "#7f7f7f"
+_FONT = 10
+
+
+def method_label(policy: Policy) -> str:
+    """How ``policy`` was trained, for its panel's title: a curriculum, fixed noise levels
+    (a range for domain randomisation), or no noise."""
+    if (policy.run_dir / CURRICULUM_DIR).is_dir():
+        return "curriculum"
+    levels = []
+    for kind, level in evaluable(policy.config.noise).items():
+        if isinstance(level, (list, tuple)):
+            levels.append(f"{kind} {level[0]:g}-{level[1]:g}")
+        elif float(level) > 0:
+            levels.append(f"{kind} {float(level):g}")
+    return f"trained at {', '.join(levels)}" if levels else "trained without noise"
+
+
+def _legend(fig: Any, state: Any, with_beliefs: bool) -> None:
+    from matplotlib.lines import Line2D
+
+    def disc(colour: str, label: str) -> Line2D:
+        return Line2D([], [], ls="", marker="o", ms=10, mfc=colour, mec=colour, label=label)
+
+    handles = [disc(_ROLE_COLOURS[False], "good agent")]
+    if bool(np.any(state.is_adversary)):
+        handles.append(disc(_ROLE_COLOURS[True], "adversary"))
+    goal = state.goal[0]
+    if goal is not None and int(goal) >= 0:
+        handles.append(disc(_GOAL, "goal landmark"))
+    handles.append(disc(_LANDMARK, "landmark"))
+    if with_beliefs:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                ls="-",
+                lw=0.8,
+                color="k",
+                marker="o",
+                mfc="none",
+                ms=6,
+                label="a landmark as its noisy observation shows it",
+            )
+        )
+    fig.legend(
+        handles=handles,
+        loc="lower center",
+        ncol=min(len(handles), 2 if len(fig.axes) == 1 else 3),
+        fontsize=_FONT - 1,
+        frameon=False,
+    )
 
 
 def _draw(ax: Any, state: Any, beliefs: np.ndarray | None, title: str) -> None:
@@ -116,17 +179,36 @@ def _draw(ax: Any, state: Any, beliefs: np.ndarray | None, title: str) -> None:
     ax.set_xticks([])
     ax.set_yticks([])
     for j, (pos, size) in enumerate(zip(state.landmark_pos[0], state.landmark_size)):
-        colour = "#2ca02c" if j == state.goal[0] else "#7f7f7f"
+        colour = _GOAL if j == state.goal[0] else _LANDMARK
         ax.add_patch(Circle(pos, size, color=colour, zorder=1))
     for i, (pos, size) in enumerate(zip(state.agent_pos[0], state.agent_size)):
         colour = _ROLE_COLOURS[bool(state.is_adversary[i])]
         ax.add_patch(Circle(pos, size, color=colour, alpha=0.55, zorder=2))
-        if beliefs is not None:
+        # an agent the noise leaves alone believes the truth: nothing to draw over the landmarks
+        if beliefs is not None and not np.allclose(beliefs[i], state.landmark_pos[0], atol=1e-6):
             for j, believed in enumerate(beliefs[i]):
                 true = state.landmark_pos[0, j]
-                ax.plot([true[0], believed[0]], [true[1], believed[1]], color=colour, lw=0.6)
-                ax.plot(*believed, marker="o", mfc="none", mec=colour, ms=5, zorder=3)
-    ax.set_title(title, fontsize=8)
+                ax.plot([true[0], believed[0]], [true[1], believed[1]], color=colour, lw=0.8)
+                ax.plot(*believed, marker="o", mfc="none", mec=colour, ms=6, zorder=3)
+    ax.set_title(title, fontsize=_FONT)
+
+
+def frame_caption(
+    title: str, setting: str, episode: Episode, index: int, t: int, hold_steps: int
+) -> str:
+    """A panel's caption at step ``t`` of episode ``index``: whether the goal is met now and for
+    how many steps, and on the episode's last frame its outcome instead."""
+    caption = f"{title}\n{setting}\nepisode {index + 1}, step {t + 1}: "
+    if t == len(episode.states) - 1:  # the outcome, not the last step's goal state
+        return caption + f"episode {'SUCCESS' if episode.success else 'failure'}"
+    held = 0
+    for met in episode.met[: t + 1]:
+        held = held + 1 if met else 0
+    if not held:
+        return caption + "goal not met"
+    if held < hold_steps:
+        return caption + f"goal held {held}/{hold_steps}"
+    return caption + f"goal held {held} steps (>= {hold_steps})"
 
 
 def render_frames(
@@ -136,17 +218,21 @@ def render_frames(
     *,
     hold_steps: int = 10,
     every: int = 1,
-    dpi: int = 80,
+    dpi: int = 100,
 ) -> list[np.ndarray]:
     """One RGB frame per ``every`` steps (and each episode's last): the policies' panels side
-    by side, each with its caption."""
+    by side, each titled ``name`` (its method above its folder) with its caption, and one
+    legend below them."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     levels = ", ".join(f"{k} {v:g}" for k, v in evaluable(noise).items()) or "no noise"
-    fig, axes = plt.subplots(1, len(runs), figsize=(3.6 * len(runs), 3.9), squeeze=False, dpi=dpi)
+    fig, axes = plt.subplots(1, len(runs), figsize=(5.0 * len(runs), 5.9), squeeze=False, dpi=dpi)
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.82, bottom=0.2, wspace=0.05)
+    first = runs[0][1][0]
+    _legend(fig, first.states[0], any(b is not None for b in first.beliefs))
     frames: list[np.ndarray] = []
     n_episodes = min(len(episodes) for _, episodes in runs)
     for e in range(n_episodes):
@@ -156,13 +242,7 @@ def render_frames(
                 continue
             for ax, (name, episodes) in zip(axes[0], runs):
                 episode = episodes[e]
-                held = 0
-                for met in episode.met[: t + 1]:
-                    held = held + 1 if met else 0
-                caption = f"{name}\n{game}, {levels}\nepisode {e + 1}, step {t + 1}, "
-                caption += f"held {held}/{hold_steps}" if held else "goal not met"
-                if t == length - 1:
-                    caption += f" | {'SUCCESS' if episode.success else 'failure'}"
+                caption = frame_caption(name, f"{game}, {levels}", episode, e, t, hold_steps)
                 _draw(ax, episode.states[t], episode.beliefs[t], caption)
             fig.canvas.draw()
             frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
@@ -207,6 +287,7 @@ def run(args: argparse.Namespace) -> int:
     if args.compare:
         policies.append(load_policy(args.compare, trust_pickle=args.trust_pickle))
     runs = [(p.name, play(p, noise, args.n_episodes, args.seed)) for p in policies]
+    titles = [f"{method_label(p)}\n({p.name})" for p in policies]
     for name, episodes in runs:
         for e, episode in enumerate(episodes, 1):
             outcome = "success" if episode.success else "failure"
@@ -214,7 +295,7 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         config = policies[0].config
         frames = render_frames(
-            runs,
+            [(title, episodes) for title, (_, episodes) in zip(titles, runs)],
             config.env,
             noise,
             hold_steps=int(config.env_kwargs.get("hold_steps", 10)),
