@@ -104,6 +104,7 @@ def test_panels_name_the_method_and_the_last_frame_the_outcome(run):
     assert method_label(load_policy(run)) == "trained without noise"
     episode = Episode(states=[None] * 4, met=[True, True, False, False], success=True)
     assert frame_caption("t", "g", episode, 0, 1, 2).endswith("goal held 2/2")
+    assert frame_caption("t", "g", episode, 0, 1, 1).endswith("goal held 2 steps (>= 1)")
     assert frame_caption("t", "g", episode, 0, 2, 2).endswith("goal not met")
     last = frame_caption("t", "g", episode, 0, 3, 2)  # goal not met now, but the episode held it
     assert last.endswith("episode SUCCESS") and "not met" not in last

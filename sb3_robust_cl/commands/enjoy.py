@@ -206,7 +206,7 @@ def frame_caption(
         held = held + 1 if met else 0
     if not held:
         return caption + "goal not met"
-    if held < hold_steps:
+    if held <= hold_steps:
         return caption + f"goal held {held}/{hold_steps}"
     return caption + f"goal held {held} steps (>= {hold_steps})"
 
