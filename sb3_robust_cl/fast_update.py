@@ -132,6 +132,8 @@ def speed_up(policy: nn.Module) -> int:
     optimizer's parameters stay the same; calling it again changes nothing.
     """
     policy = getattr(policy, "policy", policy)
+    if not isinstance(policy, nn.Module):  # not a torch policy (e.g. a scripted one): as it is
+        return 0
     action_dist = getattr(policy, "action_dist", None)
     unchecked = _UNCHECKED.get(type(action_dist))
     if unchecked is not None:

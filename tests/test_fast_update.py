@@ -119,3 +119,11 @@ def test_a_sped_up_model_saves_and_loads_into_plain_sb3(tmp_path):
     fast_actions, _ = fast.predict(obs, deterministic=True)
     plain_actions, _ = loaded.predict(obs, deterministic=True)
     assert np.array_equal(fast_actions, plain_actions)
+
+
+def test_speed_up_leaves_what_is_not_a_torch_policy_alone():
+    class Scripted:
+        def predict(self, obs, deterministic=True):
+            return obs, None
+
+    assert speed_up(Scripted()) == 0
