@@ -4,9 +4,13 @@ on, against the same without noise, alternating in one run; prints the ratio.
     python benchmarks/noise_overhead.py [--rounds 10] [--steps 300] [--n-envs 64] [--backend batched]
     python benchmarks/noise_overhead.py --ppo [--rounds 4]   # PPO learn, shipped entry
 
-On the batched engine the game is so fast that drawing the noise (about 12 ns per normal
-sample, ~3,800 samples a step at 64 copies) is a large share of env-only stepping; ``--ppo``
-measures what it costs where it matters, in training with the shipped navigation entry.
+On the batched engine the game is so fast that the noise is a large share of env-only
+stepping: ~3,800 truncated-normal samples a step at 64 copies. With the float32 ziggurat draw
+(``noise.sampling``) the ratio went from 0.70 to 0.80 at 64 copies (0.80 to 0.85 at 8; medians
+of several runs on 2 busy cores; the env-only target is 0.95, not met): about half of what is
+left is the draw (~15 ns a sample in place, the numpy passes over cold caches), half the
+wrappers' numpy calls. ``--ppo`` measures what it costs where it matters, in training with the
+shipped navigation entry.
 """
 
 from __future__ import annotations
@@ -83,7 +87,7 @@ def main() -> None:
     print(f"{args.backend}, {args.n_envs} copies of simple_spread_v3")
     print(f"no noise:        {clean_speed:9.0f} agent-steps/s (median of {args.rounds})")
     print(f"all three noise: {noisy_speed:9.0f} agent-steps/s  {NOISE}")
-    print(f"ratio noisy/clean: {noisy_speed / clean_speed:.3f} (target >= 0.97)")
+    print(f"ratio noisy/clean: {noisy_speed / clean_speed:.3f} (env-only target >= 0.95)")
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ simple_spread_v3:
     kinds:
       obs: {{step: 0.1, limit: 0.3}}
       action: {{step: 0.5, limit: 1.0}}
-    threshold: 0.099  # 2 successes in 20 episodes beat it
+    threshold: 0.124  # 3 successes in 20 episodes beat it
     eval_freq: 200
     n_eval_episodes: 20
     probe_episodes: 20
@@ -291,10 +291,10 @@ def test_confirm_z_reaches_the_schedule_and_needs_confirm_episodes(tmp_path, cap
     assert state["schedule"]["config"]["confirm_z"] == 1.0
     for event in state["schedule"]["state"]["history"]:  # a confirmation passes only when
         if event["event"] == "mastered" and event["levels"] != {"obs": 0.0}:
-            n, p = 20, event["success"]  # its lower bound beats 0.099
+            n, p = 20, event["success"]  # its lower bound beats the threshold, 0.124
             assert (p + 1 / (2 * n) - (p * (1 - p) / n + 1 / (4 * n * n)) ** 0.5) / (
                 1 + 1 / n
-            ) > 0.099
+            ) > 0.124
     assert main([*args, "--hyperparams", "curriculum:{'confirm_z':1.0}"]) == 2
     assert "set `confirm_episodes` too" in capsys.readouterr().err
 

@@ -87,8 +87,9 @@ def test_multipliers_have_the_truncated_normal_statistics():
     assert x.std() == pytest.approx(0.8796 * level, rel=0.03)
     assert np.abs(x).max() <= 2 * level + 1e-12 and np.abs(x).max() > 1.9 * level
     assert stats.kstest(x / level, stats.truncnorm(-2, 2).cdf).pvalue > 0.01
-    # per copy and per agent, mass and gain independently: no two values alike, no correlation
-    assert len(np.unique(m)) == m.size
+    # per copy and per agent, mass and gain independently: hardly two values alike (the draws
+    # are float32, so among 12,000 a coincidence or two is expected), no correlation
+    assert len(np.unique(m)) >= m.size - 10
     assert abs(np.corrcoef(m[..., 0].ravel(), m[..., 1].ravel())[0, 1]) < 0.05
     assert abs(np.corrcoef(m[:, 0, 0], m[:, 1, 0])[0, 1]) < 0.05
     engine = venv.unwrapped.engine  # the engine's own arrays hold them

@@ -3,8 +3,12 @@ import pytest
 from scipy import stats
 
 from sb3_robust_cl.noise.sampling import (
+    LAYERS,
+    TruncatedNormalStream,
+    _ziggurat,
     check_std,
     check_truncate,
+    draw_unit_truncated_normal,
     truncated_normal,
     truncated_normal_std,
 )
@@ -27,6 +31,46 @@ def test_matches_scipy_truncnorm(truncate):
     assert result.pvalue > 0.01
     # and is clearly not a clipped normal: no mass sits on the bound
     assert np.mean(np.isclose(np.abs(x), truncate * 1.5)) < 1e-3
+
+
+@pytest.mark.parametrize("truncate", [0.05, 0.7, 2.0, 3.5, 7.0])
+def test_the_ziggurat_draw_is_the_truncated_normal_to_fine_bins(truncate):
+    """Four million samples against scipy's truncated normal in 200 bins (a chi-square test
+    sees a bias of about 1 % in one bin), and symmetric about 0."""
+    rng = np.random.default_rng(2)
+    x = np.concatenate([draw_unit_truncated_normal(rng, 1 << 20, truncate) for _ in range(4)])
+    assert x.dtype == np.float32 and 0.99 < len(x) / (4 << 20) <= 1
+    assert np.abs(x).max() <= truncate
+    exact = stats.truncnorm(-truncate, truncate)
+    edges = np.linspace(-truncate, truncate, 201)
+    counts, _ = np.histogram(x, edges)
+    expected = np.diff(exact.cdf(edges)) * len(x)
+    assert stats.chisquare(counts, expected * len(x) / expected.sum()).pvalue > 0.001
+    assert abs(x.mean()) < 4 * exact.std() / np.sqrt(len(x))
+
+
+@pytest.mark.parametrize("truncate", [0.05, 2.0, 7.0])
+def test_the_ziggurat_rectangles_have_equal_areas_and_cover_the_curve(truncate):
+    _, widths, heights = _ziggurat(truncate)
+    areas = widths[:-1] * np.diff(heights)
+    assert len(areas) == LAYERS and np.allclose(areas, areas[0], rtol=1e-9)
+    assert heights[0] == 0 and heights[-1] == 1 and widths.max() == truncate
+    # each rectangle reaches the curve at its lower edge: the region is covered
+    inside = np.minimum(truncate, np.sqrt(-2 * np.log(np.maximum(heights[1:-1], 1e-300))))
+    assert np.all(widths[1:-1] >= inside - 1e-12)
+
+
+def test_the_stream_hands_out_the_draws_in_order_across_refills():
+    def takes(seed):
+        stream = TruncatedNormalStream(np.random.default_rng(seed), 2.0, block=1000)
+        return [stream.take(n).copy() for n in (300, 900, 2500, 1, 7)]
+
+    first, again = takes(5), takes(5)
+    assert all(a.dtype == np.float32 and np.array_equal(a, b) for a, b in zip(first, again))
+    # the second take starts with what the first block had left (its ~990 samples, in order)
+    block = TruncatedNormalStream(np.random.default_rng(5), 2.0, block=1000).take(990)
+    assert np.array_equal(first[0], block[:300]) and np.array_equal(first[1][:690], block[300:])
+    assert not np.array_equal(takes(6)[0], first[0])
 
 
 def test_zero_std_is_zero_and_seeded_streams_repeat():

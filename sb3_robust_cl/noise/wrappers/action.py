@@ -51,7 +51,7 @@ class VecActionNoise(VecNoiseWrapper):
             self.venv.step_async(actions)
             return
         if self._one_hot is not None:
-            vectors = self._one_hot[np.asarray(actions).reshape(self.num_envs).astype(np.int64)]
+            vectors = np.take(self._one_hot, np.asarray(actions).reshape(self.num_envs), axis=0)
         else:
             vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
         rows = self._rows

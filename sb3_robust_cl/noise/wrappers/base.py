@@ -155,15 +155,21 @@ class VecNoiseWrapper(VecEnvWrapper):
             )
         return np.isin(np.asarray(names), array)
 
-    def sample(self, shape: tuple[int, ...], rows: np.ndarray | None = None) -> np.ndarray:
-        """Noise of ``shape`` at the current level; with a range, ``rows[i]`` (the sub-env of
-        the sample's first index ``i``) sets each sample's level."""
-        z = self._stream.take(math.prod(shape)).reshape(shape)
+    def sample(
+        self,
+        shape: tuple[int, ...],
+        rows: np.ndarray | None = None,
+        dtype: type[np.floating] = np.float32,
+    ) -> np.ndarray:
+        """Noise of ``shape`` at the current level, a new array of ``dtype`` (float32 by
+        default: what the games' observations, actions and rewards are); with a range,
+        ``rows[i]`` (the sub-env of the sample's first index ``i``) sets each sample's level."""
+        z = self._stream.take(math.prod(shape)).reshape(shape).astype(dtype, copy=False)
         if self._range is None:
-            return z * self._std
+            return z * dtype(self._std)
         if rows is None:
             raise ValueError("sampling under a level range needs the sub-env of each sample")
-        scale = self.copy_levels[self.copy_index[rows]]
+        scale = self.copy_levels[self.copy_index[rows]].astype(dtype, copy=False)
         return z * scale.reshape(scale.shape + (1,) * (z.ndim - 1))
 
     def reset(self) -> Any:

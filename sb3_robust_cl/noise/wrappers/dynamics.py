@@ -92,7 +92,7 @@ class VecDynamicsNoise(VecNoiseWrapper):
             rows = (copies[:, None] * self._engine.n_agents + np.arange(self._engine.n_agents))[
                 where
             ]
-            x = self.sample((len(rows), 2), rows)
+            x = self.sample((len(rows), 2), rows, dtype=np.float64)
             scale[where] = np.maximum(1.0 + x, self.floor)
         self._engine.set_dynamics(copies, scale[..., 0], scale[..., 1])
 

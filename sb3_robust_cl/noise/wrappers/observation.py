@@ -50,18 +50,20 @@ class VecObservationNoise(VecNoiseWrapper):
         self._where = np.nonzero(self.feature_mask)
         self._flat = np.flatnonzero(self.feature_mask)
         self._count = len(self._flat)
+        # the noise of one step, laid out like the observations: zero wherever noise must not
+        # reach, so that adding it is one pass that also copies
+        self._noise = np.zeros(self.feature_mask.shape, dtype=np.float32)
 
     def _perturb(self, obs: np.ndarray) -> np.ndarray:
-        noisy = np.array(obs, copy=True)
-        flat = noisy.reshape(-1)
-        flat[self._flat] += self.sample((self._count,), self._where[0]).astype(noisy.dtype)
-        return noisy
+        self._noise.reshape(-1)[self._flat] = self.sample((self._count,), self._where[0])
+        return obs + self._noise
 
-    def _perturb_row(self, row: int, obs: np.ndarray) -> np.ndarray:
-        columns = self.feature_mask[row]
+    def _perturb_rows(self, rows: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """``obs[j]`` (an observation of sub-env ``rows[j]``) plus noise, in one draw."""
+        columns = self.feature_mask[rows]
+        sample_rows = rows[np.nonzero(columns)[0]]
         noisy = np.array(obs, copy=True)
-        count = int(columns.sum())
-        noisy[columns] += self.sample((count,), np.full(count, row)).astype(noisy.dtype)
+        noisy[columns] += self.sample((len(sample_rows),), sample_rows)
         return noisy
 
     def reset(self) -> np.ndarray:
@@ -72,10 +74,15 @@ class VecObservationNoise(VecNoiseWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         if not self.active:
             return obs, rewards, dones, infos
-        for i in np.flatnonzero(dones):  # the ending episode's last view, at its own level
-            if "terminal_observation" in infos[i] and self.agent_mask[i]:
-                infos[i]["terminal_observation"] = self._perturb_row(
-                    i, infos[i]["terminal_observation"]
-                )
-        self._redraw_ended(dones)  # the new episode's first view, at its new level
+        if np.any(dones):  # the ending episodes' last views, at their own levels
+            ended = [
+                i
+                for i in np.flatnonzero(dones)
+                if self.agent_mask[i] and "terminal_observation" in infos[i]
+            ]
+            if ended:
+                last = np.stack([infos[i]["terminal_observation"] for i in ended])
+                for i, noisy in zip(ended, self._perturb_rows(np.array(ended), last)):
+                    infos[i]["terminal_observation"] = noisy
+            self._redraw_ended(dones)  # the new episodes' first views, at their new levels
         return self._perturb(obs), rewards, dones, infos
