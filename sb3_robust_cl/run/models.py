@@ -99,7 +99,7 @@ def build_model(
             f"{type(error).__name__}: {_first_line(error)}"
         ) from None
     if fast_update:
-        speed_up(model.policy)
+        speed_up(model)
     return model
 
 
@@ -229,7 +229,7 @@ def load_model(
             f"{path.name} does not load with its run's {config.algo} config: "
             f"{type(error).__name__}: {_first_line(error)}"
         ) from None
-    speed_up(model.policy)
+    speed_up(model)
     return model
 
 
