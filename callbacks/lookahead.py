@@ -359,7 +359,11 @@ class LookaheadCurriculumCallback(BaseCallback):
         instead of stopping. Evaluations go on every ``eval_freq`` at the mastered levels;
         each that beats the threshold (and its confirmation) keeps the model as the mastered
         one, and training ends with the last such model, so the masteries a run declares
-        hold in the model it returns.
+        hold in the model it returns (unless ``restore_at_end`` is False).
+    :param restore_at_end: with ``train_on``, whether training ends by restoring the last
+        model confirmed at the mastered levels (True) or with the model as trained (False:
+        the model a fixed-level run would return; the confirmed one stays in
+        :attr:`last_model_path`).
     :param video_steps: with a number, every confirmed mastery (and passed probe) logs a video
         of one evaluation episode of that many steps at the newly mastered levels to
         TensorBoard (``curriculum/mastery_video``, SB3's ``Video``; frames from
@@ -398,6 +402,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         confirm_episodes: int | None = None,
         confirm_z: float | None = None,
         train_on: bool = False,
+        restore_at_end: bool = True,
         video_steps: int = 0,
         deterministic: bool = True,
         save_path: str | os.PathLike[str] | None = None,
@@ -432,6 +437,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.probe_episodes = probe_episodes
         self.confirm_episodes = confirm_episodes
         self.train_on = bool(train_on)
+        self.restore_at_end = bool(restore_at_end)
         if isinstance(video_steps, bool) or not isinstance(video_steps, int) or video_steps < 0:
             raise ValueError(f"`video_steps` must be an integer >= 0, got {video_steps!r}")
         self.video_steps = video_steps
@@ -686,7 +692,10 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         """Training on ends with the last model that was confirmed at the mastered levels:
-        what a run returns is a model whose masteries hold, however the extra training went."""
+        what a run returns is a model whose masteries hold, however the extra training went
+        (with ``restore_at_end=False``, it ends with the model as trained)."""
+        if not self.restore_at_end:
+            return
         if self.train_on and self.schedule.done and self.restore_mastered():
             if self.verbose >= 1:
                 print(f"Curriculum: ended with the last model that held {self.schedule.mastered}")

@@ -568,6 +568,41 @@ def test_training_on_ends_with_the_last_model_that_held_its_confirmation():
     assert model.num_timesteps >= 30 * E
 
 
+def test_restore_at_end_false_ends_with_the_model_as_trained(tmp_path):
+    """``restore_at_end=False`` (a sweep's ``selection: final``): training on ends with the
+    model as trained, not the kept one; the kept one stays on disk at ``last_model_path``."""
+    from sb3_cl_callbacks.persist import load_weights
+
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    before = ScriptedEval(eval_env, obs=0.1)
+    kept: list[dict] = []
+
+    def evaluate(model, venv, n_episodes, deterministic):
+        if not callback.done:
+            kept.append(copy.deepcopy(model.policy.state_dict()))
+            return before(model, venv, n_episodes, deterministic)
+        return 0.0  # never held again while training on
+
+    callback = LookaheadCurriculumCallback(
+        eval_env,
+        {"obs": {"step": 0.1}},
+        eval_freq=E,
+        patience=1,
+        train_on=True,
+        restore_at_end=False,
+        save_path=tmp_path,
+        evaluate_fn=evaluate,
+    )
+    model = make_model(PPO, env)
+    model.learn(30 * E, callback=callback)
+    assert callback.done and callback.mastered == {"obs": 0.1}
+    on_disk = load_weights(callback.last_model_path)["policy"]
+    final = model.policy.state_dict()
+    assert not all(torch.equal(final[k], on_disk[k]) for k in on_disk)  # not restored
+    mastered_at = [e["timesteps"] for e in callback.history if e["event"] == "mastered"][-1]
+    assert model.num_timesteps >= 30 * E > 4 * mastered_at  # it trained on long after
+
+
 def test_with_the_plugins_real_envs_and_default_evaluator():
     """No scripted evaluator: the plugin's VecEnvs (noise wrappers under VecNormalize, the
     evaluation env with the training env's chain shape) and the callback's own

@@ -9,6 +9,10 @@ Writes ``OUT/report.md`` and PNG plots beside it (contents in ``docs/sweeps.md``
 - two kinds at once: the levels each curriculum run reached, and the (obs, action) success grid;
 - bar plots of the highest mastered level per kind and method with 95% bootstrap confidence
   intervals over seeds (the mean; the interquartile mean with 4 seeds or more, as rliable);
+  when the rows record both success rules (held and the paper's any-step rule, from the same
+  episodes), the highest mastered rows and table under each;
+- the model selection the rows were made with, and, when curriculum runs evaluated their last
+  confirmed model beside the returned one, both at the mastered levels;
 - success against noise level per method; curriculum level against timesteps (from
   ``curriculum_state.json``); training curves read back from TensorBoard logs (tbparse).
 

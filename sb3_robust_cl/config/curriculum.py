@@ -30,6 +30,7 @@ CURRICULUM_KEYS = (
     "confirm_episodes",
     "confirm_z",
     "train_on",
+    "restore_at_end",
     "video_steps",
     "deterministic",
 )
@@ -200,7 +201,7 @@ def curriculum_settings(
         block["video_steps"] = check_count(
             block["video_steps"], "curriculum.video_steps", low=0, high=100_000
         )
-    for key in ("skip_ahead", "train_on", "deterministic"):
+    for key in ("skip_ahead", "train_on", "restore_at_end", "deterministic"):
         if key in block and not isinstance(block[key], bool):
             raise ValueError(f"`curriculum.{key}` must be true or false, got {block[key]!r}")
     if skip_ahead is not None and algorithm != "ramp":

@@ -15,6 +15,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,7 @@ from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.noise.levels import check_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
 
-__all__ = ["METHODS", "RunSpec", "Sweep", "load_sweep", "parse_sweep"]
+__all__ = ["METHODS", "SELECTIONS", "RunSpec", "Sweep", "ladder", "load_sweep", "parse_sweep"]
 
 #: bounds on what a sweep file can ask for (a file may be crafted; a real sweep is far smaller)
 MAX_SEEDS = 100
@@ -35,6 +36,17 @@ MAX_RUNS = 20_000
 
 
 METHODS = ("baseline", "curriculum", "randomisation", "baseline_scratch")
+
+
+#: Which model a run returns, the same rule for every method (``selection:``): ``final``, the
+#: model as trained when the budget is spent. (Rows from before the setting mean the old rule:
+#: a curriculum its last confirmed model, every other method its final one.)
+SELECTIONS = ("final",)
+
+
+#: At most this many levels in one ladder (``{start, step, stop}``).
+MAX_RUNGS = 200
+LADDER_KEYS = ("start", "step", "stop")
 
 
 #: The paper's curriculum steps *(code)*.
@@ -52,6 +64,7 @@ SWEEP_KEYS = (
     "hyperparams",
     "methods",
     "pretrain",
+    "selection",
 )
 
 
@@ -123,6 +136,7 @@ class RunSpec:
     grid_episodes: int = 100
     threshold: float = 0.9
     init_run: str | None = None  # the run (a shared noise-free model) this one starts from
+    selection: str = "final"  # which model the run returns (SELECTIONS), for every method
 
     def __post_init__(self) -> None:
         # the id names the run's folder (runs/<run_id>) and its row (rows/<run_id>.json)
@@ -209,9 +223,60 @@ def _count(value: Any, where: str) -> int:
     return int(value)
 
 
+def _decimal(value: Any, where: str) -> Decimal:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"`{where}` must be a finite number, got {value!r}")
+    return Decimal(repr(value))  # the number as written (0.05, not 0.05000000000000000277)
+
+
+def ladder(value: Mapping[str, Any], where: str = "ladder") -> list[float]:
+    """The levels ``start, start + step, ..., stop`` of a ladder ``{start, step, stop}``
+    (``start`` defaults to 0; ``stop`` included and on the ladder), computed in decimal, so
+    ``{start: 0.0, step: 0.05, stop: 0.5}`` gives exactly 0.0, 0.05, ..., 0.5.
+
+    :raises ValueError: for unknown keys, a missing ``step``/``stop``, ``step <= 0``,
+        ``stop < start``, a ``stop`` off the ladder, or more than :data:`MAX_RUNGS` levels.
+    """
+    _check_keys(value, LADDER_KEYS, f"the ladder `{where}`")
+    for key in ("step", "stop"):
+        if key not in value:
+            raise ValueError(
+                f"the ladder `{where}` has no `{key}`: write {{start: 0.0, step: 0.05, stop: 0.5}}"
+            )
+    start = _decimal(value.get("start", 0.0), f"{where}.start")
+    step = _decimal(value["step"], f"{where}.step")
+    stop = _decimal(value["stop"], f"{where}.stop")
+    if step <= 0:
+        raise ValueError(f"`{where}.step` must be > 0, got {value['step']!r}")
+    if stop < start:
+        raise ValueError(
+            f"`{where}.stop` must be >= its start {format(start, 'f')}, got {value['stop']!r}"
+        )
+    rungs, off = divmod(stop - start, step)
+    if off:
+        last = start + rungs * step
+        raise ValueError(
+            f"`{where}.stop` {value['stop']!r} is not on the ladder (start + k * step): it would "
+            f"end at {format(last, 'f')}; give stop: {format(last, 'f')} or "
+            f"{format(last + step, 'f')}"
+        )
+    if rungs + 1 > MAX_RUNGS:
+        raise ValueError(
+            f"the ladder `{where}` has {int(rungs) + 1} levels, more than {MAX_RUNGS}: "
+            "take a larger step or split the sweep"
+        )
+    return [float(start + k * step) for k in range(int(rungs) + 1)]
+
+
 def _level_list(value: Any, where: str, kind: str) -> list[float]:
-    """A non-empty list of distinct levels of ``kind``, each checked by the one level check."""
-    hint = "write a non-empty list of noise levels >= 0, e.g. [0.0, 0.1, 0.2]"
+    """A non-empty list of distinct levels of ``kind`` (or a ladder ``{start, step, stop}``
+    that makes one), each checked by the one level check."""
+    hint = (
+        "write a non-empty list of noise levels >= 0, e.g. [0.0, 0.1, 0.2], or a ladder "
+        "{start: 0.0, step: 0.1, stop: 0.2}"
+    )
+    if isinstance(value, Mapping):
+        value = ladder(value, where)
     if not isinstance(value, list) or not value:
         raise ValueError(f"`{where}` must be a list of levels: {hint}; got {value!r}")
     levels = []
@@ -283,6 +348,7 @@ def parse_sweep(
     hyperparams = _mapping(data.get("hyperparams"), "hyperparams")
     env_kwargs = _mapping(data.get("env_kwargs"), "env_kwargs")
     _check_reserved(hyperparams, "hyperparams")
+    selection = _selection(data.get("selection", "final"))
 
     games = _games(data.get("games"))
     seeds_value = data.get("seeds")
@@ -346,6 +412,7 @@ def parse_sweep(
         threshold=threshold,
         eval_episodes=eval_episodes,
         grid_episodes=grid_episodes,
+        selection=selection,
     )
     runs: list[RunSpec] = []
     for seed in seeds:
@@ -480,6 +547,22 @@ def parse_sweep(
             f"`name` {name!r} must be a plain name (letters, digits, '_.+-', at most 200)"
         )
     return Sweep(name=name, path=None, runs=runs)
+
+
+def _selection(value: Any) -> str:
+    if value == "confirmed":
+        raise ValueError(
+            "`selection: confirmed` is not available yet: baselines and domain randomisation "
+            "have no confirmation to select their model by, and one rule must hold for every "
+            "method; use `selection: final` (a curriculum's last confirmed model is evaluated "
+            "beside its final one, role mastered_confirmed_model)"
+        )
+    if value not in SELECTIONS:
+        raise ValueError(
+            f"`selection` must be one of {', '.join(SELECTIONS)}, got {value!r}: which model "
+            "every method returns (final: the model when the budget is spent)"
+        )
+    return str(value)
 
 
 def _check_reserved(hyperparams: Mapping[str, Any], where: str) -> None:

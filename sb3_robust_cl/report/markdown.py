@@ -7,7 +7,7 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-from sb3_robust_cl.report.statistics import pooled
+from sb3_robust_cl.report.statistics import pooled, success_of
 
 #: what Markdown would interpret inside a cell or a title (an underscore only at a word's edge)
 _MARKDOWN = re.compile(r"([\\`*\[\]|~]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9]))")
@@ -39,13 +39,13 @@ def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9.]+", "_", text).strip("_")
 
 
-def cell(evals: Sequence[dict[str, Any]]) -> tuple[str, float]:
-    """``mean +- std`` over the pooled episodes, with ``n`` = the seeds that evaluated there
-    (each evaluation carries its run's ``seed``)."""
-    p, sd, _ = pooled(evals)
+def cell(evals: Sequence[dict[str, Any]], rule: str | None = None) -> tuple[str, float]:
+    """``mean +- std`` over the pooled episodes (under ``rule``; ``None``: each run's own),
+    with ``n`` = the seeds that evaluated there (each evaluation carries its run's ``seed``)."""
+    p, sd, _ = pooled(evals, rule)
     if math.isnan(p):
         return "", math.nan
-    n_seeds = len({e.get("seed") for e in evals})
+    n_seeds = len({e.get("seed") for e in evals if success_of(e, rule) is not None})
     seeds = f" (n={n_seeds})" if n_seeds > 1 else ""
     return f"{p:.2f} +- {sd:.2f}{seeds}", p
 

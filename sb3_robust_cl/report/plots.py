@@ -15,6 +15,7 @@ from sb3_robust_cl.report.markdown import bold, fmt_level, slug, table
 from sb3_robust_cl.report.statistics import (
     EVALUABLE,
     KIND_NAMES,
+    RULE_NAMES,
     bootstrap_ci,
     curriculum_history,
     highest_mastered,
@@ -23,6 +24,7 @@ from sb3_robust_cl.report.statistics import (
     level_at,
     point_estimate,
     pooled,
+    recorded_rules,
 )
 
 
@@ -81,28 +83,37 @@ class ReportPlots:
         plt = self.plt
         fig, axes = plt.subplots(1, len(kinds), figsize=(3.6 * len(kinds), 3.2), squeeze=False)
         rows = []
+        rules = recorded_rules(runs[runs["kinds"].isin(kinds)])
         for ax, kind in zip(axes[0], kinds):
             group = runs[runs["kinds"] == kind]
             labels = sorted(group["label"].unique(), key=label_order)
             for i, label in enumerate(labels):
-                per_seed = highest_mastered(
-                    group[group["label"] == label], kind, self._threshold()
-                ).values()
-                values = [0.0 if v is None else v for v in per_seed]  # none counts as 0
-                centre = point_estimate(values)
-                low, high = bootstrap_ci(values)
-                ax.bar(i, centre, color=f"C{i}")
-                ax.errorbar(i, centre, yerr=[[centre - low], [high - centre]], color="k", capsize=4)
-                stat = "IQM" if len(values) >= 4 else "mean"
-                rows.append(
-                    [
-                        KIND_NAMES[kind],
-                        label,
-                        f"{centre:.3g} ({stat})",
-                        f"[{low:.3g}, {high:.3g}]",
-                        str(len(values)),
-                    ]
-                )
+                # the plot: each run's own rule; the table: both rules when the rows have them
+                for rule in [None, *rules]:
+                    per_seed = highest_mastered(
+                        group[group["label"] == label], kind, self._threshold(), rule
+                    ).values()
+                    values = [0.0 if v is None else v for v in per_seed]  # none counts as 0
+                    centre = point_estimate(values)
+                    low, high = bootstrap_ci(values)
+                    if rule is None:
+                        ax.bar(i, centre, color=f"C{i}")
+                        ax.errorbar(
+                            i, centre, yerr=[[centre - low], [high - centre]], color="k", capsize=4
+                        )
+                        if rules:
+                            continue
+                    stat = "IQM" if len(values) >= 4 else "mean"
+                    rows.append(
+                        [
+                            KIND_NAMES[kind],
+                            label,
+                            *([RULE_NAMES[rule]] if rule else []),
+                            f"{centre:.3g} ({stat})",
+                            f"[{low:.3g}, {high:.3g}]",
+                            str(len(values)),
+                        ]
+                    )
             ax.set_xticks(range(len(labels)), [lb.replace(" + ", "\n+ ") for lb in labels])
             ax.set_title(KIND_NAMES[kind])
             ax.set_ylabel("highest mastered level")
@@ -110,9 +121,14 @@ class ReportPlots:
         self.lines += [
             "### Highest mastered level",
             "",
-            table(["noise", "method", "level", "95% CI over seeds", "seeds"], rows),
+            table(
+                ["noise", "method", *(["success rule"] if rules else []), "level"]
+                + ["95% CI over seeds", "seeds"],
+                rows,
+            ),
             "",
-            "A seed that mastered no level, not even 0, counts as 0 here.",
+            "A seed that mastered no level, not even 0, counts as 0 here."
+            + (" The plot: each run's own rule." if rules else ""),
             "",
         ]
         self._save(fig, f"{game}_highest_mastered.png", "highest mastered level")

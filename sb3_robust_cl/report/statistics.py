@@ -79,12 +79,14 @@ def bootstrap_ci(
     return float(low), float(high)
 
 
-def pooled(evals: Sequence[dict[str, Any]]) -> tuple[float, float, int]:
-    """Success mean and std over the episodes of several evaluations taken together."""
+def pooled(evals: Sequence[dict[str, Any]], rule: str | None = None) -> tuple[float, float, int]:
+    """Success mean and std over the episodes of several evaluations taken together (under
+    ``rule``, :func:`success_of`; evaluations without it are left out)."""
+    evals = [e for e in evals if success_of(e, rule) is not None]
     episodes = sum(int(e["episodes"]) for e in evals)
     if episodes == 0:
         return math.nan, math.nan, 0
-    p = sum(float(e["success_mean"]) * int(e["episodes"]) for e in evals) / episodes
+    p = sum(float(success_of(e, rule)) * int(e["episodes"]) for e in evals) / episodes
     return p, math.sqrt(max(p * (1 - p), 0.0)), episodes
 
 
@@ -96,6 +98,63 @@ FINAL_ROLES = {
     "curriculum": ("grid", "mastered"),
     "randomisation": ("grid", "randomised"),
 }
+
+
+#: The role of each method's evaluation at its own levels (the row's ``success_mean``).
+POINT_ROLES = {
+    "baseline": "fixed",
+    "baseline_scratch": "fixed",
+    "curriculum": "mastered",
+    "randomisation": "randomised",
+}
+#: The success rules a row's evaluations may record beside the run's own (``success_mean``).
+RULES = ("held", "any")
+RULE_NAMES = {"held": "held", "any": "any-step (the paper's)"}
+
+
+def success_of(evaluation: Mapping[str, Any], rule: str | None = None) -> float | None:
+    """An evaluation's success under ``rule`` (``None``: the run's own rule, ``success_mean``);
+    ``None`` when the evaluation did not record that rule (rows from before both rules)."""
+    value = evaluation.get("success_mean" if rule is None else f"success_{rule}_mean")
+    return None if value is None else float(value)
+
+
+def recorded_rules(runs: Any) -> list[str]:
+    """The rules of :data:`RULES` that every evaluation of ``runs`` recorded (none for rows
+    from before both rules were recorded)."""
+    evals = [e for _, r in runs.iterrows() for e in r["evaluations"] or []]
+    return [rule for rule in RULES if evals and all(success_of(e, rule) is not None for e in evals)]
+
+
+def run_rule(row: Any) -> str:
+    """The run's own success rule (its ``success_mean``): the row's, else the held default."""
+    rule = row.get("success_rule") if hasattr(row, "get") else None
+    if isinstance(rule, str) and rule:
+        return rule
+    spec = row.get("spec") if hasattr(row, "get") else None
+    env_kwargs = (spec or {}).get("env_kwargs") or {} if isinstance(spec, dict) else {}
+    return str(env_kwargs.get("success_rule", "held"))
+
+
+def selection_of(row: Any) -> str:
+    """Which model the run returned: the row's ``selection``; rows from before the setting
+    mean the old rule (a curriculum its last confirmed model, other methods their final one)."""
+    value = row.get("selection") if hasattr(row, "get") else None
+    if isinstance(value, str) and value:
+        return value
+    return "confirmed" if row["method"] == "curriculum" else "final"
+
+
+def converged_by(row: Any, rule: str | None, threshold: float) -> bool:
+    """Whether the run's evaluation at its own levels beats ``threshold`` under ``rule``
+    (``None``: the row's ``converged``, its own rule)."""
+    if rule is None:
+        return bool(row["converged"])
+    for e in row["evaluations"] or []:
+        if e.get("role") == POINT_ROLES.get(row["method"]):
+            value = success_of(e, rule)
+            return value is not None and value > threshold
+    return False
 
 
 def method_label(row: Any) -> str:
@@ -137,19 +196,24 @@ def with_seed(row: Any, evals: Sequence[dict[str, Any]]) -> list[dict[str, Any]]
     return [{**e, "seed": int(row["seed"])} for e in evals]
 
 
-def highest_mastered(group: Any, kind: str, threshold: float = 0.9) -> dict[int, float | None]:
+def highest_mastered(
+    group: Any, kind: str, threshold: float = 0.9, rule: str | None = None
+) -> dict[int, float | None]:
     """Per seed, the highest level of ``kind`` whose final evaluation beats ``threshold``
     (``None`` when none did, not even 0): a baseline's at its own level; a curriculum's or
     randomised model's at each level it was evaluated at. Reward noise does not act at
     evaluation: a reward level counts when the run trained there (a baseline at that level,
-    a curriculum that reached it) and its noise-free final evaluation succeeds."""
+    a curriculum that reached it) and its noise-free final evaluation succeeds.
+
+    :param rule: the success rule (``"held"``, ``"any"``) read from the evaluations; ``None``:
+        the run's own (``success_mean``, ``converged``)."""
     out: dict[int, float | None] = {}
     for seed, runs in group.groupby("seed"):
         levels: list[float] = []
         for _, r in runs.iterrows():
             method = r["method"]
             if is_fixed_level(method) or not acts(kind):
-                if not r["converged"]:
+                if not converged_by(r, rule, threshold):
                     continue
                 if is_fixed_level(method):
                     levels.append(float((r["levels"] or {}).get(kind, 0.0)))
@@ -165,7 +229,7 @@ def highest_mastered(group: Any, kind: str, threshold: float = 0.9) -> dict[int,
                 if (
                     e.get("role") in FINAL_ROLES[method]
                     and all(level_at(e, k) == 0 for k in other)
-                    and float(e["success_mean"]) > threshold
+                    and (success_of(e, rule) or 0.0) > threshold
                 ):
                     levels.append(level_at(e, kind))
         out[int(seed)] = max(levels, default=None)

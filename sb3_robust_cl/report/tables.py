@@ -25,7 +25,10 @@ from sb3_robust_cl.report.statistics import (
     FINAL_ROLES,
     KIND_NAMES,
     PAPER,
+    POINT_ROLES,
+    RULE_NAMES,
     acts,
+    converged_by,
     declared_masteries,
     evals_at,
     highest_mastered,
@@ -34,10 +37,15 @@ from sb3_robust_cl.report.statistics import (
     level_at,
     masteries_that_hold,
     method_label,
+    pooled,
+    recorded_rules,
+    run_rule,
+    selection_of,
     share_noise_free,
     with_seed,
 )
 from sb3_robust_cl.run.results import load_results
+from sb3_robust_cl.run.sweep_run import CONFIRMED_ROLE
 
 
 class Report(ReportPlots):
@@ -113,6 +121,8 @@ class Report(ReportPlots):
             "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
             "is the separate *declared* row.",
             "",
+            self._protocol_line(),
+            "",
         ]
         if len(self.pretrain):
             parts = []
@@ -164,6 +174,50 @@ class Report(ReportPlots):
         path.write_text("\n".join(self.lines).rstrip() + "\n")
         return path
 
+    def _protocol_line(self) -> str:
+        """The success rule(s) and the model selection the rows were made with."""
+        ok = self.ok
+        own = ", ".join(f"`{r}`" for r in sorted({run_rule(r) for _, r in ok.iterrows()}))
+        rules = recorded_rules(ok)
+        if set(rules) == {"held", "any"}:
+            line = (
+                f"Success rule of every cell: each run's own ({own}). Every final evaluation "
+                "also records the held rule (the goal met for `hold_steps` consecutive steps) and "
+                "the paper's any-step rule (the goal met at some step) from the same episodes; the "
+                "*highest mastered* rows and tables give both."
+            )
+        else:
+            line = (
+                f"Success rule: each run's own ({own}); these rows record only that rule "
+                "(they predate recording the any-step and held rules side by side), so every "
+                "table uses it alone."
+            )
+        by_method = {}
+        for _, r in ok.sort_values("label", key=lambda c: c.map(label_order)).iterrows():
+            by_method.setdefault(selection_of(r), []).append(r["label"])
+        words = {
+            "final": "its final model (the budget spent)",
+            "confirmed": "its last confirmed model (the last that held its levels)",
+        }
+        if "selection" not in ok or ok["selection"].isna().all():
+            line += (
+                " Model selection (rows from before the `selection` setting): a curriculum "
+                "returned its last confirmed model, every other method its final one."
+            )
+        elif len(by_method) == 1:
+            (selection,) = by_method
+            line += f" Model selection: every method returns {words.get(selection, selection)}."
+        else:
+            line += (
+                " Model selection: "
+                + "; ".join(
+                    f"{', '.join(dict.fromkeys(labels))} {words.get(sel, sel)}"
+                    for sel, labels in by_method.items()
+                )
+                + "."
+            )
+        return line
+
     def _sweep_name(self) -> str:
         from sb3_robust_cl.config.yaml_files import load_yaml_file
 
@@ -198,6 +252,7 @@ class Report(ReportPlots):
             self.lines += ["### Two kinds at once", ""]
             for kinds in pairs:
                 self._pair(game, kinds, runs[runs["kinds"] == kinds])
+        self._selection(runs)
         self._curriculum_plots(game, runs)
         self._training_curves(game, runs)
 
@@ -252,6 +307,15 @@ class Report(ReportPlots):
                 ", ".join("none" if v is None else fmt_level(v) for v in declared.values())
             )
         rows.append(mastered_row)
+        rules = recorded_rules(runs)
+        for rule in rules:
+            rule_row = [f"highest mastered per seed, {RULE_NAMES[rule]} rule"]
+            for label in labels:
+                per_seed = highest_mastered(runs[runs["label"] == label], kind, threshold, rule)
+                rule_row.append(
+                    ", ".join("none" if v is None else fmt_level(v) for v in per_seed.values())
+                )
+            rows.append(rule_row)
         if any(label.startswith("curriculum") for label in labels):
             rows.append(declared_row)
         self.lines += [
@@ -266,6 +330,22 @@ class Report(ReportPlots):
             for label in labels
         )
         line = f"Highest mastered here: {ours}."
+        for rule in rules:
+            at_rule = {}
+            for label in labels:
+                group = runs[runs["label"] == label]
+                passed = [
+                    lv for lv in levels if self._level_cell(group, kind, lv, threshold, rule)[1]
+                ]
+                at_rule[label] = max(passed, default=None)
+            line += (
+                f" Under the {RULE_NAMES[rule]} rule: "
+                + ", ".join(
+                    f"{label} {'none' if v is None else fmt_level(v)}"
+                    for label, v in at_rule.items()
+                )
+                + "."
+            )
         if paper:
             line += (
                 f" Paper (MADDPG-family learner): baseline {paper[0]:g}, lookahead CL {paper[1]:g}."
@@ -274,7 +354,11 @@ class Report(ReportPlots):
         if acts(kind):
             self._success_plot(game, kind, runs, labels)
 
-    def _level_cell(self, group: Any, kind: str, level: float, threshold: float) -> tuple:
+    def _level_cell(
+        self, group: Any, kind: str, level: float, threshold: float, rule: str | None = None
+    ) -> tuple:
+        """A table cell: its text and whether it is mastered, under ``rule`` (``None``: each
+        run's own, ``success_mean``)."""
         if group.empty:
             return "", False
         method = group["method"].iloc[0]
@@ -283,18 +367,18 @@ class Report(ReportPlots):
             if at.empty:
                 return "", False
             if not acts(kind):  # converged yes/no, and the noise-free success it rests on
-                text, passed = yes_no(list(at["converged"]))
+                text, passed = yes_no([converged_by(r, rule, threshold) for _, r in at.iterrows()])
                 evals = [
                     e for _, r in at.iterrows() for e in with_seed(r, evals_at(r, {}, ["fixed"]))
                 ]
-                success, _ = cell(evals)
+                success, _ = cell(evals, rule)
                 return (f"{text}: {success}" if success else text), passed
             evals = [
                 e
                 for _, r in at.iterrows()
                 for e in with_seed(r, evals_at(r, {kind: level}, ["fixed"]))
             ]
-            text, p = cell(evals)
+            text, p = cell(evals, rule)
             return text, bool(p > threshold)
         if not acts(kind):  # reached that level in training, and the final evaluation succeeds
             flags = []
@@ -304,7 +388,7 @@ class Report(ReportPlots):
                 else:
                     reached = (r["mastered"] or {}).get(kind)
                 if reached is not None and reached >= level:  # 0 is a level
-                    flags.append(bool(r["converged"]))
+                    flags.append(converged_by(r, rule, threshold))
                 else:
                     flags.append(False)
             return yes_no(flags)
@@ -313,8 +397,69 @@ class Report(ReportPlots):
         for _, r in group.iterrows():  # the grid evaluation, else the one at its own level
             at = evals_at(r, {kind: level}, [grid_role]) or evals_at(r, {kind: level}, [point_role])
             evals += with_seed(r, at)
-        text, p = cell(evals)
+        text, p = cell(evals, rule)
         return text, bool(p > threshold)
+
+    def _selection(self, runs: Any) -> None:
+        """The effect of model selection, when the curriculum runs evaluated both models: per
+        kind(s) and method, success at the mastered levels with the returned model and with
+        the last confirmed one (same levels, same episodes' seed)."""
+        threshold = self._threshold()
+        rows = []
+        curricula = runs[runs["method"] == "curriculum"]
+        for (kinds, label), group in curricula.groupby(["kinds", "label"], sort=True):
+            returned, confirmed, holds = [], [], [0, 0]
+            for _, r in group.iterrows():
+                other = [e for e in r["evaluations"] or [] if e.get("role") == CONFIRMED_ROLE]
+                point = [
+                    e for e in r["evaluations"] or [] if e.get("role") == POINT_ROLES["curriculum"]
+                ]
+                if not other or not point:
+                    continue
+                returned += with_seed(r, point[:1])
+                confirmed += with_seed(r, other[:1])
+                holds[0] += float(point[0]["success_mean"]) > threshold
+                holds[1] += float(other[0]["success_mean"]) > threshold
+            if not returned:
+                continue
+            (p_final, _, _), (p_confirmed, _, _) = pooled(returned), pooled(confirmed)
+            selection = selection_of(group.iloc[0])
+            rows.append(
+                [
+                    " + ".join(KIND_NAMES[k] for k in kinds.split("+")),
+                    label,
+                    selection,
+                    str(len(returned)),
+                    cell(returned)[0],
+                    cell(confirmed)[0],
+                    f"{p_confirmed - p_final:+.3f}",
+                    f"{holds[0]} / {holds[1]} of {len(returned)}",
+                ]
+            )
+        if not rows:
+            return
+        self.lines += [
+            "### Model selection: the final model against the last confirmed one",
+            "",
+            "Each curriculum run evaluated its returned model and its last confirmed model "
+            "(the last that held its levels in training) at its mastered levels, on the same "
+            "final-evaluation seed; runs that mastered nothing are left out.",
+            "",
+            table(
+                [
+                    "noise",
+                    "method",
+                    "returned",
+                    "runs",
+                    "final model",
+                    "last confirmed model",
+                    "confirmed - final",
+                    f"> {threshold:g} (final / confirmed)",
+                ],
+                rows,
+            ),
+            "",
+        ]
 
     def _pair(self, game: str, kinds: str, runs: Any) -> None:
         threshold = self._threshold()

@@ -1,5 +1,9 @@
 """Evaluate a policy by whole game episodes: success mean and std, and the true return.
 
+One pass records the run's own rule (``info["is_success"]``: ``success_mean``) and, beside it,
+each rule of :data:`RECORDED_RULES` from the same episodes (``success_any_mean``,
+``success_held_mean``, ...: the paper's any-step rule next to the default held one).
+
 Many game copies run at once and the policy is called once per step on all their agents, so
 evaluation costs little more than stepping the games (``benchmarks/eval_speed.py``).
 Reward noise never acts here: evaluation envs are built without it.
@@ -7,7 +11,8 @@ Reward noise never acts here: evaluation envs are built without it.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -16,7 +21,11 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_nor
 from sb3_cl_callbacks import nearest_attr
 from sb3_robust_cl.envs.games.specs import is_adversary
 
-__all__ = ["EpisodeStats", "evaluate_games", "good_agent_rows"]
+__all__ = ["RECORDED_RULES", "EpisodeStats", "evaluate_games", "good_agent_rows"]
+
+#: Success rules every evaluation records beside the run's own (``info["success_<rule>"]``,
+#: :mod:`sb3_robust_cl.envs.games.success`): the paper's any-step rule and the default.
+RECORDED_RULES = ("any", "held")
 
 
 @dataclass
@@ -26,6 +35,8 @@ class EpisodeStats:
     success: np.ndarray  # bool, one per game episode
     true_return: np.ndarray  # noise-free return of the good agents, averaged over them
     length: np.ndarray
+    #: per rule of :data:`RECORDED_RULES` the game's info carried, one bool per episode
+    by_rule: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_episodes(self) -> int:
@@ -36,10 +47,16 @@ class EpisodeStats:
         return float(np.mean(self.success)) if len(self.success) else float("nan")
 
     def summary(self) -> dict[str, Any]:
-        """Success mean +- std over episodes (the paper's "0.94 +- 0.2") and the true return."""
+        """Success mean +- std over episodes (the paper's "0.94 +- 0.2") and the true return;
+        ``success_<rule>_mean``/``_std`` for each recorded rule, from the same episodes."""
+        by_rule = {}
+        for rule, verdicts in self.by_rule.items():
+            by_rule[f"success_{rule}_mean"] = _mean(verdicts)
+            by_rule[f"success_{rule}_std"] = float(np.std(verdicts)) if len(verdicts) else math.nan
         return {
             "success_mean": self.success_rate,
             "success_std": float(np.std(self.success)) if len(self.success) else float("nan"),
+            **by_rule,
             "return_mean": float(np.mean(self.true_return))
             if len(self.true_return)
             else float("nan"),
@@ -49,8 +66,14 @@ class EpisodeStats:
             "episodes": self.n_episodes,
         }
 
-    def as_dict(self) -> dict[str, list]:
-        return {k: np.asarray(v).tolist() for k, v in asdict(self).items()}
+    def as_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        by_rule = {rule: np.asarray(v).tolist() for rule, v in data.pop("by_rule").items()}
+        return {**{k: np.asarray(v).tolist() for k, v in data.items()}, "by_rule": by_rule}
+
+
+def _mean(values: np.ndarray) -> float:
+    return float(np.mean(values)) if len(values) else math.nan
 
 
 def good_agent_rows(venv: VecEnv) -> np.ndarray:
@@ -73,8 +96,9 @@ def evaluate_games(
 
     Each copy contributes about ``n_episodes / n_copies`` episodes (fixed targets, as in SB3's
     ``evaluate_policy``, so short episodes are not over-represented). A copy's verdict is read
-    from its first good agent's ``info["is_success"]``; its return is the mean ``VecMonitor``
-    return of its good agents.
+    from its first good agent's ``info["is_success"]`` (and each rule of
+    :data:`RECORDED_RULES` from ``info["success_<rule>"]``, when the game's info has it); its
+    return is the mean ``VecMonitor`` return of its good agents.
 
     :param train_env: with ``VecNormalize``, its statistics are copied to ``venv`` first.
     """
@@ -89,6 +113,7 @@ def evaluate_games(
     targets = np.array([(n_episodes + c) // n_copies for c in range(n_copies)])
     counts = np.zeros(n_copies, dtype=int)
     success, returns, lengths = [], [], []
+    by_rule: dict[str, list[bool]] = {rule: [] for rule in RECORDED_RULES}
     obs = venv.reset()
     states, starts = None, np.ones(venv.num_envs, dtype=bool)
     while (counts < targets).any():
@@ -103,8 +128,15 @@ def evaluate_games(
             info = infos[reporters[c]]
             rows = np.flatnonzero((copy_index == c) & good)
             success.append(bool(info.get("is_success", False)))
+            for rule, verdicts in by_rule.items():
+                verdicts.append(info.get(f"success_{rule}"))
             episode_returns = [infos[r]["episode"]["r"] for r in rows if "episode" in infos[r]]
             returns.append(float(np.mean(episode_returns)) if episode_returns else float("nan"))
             lengths.append(int(info["episode"]["l"]) if "episode" in info else -1)
             counts[c] += 1
-    return EpisodeStats(np.array(success), np.array(returns), np.array(lengths))
+    recorded = {  # a rule counts only when every episode's info carried it
+        rule: np.array(verdicts, dtype=bool)
+        for rule, verdicts in by_rule.items()
+        if verdicts and all(v is not None for v in verdicts)
+    }
+    return EpisodeStats(np.array(success), np.array(returns), np.array(lengths), recorded)

@@ -1,9 +1,11 @@
 """``sb3-robust-cl evaluate``: a saved model over a grid of noise levels, as a table, CSV and JSON.
 
 The game and its settings come from the run folder's ``<env>/config.yml``; flags override
-them. Reward noise never acts at evaluation. The model is loaded without unpickling anything
-(:mod:`sb3_robust_cl.run.models`) unless ``trust_pickle``; ``evaluation.csv``/``.json`` are written
-atomically.
+them. Reward noise never acts at evaluation. ``success_mean`` is the run's own success rule
+(``env_kwargs.success_rule``, or ``success_rule=``); ``success_any_mean`` and
+``success_held_mean`` (and their std) are both rules read from the same episodes. The model
+is loaded without unpickling anything (:mod:`sb3_robust_cl.run.models`) unless
+``trust_pickle``; ``evaluation.csv``/``.json`` are written atomically.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from sb3_cl_callbacks.persist import atomic_write_text
 from sb3_robust_cl.config.checks import MAX_COPIES, check_count
 from sb3_robust_cl.noise.levels import parse_noise
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
-from sb3_robust_cl.run.episodes import evaluate_games
+from sb3_robust_cl.run.episodes import RECORDED_RULES, evaluate_games
 from sb3_robust_cl.run.saved import open_run
 
 __all__ = ["evaluate_run"]
@@ -120,4 +122,11 @@ def _print(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path, stem
         )
     console = Console()
     console.print(table)
+    rules = [r for r in RECORDED_RULES if f"success_{r}_mean" in rows[0]]
+    if rules:  # too wide for the table: the files hold them
+        console.print(
+            "success under each rule, from the same episodes: columns "
+            + ", ".join(f"success_{r}_mean" for r in rules)
+            + " of the files below"
+        )
     console.print(f"written: {out_dir / (stem + '.csv')}, {out_dir / (stem + '.json')}")

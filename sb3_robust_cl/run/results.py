@@ -106,8 +106,16 @@ ROW_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "return_mean": (_NUMBER + (type(None),), "optional"),
     "skip_ahead": ((bool, type(None)), "optional"),
     "converged": ((bool, type(None)), "optional"),
+    # rows from before these fields: the old selection (a curriculum its last confirmed
+    # model, every other method its final one) and the held rule
+    "selection": ((str,), "optional"),
+    "success_rule": ((str,), "optional"),
 }
 _FRACTIONS = ("success_mean", "threshold")
+#: the values ``selection`` may have (``final``: every method returns its final model)
+ROW_SELECTIONS = ("final", "confirmed")
+#: evaluation fields that are success rates when present (both rules, from the same episodes)
+_EVALUATION_FRACTIONS = ("success_any_mean", "success_held_mean")
 
 
 def _bad(source: Path, field: str, value: Any, what: str) -> ValueError:
@@ -140,16 +148,20 @@ def check_row(row: Any, root: Path, source: Path) -> dict[str, Any]:
             raise _bad(source, field, value, "must be in [0, 1]")
     if row["status"] not in ("ok", "failed"):
         raise _bad(source, "status", row["status"], "must be 'ok' or 'failed'")
+    if "selection" in row and row["selection"] not in ROW_SELECTIONS:
+        raise _bad(source, "selection", row["selection"], f"must be one of {ROW_SELECTIONS}")
     for k, evaluation in enumerate(row.get("evaluations") or []):
         success = evaluation.get("success_mean") if isinstance(evaluation, dict) else None
-        if (
-            not isinstance(evaluation, dict)
-            or isinstance(success, bool)
-            or not isinstance(success, _NUMBER)
-            or not 0 <= success <= 1
-        ):
+        if not isinstance(evaluation, dict) or not _fraction(success):
             raise _bad(source, f"evaluations[{k}]", evaluation, "is not an evaluation")
+        for key in _EVALUATION_FRACTIONS:
+            if key in evaluation and not _fraction(evaluation[key]):
+                raise _bad(source, f"evaluations[{k}].{key}", evaluation[key], "must be in [0, 1]")
     return check_row_paths(row, root, source)
+
+
+def _fraction(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, _NUMBER) and 0 <= value <= 1
 
 
 def check_row_paths(row: Any, root: Path, source: Path) -> dict[str, Any]:

@@ -1,6 +1,13 @@
 """One run of a sweep, as a Ray worker (or the driver's own process) executes it: its config
 from the sweep's overrides, training from the seed's shared model, the final evaluations at
-the sweep's levels, and the row the results store keeps."""
+the sweep's levels, and the row the results store keeps.
+
+Every method returns the model its ``selection`` names (``final``: the model when the budget
+is spent). A curriculum's last confirmed model (the one that last held its levels) is also
+evaluated at the same levels, once, under the role ``mastered_confirmed_model``, so the
+report can state what selecting it would change. Each final evaluation records the run's own
+success rule (``success_mean``) and both the any-step and held rules from the same episodes.
+"""
 
 from __future__ import annotations
 
@@ -21,12 +28,33 @@ from sb3_robust_cl.run.layout import CURRICULUM_DIR
 from sb3_robust_cl.run.results import ResultsStore, atomic_write_text
 from sb3_robust_cl.run.versions import current_versions
 
-__all__ = ["FINAL_EVAL_SEED", "base_row", "build_run_config", "execute_run", "one_line"]
+__all__ = [
+    "CONFIRMED_ROLE",
+    "FINAL_EVAL_SEED",
+    "base_row",
+    "build_run_config",
+    "execute_run",
+    "one_line",
+]
 
 
 #: Final evaluations are seeded ``FINAL_EVAL_SEED + seed``: disjoint from every training seed
 #: (``seed``) and curriculum-evaluation seed (``seed + 10_000``) of a sweep's runs.
 FINAL_EVAL_SEED = 1_000_000
+#: Role of a curriculum's evaluation of its last confirmed model at its mastered levels (its
+#: returned model is the final one; this one is there to measure the effect of selection).
+CONFIRMED_ROLE = "mastered_confirmed_model"
+#: What a row keeps of each evaluation, besides its levels and role.
+EVALUATION_KEYS = (
+    "success_mean",
+    "success_std",
+    "success_any_mean",
+    "success_any_std",
+    "success_held_mean",
+    "success_held_std",
+    "return_mean",
+    "episodes",
+)
 
 
 # --------------------------------------------------------------------------- one run
@@ -57,6 +85,8 @@ def build_run_config(run: RunSpec) -> Any:
         merged["kinds"] = {k: merged["kinds"][k] for k in block["kinds"]}  # this run's kinds
         if run.skip_ahead is not None:
             merged["skip_ahead"] = run.skip_ahead
+        # `selection: final`: training on ends with the model as trained, as every method's does
+        merged["restore_at_end"] = run.selection != "final"
         eval_freq = int(merged.get("eval_freq", 25_000))
         for budget_key, patience_key in (
             ("level_budget", "patience"),
@@ -88,28 +118,26 @@ def _evaluations(
         output=output,
         print_table=False,
     )
-    keys = ("success_mean", "success_std", "return_mean", "episodes")
     evaluable_kinds = evaluable(dict.fromkeys(NOISE_KINDS))
     return [
         {
             "role": role,
             **{f"noise_{k}": float(row.get(f"noise_{k}", 0.0)) for k in evaluable_kinds},
-            **{k: row[k] for k in keys},
+            **{k: row[k] for k in EVALUATION_KEYS if k in row},
         }
         for row in rows
     ]
 
 
-def _mastered_model(run_dir: Path, result: Any) -> Path:
-    """The checkpoint that mastered the curriculum's levels (the final model if none)."""
+def _confirmed_model(run_dir: Path, result: Any) -> Path | None:
+    """The curriculum's last confirmed checkpoint (the model that last held its levels), or
+    ``None`` when nothing was mastered."""
     path = getattr(result, "mastered_model_path", None)
     if path is None:
         state = run_dir / CURRICULUM_DIR / STATE_FILE
         if state.is_file():
             path = json.loads(state.read_text()).get("last_model_path")
-    if path and Path(path).is_file():
-        return Path(path)
-    return Path(result.model_path)
+    return Path(path) if path and Path(path).is_file() else None
 
 
 def _init_model(run: RunSpec, root: Path) -> Path | None:
@@ -158,20 +186,18 @@ def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, A
     run_dir = Path(result.run_dir)
     mastered = None
     confirmed_at: dict[str, dict[str, int]] = {}
+    model = Path(result.model_path)  # `selection: final`, for every method
+    confirmed = None
     if curriculum:
         mastered = {k: result.mastered.get(k) for k in run.kinds} if result.mastered else {}
-        # trained on at its levels once done: the final model is the one with the budget spent
-        train_on = bool((run.curriculum or {}).get("train_on"))
-        model = Path(result.model_path) if train_on else _mastered_model(run_dir, result)
         point = {k: float(mastered.get(k) or 0.0) for k in evaluable(dict.fromkeys(run.kinds))}
         role = "mastered"
         confirmed_at = _confirmed_at(run_dir)
+        confirmed = _confirmed_model(run_dir, result)
     elif run.method == "randomisation":
-        model = Path(result.model_path)
         point = {k: float(v[1]) for k, v in evaluable(run.levels).items()}
         role = "randomised"
     else:
-        model = Path(result.model_path)
         point = evaluable(run.levels)
         role = "fixed"
     evals = _evaluations(
@@ -182,6 +208,15 @@ def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, A
         role,
         run.seed,
     )
+    if confirmed is not None:  # the other selection, at the same levels and episodes
+        evals += _evaluations(
+            confirmed,
+            {k: [v] for k, v in point.items()},
+            run.eval_episodes,
+            run_dir / "eval_confirmed",
+            CONFIRMED_ROLE,
+            run.seed,
+        )
     if run.method in ("curriculum", "randomisation") and run.eval_levels:
         episodes = run.eval_episodes if len(run.eval_levels) == 1 else run.grid_episodes
         evals += _evaluations(
@@ -197,6 +232,7 @@ def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, A
         "success_std": main["success_std"],
         "return_mean": main["return_mean"],
         "converged": bool(main["success_mean"] > run.threshold),
+        "success_rule": str(config.env_kwargs.get("success_rule", "held")),
         "evaluations": evals,
         "run_dir": str(run_dir.relative_to(root)),
         "model": str(model.relative_to(root)),
@@ -221,6 +257,7 @@ def base_row(run: RunSpec) -> dict[str, Any]:
         "timesteps": 0,
         "wall_seconds": 0.0,
         "threshold": run.threshold,
+        "selection": run.selection,
         "success_mean": None,
         "success_std": None,
         "return_mean": None,

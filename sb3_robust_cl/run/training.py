@@ -153,6 +153,7 @@ def _curriculum_callback(
         eval_freq=max(eval_freq // n_sub_envs, 1),
         n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
         train_on=bool(curriculum.get("train_on", False)),
+        restore_at_end=bool(curriculum.get("restore_at_end", True)),
         video_steps=int(curriculum.get("video_steps", 0)),
         deterministic=bool(curriculum.get("deterministic", True)),
         save_path=save_path,
