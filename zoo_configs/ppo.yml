@@ -4,7 +4,8 @@
 
 simple_spread_v3:  # cooperative navigation: the settings that master 3 agents (docs/learning.md)
   n_envs: 64  # game copies, stepped at once by the batched engine
-  n_timesteps: !!float 15e6
+  n_timesteps: !!float 10e6
+  critic: central  # MAPPO's centralized critic: ahead of the local one on every seed (docs/learning.md)
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
   n_steps: 64

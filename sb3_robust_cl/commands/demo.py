@@ -40,6 +40,7 @@ def run_demo(
             "learning_rate": 7e-4,
             "ent_coef": 0.0,
             "normalize": False,
+            "critic": "local",  # the 2-agent game masters without the centralized critic
             "curriculum": {
                 "kinds": {"obs": {"step": 0.1, "limit": 2.0}},
                 "threshold": 0.9,

@@ -14,7 +14,7 @@ algo: ppo
 games: [simple_spread_v3]
 seeds: [0, 1, 2, 3, 4]
 pretrain:
-  budget: 15000000          # the shared noise-free model of each seed
+  budget: 10000000          # the shared noise-free model of each seed (the entry's 10M)
 budget: 3000000             # further agent-steps per run, every method alike
 threshold: 0.9              # mastered: success above 0.9 (the paper's "> 90%")
 eval_episodes: 1000         # final evaluations: game episodes per level (the paper's protocol)
@@ -26,7 +26,7 @@ methods:
       action: [0.5, 0.75, 1.0, 1.25]
       reward: [5.0, 10.0, 20.0]
   baseline_scratch:
-    budget: 18000000        # from scratch: the shared model's 15M plus the 3M of the others
+    budget: 13000000        # from scratch: the shared model's 10M plus the 3M of the others
     levels:
       obs: [0.2]
   curriculum:
