@@ -438,6 +438,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.confirm_episodes = confirm_episodes
         self.train_on = bool(train_on)
         self.restore_at_end = bool(restore_at_end)
+        self._shown_success: dict[str, float] = {}  # per levels, the best "not mastered" printed
         if isinstance(video_steps, bool) or not isinstance(video_steps, int) or video_steps < 0:
             raise ValueError(f"`video_steps` must be an integer >= 0, got {video_steps!r}")
         self.video_steps = video_steps
@@ -943,14 +944,24 @@ class LookaheadCurriculumCallback(BaseCallback):
         self.logger.dump(self.num_timesteps)
 
     def _print_events(self, start: int) -> None:
+        """One line per event; at ``verbose=1`` an evaluation that did not master its levels
+        is shown only when it is the first at those levels or beats the best shown there by
+        0.05 (``verbose=2`` shows every one; TensorBoard has them all)."""
         if self.verbose < 1:
             return
         for event in self.schedule.history[start:]:
-            success = "" if event["success"] is None else f" success={event['success']:.3f}"
+            levels = ", ".join(f"{k} {float(v):g}" for k, v in event["levels"].items()) or "none"
+            success = event["success"]
+            if event["event"] == "not_mastered" and self.verbose < 2 and success is not None:
+                best = self._shown_success.get(levels)
+                if best is not None and success < best + 0.05:
+                    continue
+                self._shown_success[levels] = success
+            text = "" if success is None else f", success {success:.3f}"
             kind = "" if event["kind"] is None else f" {event['kind']}"
             print(
-                f"Curriculum: {event['event']}{kind} levels={event['levels']}{success} "
-                f"at {event['timesteps']} timesteps"
+                f"Curriculum: {event['event'].replace('_', ' ')}{kind} at {levels}{text} "
+                f"({event['timesteps']:,} agent-steps)"
             )
 
     # ------------------------------------------------------------------ persistence

@@ -586,3 +586,35 @@ def test_true_return_mean_averages_the_last_100_game_episodes(game):
     assert len(episodes) == 160
     assert len(callback._returns) == 100
     assert np.isclose(np.mean(callback._returns), np.mean(episodes[-100:]))
+
+
+def test_train_console_says_what_runs_and_prints_one_curriculum_evaluation(tmp_path):
+    """A real process: a first line with the run folder, seed and budget; curriculum events
+    without dict reprs, repeats of an unmastered level not printed, no second evaluation
+    line per checkpoint; the progress bar stops at the budget."""
+    import subprocess
+    import sys
+
+    args = ["train", "--env", "cn", "--curriculum", "obs", "--progress", "--seed", "3"]
+    args += ["--hyperparams", "n_envs:2", "n_timesteps:3000", "n_steps:64", "batch_size:64"]
+    args += ["policy_kwargs:dict(net_arch=[8])", "--env-kwargs", "max_cycles:10"]
+    args += ["--eval-freq", "600", "-f", str(tmp_path)]
+    done = subprocess.run(
+        [sys.executable, "-m", "sb3_robust_cl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**__import__("os").environ, "COLUMNS": "120"},
+    )
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("train: ppo on simple_spread_v3 (central critic), 3,000 agent-steps")
+    assert "seed 3" in lines[0] and str(tmp_path / "ppo" / "simple_spread_v3_1") in lines[0]
+    events = [line for line in lines if line.startswith("Curriculum:")]
+    assert events and not any("{" in line for line in events)
+    assert not any(line.startswith("eval at") for line in lines)
+    # 5 evaluations at obs 0 that never master: the first is shown, equal ones are not
+    unmastered = [line for line in events if "not mastered at obs 0," in line]
+    assert 1 <= len(unmastered) < 5
+    output = done.stdout + done.stderr
+    assert "3,000/3,000" in output and "3,072/3,000" not in output

@@ -27,7 +27,7 @@ from sb3_cl_callbacks.persist import (
 from sb3_robust_cl.noise.wrappers import find_noise_wrappers
 from sb3_robust_cl.run.episodes import evaluate_games, good_agent_rows
 
-__all__ = ["GameEvalCallback", "NoiseLoggerCallback", "RunInfoCallback"]
+__all__ = ["BudgetProgressBar", "GameEvalCallback", "NoiseLoggerCallback", "RunInfoCallback"]
 
 
 def read_evaluations(path: Path) -> dict[str, np.ndarray]:
@@ -51,6 +51,36 @@ def read_evaluations(path: Path) -> dict[str, np.ndarray]:
         if value.ndim == 0 or len(value) != len(steps):
             raise ValueError(f"{str(path)!r}: `{key}` has {value.shape[:1]} rows, not {len(steps)}")
     return arrays
+
+
+class BudgetProgressBar(BaseCallback):
+    """SB3's progress bar (tqdm/rich), counted in agent-steps towards the run's budget: it
+    stops at the budget (the last rollout may end past it) and, when training ends early (a
+    curriculum that has saturated, Ctrl-C), says where instead of freezing part way."""
+
+    def __init__(self, budget: int) -> None:
+        super().__init__()
+        self.budget = int(budget)
+        self.bar: Any = None
+
+    def _on_training_start(self) -> None:
+        from tqdm.rich import tqdm
+
+        self.bar = tqdm(total=self.budget, initial=min(self.model.num_timesteps, self.budget))
+
+    def _on_step(self) -> bool:
+        shown = min(self.num_timesteps, self.budget)
+        if shown > self.bar.n:
+            self.bar.update(shown - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is None:
+            return
+        if self.num_timesteps < self.budget:
+            self.bar.set_description(f"ended at {self.num_timesteps:,} of {self.budget:,}")
+        self.bar.refresh()
+        self.bar.close()
 
 
 class NoiseLoggerCallback(BaseCallback):

@@ -60,7 +60,13 @@ from sb3_robust_cl.config.curriculum import curriculum_settings
 from sb3_robust_cl.config.zoo import (
     RunConfig,
 )
-from sb3_robust_cl.run.callbacks import GameEvalCallback, NoiseLoggerCallback, RunInfoCallback
+from sb3_robust_cl.noise.registry import NOISE_KINDS
+from sb3_robust_cl.run.callbacks import (
+    BudgetProgressBar,
+    GameEvalCallback,
+    NoiseLoggerCallback,
+    RunInfoCallback,
+)
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
 from sb3_robust_cl.run.layout import (
@@ -296,6 +302,31 @@ def _tensorboard_run(run_dir: Path, config: RunConfig, tb_dir: Path, *, resume: 
     return tb_dir / f"{name}_{get_latest_run_id(str(tb_dir), name) + 1}"
 
 
+def _start_line(
+    config: RunConfig,
+    run_dir: Path,
+    seed: int,
+    curriculum: Mapping[str, Any] | None,
+    *,
+    resumed_at: int | None,
+) -> str:
+    """What ``train`` says before the first step: run folder, game, budget, seed, noise."""
+    if curriculum is not None:
+        what = f"curriculum over {', '.join(curriculum.get('kinds') or {})}"
+    else:
+        levels = [
+            f"{k} {v}" if isinstance(v, (list, tuple)) else f"{k} {float(v):g}"
+            for k, v in config.noise.items()
+            if k in NOISE_KINDS and (isinstance(v, (list, tuple)) or float(v) > 0)
+        ]
+        what = f"noise {', '.join(levels)}" if levels else "no noise"
+    start = f"resumed at {resumed_at:,}" if resumed_at is not None else "from step 0"
+    return (
+        f"train: {config.algo} on {config.env} ({config.critic} critic), "
+        f"{config.n_timesteps:,} agent-steps ({start}), seed {seed}, {what}; run folder {run_dir}"
+    )
+
+
 def _claim_run_dir(run_dir: Path) -> None:
     try:
         run_dir.mkdir(parents=True, exist_ok=False)
@@ -385,7 +416,9 @@ def train(
                 n_eval_episodes=eval_episodes,
                 log_path=run_dir,
                 save_best=curriculum is None,
-                verbose=verbose,
+                # under a curriculum its own evaluations are the ones printed (these, at the
+                # training levels on other episodes, go to TensorBoard and evaluations.csv)
+                verbose=verbose if curriculum is None else 0,
             )
         )
     curriculum_callback = None
@@ -435,12 +468,24 @@ def train(
         atomic_write_text(run_dir / config.env / TENSORBOARD_FILE, str(tb_run) + "\n")
 
     remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
+    if verbose >= 1:
+        print(
+            _start_line(
+                config,
+                run_dir,
+                seed,
+                curriculum,
+                resumed_at=model.num_timesteps if resume else None,
+            )
+        )
+    if progress:
+        callbacks.append(BudgetProgressBar(config.n_timesteps))
     interrupted = False
     try:
         model.learn(
             max(remaining, 0),
             callback=callbacks,
-            progress_bar=progress,
+            progress_bar=False,
             tb_log_name=config.algo.upper(),
             reset_num_timesteps=not resume,
         )
