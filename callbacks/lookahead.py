@@ -958,7 +958,7 @@ class LookaheadCurriculumCallback(BaseCallback):
                     continue
                 self._shown_success[levels] = success
             text = "" if success is None else f", success {success:.3f}"
-            kind = "" if event["kind"] is None else f" {event['kind']}"
+            kind = "" if event["kind"] is None else f" ({event['kind']})"
             print(
                 f"Curriculum: {event['event'].replace('_', ' ')}{kind} at {levels}{text} "
                 f"({event['timesteps']:,} agent-steps)"
