@@ -347,3 +347,121 @@ def test_iqm_is_rliables_trimmed_mean_at_every_seed_count():
     for n in range(1, 13):
         values = rng.normal(size=n) * 10
         assert iqm(values) == pytest.approx(trim_mean(values, 0.25), abs=1e-12), n
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The report's figures by file name, kept open for their artists to be read."""
+    from sb3_robust_cl.report.plots import ReportPlots
+
+    kept = {}
+    save = ReportPlots._save
+
+    def keep(self, fig, name, caption):
+        kept[name] = fig
+        fig.savefig = lambda *a, **k: None  # the artists are what is checked, not the PNG
+        save(self, fig, name, caption)  # closed, its artists stay readable
+        (self.out / name).write_bytes(PNG)
+
+    monkeypatch.setattr(ReportPlots, "_save", keep)
+    return kept
+
+
+def _one_seed_sweep(root):
+    """Baseline at obs 0 and 0.2, a curriculum's grid at both: one seed each."""
+    store = ResultsStore(root)
+    for row in (
+        _row("b0-s0", "baseline", 0, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.96)]),
+        _row("b2-s0", "baseline", 0, levels={"obs": 0.2}, evals=[("fixed", 0.2, 0.80)]),
+        _row(
+            "c-s0",
+            "curriculum",
+            0,
+            mastered={"obs": 0.2},
+            evals=[("mastered", 0.2, 0.80), ("grid", 0.0, 0.96), ("grid", 0.2, 0.80)],
+        ),
+    ):
+        store.write_row(row)
+    store.rebuild_csv()
+
+
+def test_success_plot_has_the_tables_interval_and_lines_that_stay_visible(tmp_path, figures):
+    """One seed: the error bars are the table's +- std over episodes (cut at 1), not a
+    zero-width bootstrap; equal lines are shifted apart, with their own marker and dashes."""
+    from matplotlib.container import ErrorbarContainer
+
+    _one_seed_sweep(tmp_path)
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    table = text.split("### observation mu")[1].split("###")[0]
+    assert "| 0.2 | 0.80 +- 0.40 | 0.80 +- 0.40 |" in table
+    ax = figures["simple_spread_v3_obs_success.png"].axes[0]
+    bars = [c for c in ax.containers if isinstance(c, ErrorbarContainer)]
+    assert [c.get_label() for c in bars] == ["baseline", "curriculum + SkipAhead"]
+    for container in bars:
+        line, _, (vertical,) = container.lines
+        assert list(line.get_ydata()) == pytest.approx([0.96, 0.80])
+        spans = [tuple(seg[:, 1]) for seg in vertical.get_segments()]
+        sd0, sd2 = math.sqrt(0.96 * 0.04), math.sqrt(0.8 * 0.2)
+        assert spans == [pytest.approx((0.96 - sd0, 1.0)), pytest.approx((0.8 - sd2, 1.0))]
+    (base, _, _), (curr, _, _) = bars[0].lines, bars[1].lines
+    assert base.get_xdata()[0] < 0 < curr.get_xdata()[0]  # the same point, shifted apart
+    assert base.get_xdata()[1] < 0.2 < curr.get_xdata()[1]
+    assert base.get_marker() != curr.get_marker() and base.get_marker() not in ("None", "")
+    assert base.get_linestyle() != curr.get_linestyle()
+    assert ax.get_xlabel() == "observation noise level (std)"
+    assert ax.get_ylabel() == "success rate (final evaluation)"
+    assert ax.get_title() == "Cooperative Navigation: success against observation noise"
+    assert "error bars +- std over episodes" in text
+
+
+def test_one_seed_gives_no_interval_and_no_error_bar(tmp_path, figures):
+    _one_seed_sweep(tmp_path)
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    table = text.split("### Highest mastered level")[1].split("![")[0]
+    assert "| observation mu | baseline | 0 (mean) | 1 seed: no interval | 1 |" in table
+    assert "[0, 0]" not in table  # was a zero-width "95% CI" from one seed
+    fig = figures["simple_spread_v3_highest_mastered.png"]
+    (ax,) = fig.axes
+    assert ax.containers and not [c for c in ax.containers if hasattr(c, "has_yerr")]
+    assert ax.get_title() == "observation noise"
+    assert ax.get_ylabel() == "highest mastered level (std)"
+    assert fig._suptitle.get_text() == (
+        "Cooperative Navigation: highest mastered level (1 seed: no interval)"
+    )
+
+
+def test_the_papers_numbers_get_a_caveat_when_the_game_is_not_the_papers(smoke_results, tmp_path):
+    """The smoke game (10 steps, 1 agent) is not the paper's (100 steps, 3 agents); a sweep on
+    the zoo file's game (no overrides) is, and gets no caveat."""
+    text = write_report(smoke_results, tmp_path / "out").read_text()
+    paper = "Paper (MADDPG-family learner): baseline 0.5, lookahead CL 1.1."
+    line = next(line for line in text.splitlines() if paper in line)
+    assert line.endswith(
+        f"{paper} Caveat: these runs play another game than the paper's (here max_cycles=10, "
+        "N=1; the paper's: max_cycles=100, N=3), so the paper's levels are not comparable "
+        "with these."
+    )
+    _one_seed_sweep(tmp_path / "zoo")
+    text = write_report(tmp_path / "zoo", tmp_path / "o2").read_text()
+    assert "Paper (MADDPG-family learner): baseline 0.5" in text and "Caveat" not in text
+
+
+def test_training_and_curriculum_plots_have_human_labels_and_distinct_lines(
+    smoke_results, tmp_path, figures
+):
+    write_report(smoke_results, tmp_path / "out")
+    ax = figures["simple_spread_v3_training_obs.png"].axes[0]
+    assert ax.get_ylabel() == "training success rate"
+    assert "simple_spread_v3" not in ax.get_title() and "Cooperative Navigation" in ax.get_title()
+    named = [line for line in ax.get_lines() if not line.get_label().startswith("_")]
+    styles = [(line.get_marker(), line.get_linestyle(), line.get_color()) for line in named]
+    assert len(named) >= 2 and len(set(styles)) == len(styles)
+    assert all(m not in ("None", "") for m, _, _ in styles)
+    fig = figures["simple_spread_v3_curriculum_obs_curriculum_SkipAhead.png"]
+    assert fig.axes[0].get_ylabel() == "observation noise level (std)"
+    assert "Cooperative Navigation" in fig._suptitle.get_text()
+    grid = figures["simple_spread_v3_grid_obs_action_curriculum_SkipAhead.png"].axes[0]
+    assert (grid.get_xlabel(), grid.get_ylabel()) == (
+        "action noise level (std)",
+        "observation noise level (std)",
+    )

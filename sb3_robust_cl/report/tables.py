@@ -47,6 +47,13 @@ from sb3_robust_cl.report.statistics import (
 from sb3_robust_cl.run.results import load_results
 from sb3_robust_cl.run.sweep_run import CONFIRMED_ROLE
 
+#: The game options of the paper's runs (Agrawal et al. 2023): 100-step episodes, and in
+#: cooperative navigation 3 agents. A sweep on another game gets a caveat beside :data:`PAPER`.
+PAPER_GAME = {
+    "simple_spread_v3": {"max_cycles": 100, "N": 3},
+    "simple_push_v3": {"max_cycles": 100},
+}
+
 
 class Report(ReportPlots):
     """The report of one sweep, or of several side by side (the paper's three games are three
@@ -88,6 +95,7 @@ class Report(ReportPlots):
         self.ok["label"] = [method_label(r) for _, r in self.ok.iterrows()]
         self.lines: list[str] = []
         self.plots: list[str] = []
+        self._entries: dict[tuple, dict[str, Any]] = {}  # zoo env_kwargs per (algo, game, file)
 
     def write(self) -> Path:
         name = escape(self._sweep_name())
@@ -350,9 +358,64 @@ class Report(ReportPlots):
             line += (
                 f" Paper (MADDPG-family learner): baseline {paper[0]:g}, lookahead CL {paper[1]:g}."
             )
+            line += self._paper_caveat(game, runs)
         self.lines += [line, ""]
         if acts(kind):
-            self._success_plot(game, kind, runs, labels)
+            series = {}
+            for label in labels:
+                group = runs[runs["label"] == label]
+                points = []
+                for level in levels:
+                    p, sd, _ = pooled(self._level_evals(group, kind, level))
+                    if not math.isnan(p):
+                        points.append((level, p, sd))
+                series[label] = points
+            self._success_plot(game, kind, series)
+
+    def _paper_caveat(self, game: str, runs: Any) -> str:
+        """A sentence when the runs played another game than the paper's (episode length,
+        agents): the paper's levels are then no yardstick for these."""
+        paper = PAPER_GAME.get(game)
+        if not paper:
+            return ""
+        seen: dict[str, set] = {}
+        for _, r in runs.iterrows():
+            settings = self._game_settings(r)
+            for key in paper:
+                seen.setdefault(key, set()).add(settings.get(key))
+        differ = {k: v for k, v in seen.items() if v != {paper[k]}}
+        if not differ:
+            return ""
+        here = ", ".join(f"{k}={'/'.join(sorted(map(str, v)))}" for k, v in differ.items())
+        theirs = ", ".join(f"{k}={paper[k]}" for k in differ)
+        return (
+            f" Caveat: these runs play another game than the paper's (here {here}; the "
+            f"paper's: {theirs}), so the paper's levels are not comparable with these."
+        )
+
+    def _game_settings(self, row: Any) -> dict[str, Any]:
+        """The game options a run played: make_vec_env's and the engine's defaults, under its
+        zoo entry's ``env_kwargs``, under the sweep's (the row's ``spec``)."""
+        spec = row.get("spec") if isinstance(row.get("spec"), dict) else {}
+        key = (str(spec.get("algo") or "ppo"), row["game"], spec.get("conf_file"))
+        if key not in self._entries:
+            from sb3_robust_cl.config.zoo import read_entry
+
+            try:
+                entry = read_entry(*key).get("env_kwargs") or {}
+            except (OSError, ValueError):  # a zoo file moved since: the sweep's options alone
+                entry = {}
+            import inspect
+
+            from sb3_robust_cl.envs.build import make_vec_env
+
+            default = inspect.signature(make_vec_env).parameters["max_cycles"].default
+            self._entries[key] = {
+                "max_cycles": default,
+                **get_game(row["game"]).engine.supported_kwargs,
+                **(entry if isinstance(entry, dict) else {}),
+            }
+        return {**self._entries[key], **(spec.get("env_kwargs") or {})}
 
     def _level_cell(
         self, group: Any, kind: str, level: float, threshold: float, rule: str | None = None
@@ -373,12 +436,7 @@ class Report(ReportPlots):
                 ]
                 success, _ = cell(evals, rule)
                 return (f"{text}: {success}" if success else text), passed
-            evals = [
-                e
-                for _, r in at.iterrows()
-                for e in with_seed(r, evals_at(r, {kind: level}, ["fixed"]))
-            ]
-            text, p = cell(evals, rule)
+            text, p = cell(self._level_evals(group, kind, level), rule)
             return text, bool(p > threshold)
         if not acts(kind):  # reached that level in training, and the final evaluation succeeds
             flags = []
@@ -392,13 +450,28 @@ class Report(ReportPlots):
                 else:
                     flags.append(False)
             return yes_no(flags)
+        text, p = cell(self._level_evals(group, kind, level), rule)
+        return text, bool(p > threshold)
+
+    @staticmethod
+    def _level_evals(group: Any, kind: str, level: float) -> list[dict]:
+        """The final evaluations a cell of a kind that acts at evaluation pools (each with its
+        run's ``seed``): a baseline's at its own level; another method's on the grid, else at
+        its own level. The table's cell and the success plot's point both read these."""
+        method = group["method"].iloc[0]
+        if is_fixed_level(method):
+            at = group[[math.isclose(r[kind], level, abs_tol=1e-9) for r in group["levels"]]]
+            return [
+                e
+                for _, r in at.iterrows()
+                for e in with_seed(r, evals_at(r, {kind: level}, ["fixed"]))
+            ]
         evals = []
         grid_role, point_role = FINAL_ROLES[method]
         for _, r in group.iterrows():  # the grid evaluation, else the one at its own level
             at = evals_at(r, {kind: level}, [grid_role]) or evals_at(r, {kind: level}, [point_role])
             evals += with_seed(r, at)
-        text, p = cell(evals, rule)
-        return text, bool(p > threshold)
+        return evals
 
     def _selection(self, runs: Any) -> None:
         """The effect of model selection, when the curriculum runs evaluated both models: per
