@@ -281,6 +281,12 @@ def _file_part(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]", "_", text)
 
 
+def _levels_text(levels: dict[str, Any]) -> str:
+    """``obs 0.1, action 0.5`` for the console (a kind not mastered reads ``obs none``)."""
+    parts = [f"{k} {'none' if v is None else format(float(v), 'g')}" for k, v in levels.items()]
+    return ", ".join(parts) or "none"
+
+
 class LookaheadCurriculumCallback(BaseCallback):
     """Curriculum learning: move difficulty levels as a schedule says, by default the
     lookahead curriculum, which raises them as the model masters them.
@@ -699,7 +705,10 @@ class LookaheadCurriculumCallback(BaseCallback):
             return
         if self.train_on and self.schedule.done and self.restore_mastered():
             if self.verbose >= 1:
-                print(f"Curriculum: ended with the last model that held {self.schedule.mastered}")
+                print(
+                    "Curriculum: ended with the last model that held "
+                    + _levels_text(self.schedule.mastered)
+                )
 
     # ------------------------------------------------------------------ curriculum
     def _evaluate(self, n_episodes: int) -> float:
@@ -729,7 +738,9 @@ class LookaheadCurriculumCallback(BaseCallback):
                 self._log_mastery_video()
         if (outcome == "saturated" or schedule.done) and self.restore_mastered():
             if self.verbose >= 1:
-                print(f"Curriculum: restored the model that mastered {schedule.mastered}")
+                print(
+                    f"Curriculum: restored the model that mastered {_levels_text(schedule.mastered)}"
+                )
         self._set_levels(schedule.levels)
         self._record(success)
         self._save_latest()
@@ -950,7 +961,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         if self.verbose < 1:
             return
         for event in self.schedule.history[start:]:
-            levels = ", ".join(f"{k} {float(v):g}" for k, v in event["levels"].items()) or "none"
+            levels = _levels_text(event["levels"])
             success = event["success"]
             if event["event"] == "not_mastered" and self.verbose < 2 and success is not None:
                 best = self._shown_success.get(levels)
