@@ -49,6 +49,17 @@ def _seed(text: str) -> int:
     return value
 
 
+def _int(text: str) -> int:
+    """An integer (``1e5`` is accepted for ``100000``)."""
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not math.isfinite(number) or number != int(number):
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}")
+    return int(number)
+
+
 def _finite(text: str) -> float:
     try:
         value = float(text)
@@ -160,6 +171,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="override game options, e.g. N:2 max_cycles:50 backend:pettingzoo",
     )
     train.add_argument(
+        "--eval-env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="game options of the evaluation env only, over --env-kwargs (e.g. "
+        "success_rule:final max_cycles:50); they must keep the spaces",
+    )
+    train.add_argument(
+        "-i",
+        "--trained-agent",
+        default="",
+        metavar="MODEL.zip",
+        help="start from this model's weights (a .zip of a run of this project, read without "
+        "unpickling; its run's VecNormalize statistics come with it); a new run with this "
+        "command's settings and budget",
+    )
+    train.add_argument(
         "--eval-freq",
         type=int,
         default=None,
@@ -172,16 +200,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--save-freq",
-        type=int,
-        default=DEFAULT_SAVE_FREQ,
-        help="agent-steps between saves of the model, its statistics and the curriculum "
-        "state; -1: only by time",
+        type=_int,
+        default=-1,
+        help="keep a numbered checkpoint rl_model_<steps>_steps.zip every SAVE_FREQ "
+        "agent-steps (rl-zoo's; 0 or less: none). <env>.zip, its statistics and the "
+        "curriculum state are saved at the same cadence (every "
+        f"{DEFAULT_SAVE_FREQ} agent-steps without this flag) or every --save-minutes, "
+        "whichever comes first",
     )
     train.add_argument(
         "--save-minutes",
         type=_finite,
         default=DEFAULT_SAVE_MINUTES,
         help="minutes between the same saves, whichever comes first; 0: only by steps",
+    )
+    train.add_argument(
+        "--monitor-csv",
+        action="store_true",
+        help="write the training episodes to RUN/monitor.csv in SB3's Monitor format, as "
+        "rl-zoo runs have it (rl_zoo3.plots.plot_train and SB3's load_results read it)",
     )
     train.add_argument("--progress", action="store_true", help="show a progress bar")
     train.add_argument(
@@ -353,12 +390,48 @@ def build_parser() -> argparse.ArgumentParser:
     output.add_argument(
         "--mp4", default=None, metavar="OUT.mp4", help="write an MP4 (imageio-ffmpeg)"
     )
+    pick = enjoy.add_mutually_exclusive_group()
+    pick.add_argument(
+        "--load-best",
+        action="store_true",
+        help="play the run folder's best_model.zip (best evaluation) instead of <env>.zip",
+    )
+    pick.add_argument(
+        "--load-checkpoint",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="play the run folder's numbered checkpoint rl_model_N_steps.zip (train --save-freq)",
+    )
+    pick.add_argument(
+        "--load-last-checkpoint",
+        action="store_true",
+        help="play the run folder's newest numbered checkpoint",
+    )
+    actions = enjoy.add_mutually_exclusive_group()
+    actions.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="the policy's deterministic actions (the default)",
+    )
+    actions.add_argument(
+        "--stochastic",
+        dest="deterministic",
+        action="store_false",
+        help="actions sampled from the policy (both policies, with --compare)",
+    )
     enjoy.add_argument("--fps", type=_positive_int, default=10, help="frames per second")
     enjoy.add_argument(
         "--every", type=_positive_int, default=1, help="draw one step in EVERY (smaller files)"
     )
     enjoy.add_argument(
-        "--compare", default=None, metavar="OTHER", help="a second policy, drawn side by side"
+        "--compare",
+        default=None,
+        metavar="OTHER",
+        help="a second policy (a run folder's <env>.zip, or a .zip), drawn side by side; the "
+        "--load-* flags pick MODEL_OR_RUN's model only",
     )
     enjoy.add_argument("--trust-pickle", **trust)
     enjoy.add_argument("--trust-code", **trust_code)
@@ -386,6 +459,21 @@ def _dispatch(args: argparse.Namespace, parser: _Parser) -> int:
     import importlib
 
     if args.command == "train" and args.optimize:
+        given = [
+            flag
+            for flag, value in (
+                ("-i/--trained-agent", args.trained_agent),
+                ("--eval-env-kwargs", args.eval_env_kwargs),
+                ("--save-freq", args.save_freq > 0),
+                ("--monitor-csv", args.monitor_csv),
+            )
+            if value
+        ]
+        if given:
+            raise CliError(
+                f"train -optimize: {', '.join(given)} apply to one training run, not to a "
+                "search's trials: drop them (use them when training the best entry)"
+            )
         return importlib.import_module("sb3_robust_cl.commands.optimize").run(args)
     if args.command == "train":
         from sb3_robust_cl.commands import train

@@ -119,10 +119,12 @@ def refuse_training_only(levels: Any, verb: str) -> None:
         )
 
 
-def config_from_args(args: argparse.Namespace) -> Any:
+def config_from_args(args: argparse.Namespace, *, eval_env_kwargs: Sequence[str] = ()) -> Any:
     """The run config that ``train``'s flags name: the zoo entry of ``--env`` in ``-conf``
     (default ``zoo_configs/<algo>.yml``), with ``--hyperparams``, ``-n``, ``--noise`` and
-    ``--env-kwargs`` merged in once (a ``noise:`` override merges into the entry's block)."""
+    ``--env-kwargs`` merged in once (a ``noise:`` override merges into the entry's block);
+    with ``eval_env_kwargs`` (``--eval-env-kwargs``), the evaluation env's config: those
+    game options over ``--env-kwargs``."""
     from sb3_robust_cl.config.zoo import load_config
 
     noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
@@ -136,5 +138,8 @@ def config_from_args(args: argparse.Namespace) -> Any:
         args.env,
         args.conf_file,
         hyperparams=hyperparams,
-        env_kwargs=key_values(args.env_kwargs, "--env-kwargs"),
+        env_kwargs={
+            **key_values(args.env_kwargs, "--env-kwargs"),
+            **key_values(eval_env_kwargs, "--eval-env-kwargs"),
+        },
     )

@@ -1,7 +1,9 @@
 """``sb3-robust-cl enjoy``: watch a trained policy play, under noise, as a GIF or MP4.
 
-Plays deterministic episodes of a saved model (a run folder or a ``.zip`` inside one, as
-``evaluate`` takes) on one game copy and draws every step of the true world with matplotlib:
+Plays deterministic (or, with ``--stochastic``, sampled) episodes of a saved model (a run
+folder or a ``.zip`` inside one, as ``evaluate`` takes; rl-zoo's ``--load-best``,
+``--load-checkpoint N`` and ``--load-last-checkpoint`` pick another model of the folder) on
+one game copy and draws every step of the true world with matplotlib:
 agents coloured by role (blue good, red adversary), landmarks grey, the goal green, a legend,
 each panel titled by how its policy was trained (curriculum, fixed noise levels, or
 noise-free) above its folder, and the caption (game, noise levels, step, whether the goal is
@@ -28,7 +30,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_robust_cl.commands.arguments import CliError, parse_noise_levels, refuse_training_only
 from sb3_robust_cl.noise.registry import evaluable
-from sb3_robust_cl.run.layout import CURRICULUM_DIR
+from sb3_robust_cl.run.layout import CURRICULUM_DIR, select_model
 from sb3_robust_cl.run.saved import SavedRun, open_run
 
 __all__ = [
@@ -83,8 +85,11 @@ def play(
     noise: Mapping[str, float],
     n_episodes: int,
     seed: int,
+    *,
+    deterministic: bool = True,
 ) -> list[Episode]:
-    """Play ``n_episodes`` deterministic episodes on one copy at fixed noise levels."""
+    """Play ``n_episodes`` episodes on one copy at fixed noise levels, with the policy's
+    deterministic actions (or, without ``deterministic``, sampled ones)."""
     venv = policy.make_env(noise, seed)
     unwrapped = venv.unwrapped
     if not hasattr(unwrapped, "engine"):
@@ -100,7 +105,7 @@ def play(
         episode.beliefs.append(
             _beliefs(venv, _unnormalised(venv, obs), state) if show_beliefs else None
         )
-        actions, _ = policy.model.predict(obs, deterministic=True)
+        actions, _ = policy.model.predict(obs, deterministic=deterministic)
         obs, _, dones, infos = venv.step(actions)
         if dones[0]:
             episode.met.append(bool(infos[0].get("success_final", False)))
@@ -283,10 +288,19 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{out!r} is a folder: name the file to write")
     noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
     refuse_training_only(noise, "enjoy")
-    policies = [load_policy(args.model, trust_pickle=args.trust_pickle)]
+    model = select_model(
+        args.model,
+        load_best=args.load_best,
+        load_checkpoint=args.load_checkpoint,
+        load_last_checkpoint=args.load_last_checkpoint,
+    )
+    policies = [load_policy(model, trust_pickle=args.trust_pickle)]
     if args.compare:
         policies.append(load_policy(args.compare, trust_pickle=args.trust_pickle))
-    runs = [(p.name, play(p, noise, args.n_episodes, args.seed)) for p in policies]
+    runs = [
+        (p.name, play(p, noise, args.n_episodes, args.seed, deterministic=args.deterministic))
+        for p in policies
+    ]
     titles = [f"{method_label(p)}\n({p.name})" for p in policies]
     for name, episodes in runs:
         for e, episode in enumerate(episodes, 1):

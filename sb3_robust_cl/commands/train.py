@@ -30,8 +30,13 @@ KEPT_UNLESS_GIVEN = ("n_timesteps", "tensorboard_log")
 def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Train (or resume) the run ``args`` names; ``parser`` is ``train``'s own, whose defaults
     tell a flag given now from one left out when resuming."""
-    from sb3_robust_cl.run.training import train
+    from sb3_robust_cl.run.training import DEFAULT_SAVE_FREQ, train
 
+    if args.resume and args.trained_agent:
+        raise CliError(
+            "train: --resume continues a run from its own model; -i/--trained-agent starts a "
+            "new run from another's: drop one"
+        )
     if args.resume:
         args = _resume_args(args, parser)
     if not args.env:
@@ -47,11 +52,26 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             f"train: --noise {kind}=... and --curriculum {kind}: the curriculum sets the {kind} "
             f"level itself; drop one"
         )
+    trained_agent = None
+    if args.trained_agent and not args.resume:
+        trained_agent = Path(args.trained_agent)
+        if trained_agent.suffix != ".zip" or not trained_agent.is_file():
+            what = "is not a .zip" if trained_agent.is_file() else "not found"
+            raise CliError(
+                f"train: -i/--trained-agent {args.trained_agent!r}: {what}; name a saved model "
+                "zip (e.g. logs/ppo/simple_spread_v3_1/simple_spread_v3.zip)"
+            )
     if not args.resume:
         check_folder(args.log_folder, "-f/--log-folder")
     if args.tensorboard_log:
         check_folder(args.tensorboard_log, "-tb/--tensorboard-log")
     config = config_from_args(args)
+    eval_config = None
+    if args.eval_env_kwargs:
+        try:
+            eval_config = config_from_args(args, eval_env_kwargs=args.eval_env_kwargs)
+        except ValueError as error:  # a game option only the evaluation env is given
+            raise ValueError(f"--eval-env-kwargs: {error}") from None
     result = train(
         config,
         log_folder=args.log_folder,
@@ -65,8 +85,12 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         resume=args.resume,
         args={k: v for k, v in vars(args).items() if k != "command"},
         verbose=args.verbose,
-        save_freq=args.save_freq,
+        save_freq=args.save_freq if args.save_freq > 0 else DEFAULT_SAVE_FREQ,
         save_minutes=args.save_minutes,
+        checkpoint_freq=args.save_freq,
+        init_model=trained_agent,
+        eval_config=eval_config,
+        monitor_csv=args.monitor_csv,
         trust_pickle=args.trust_pickle,
     )
     _print_result(result)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import csv
 import io
+import json
+import time
 import zipfile
 from collections import deque
 from pathlib import Path
@@ -26,8 +28,16 @@ from sb3_cl_callbacks.persist import (
 )
 from sb3_robust_cl.noise.wrappers import find_noise_wrappers
 from sb3_robust_cl.run.episodes import evaluate_games, good_agent_rows
+from sb3_robust_cl.run.layout import checkpoint_name
 
-__all__ = ["BudgetProgressBar", "GameEvalCallback", "NoiseLoggerCallback", "RunInfoCallback"]
+__all__ = [
+    "BudgetProgressBar",
+    "GameEvalCallback",
+    "MonitorCsvCallback",
+    "NoiseLoggerCallback",
+    "NumberedCheckpointCallback",
+    "RunInfoCallback",
+]
 
 
 def read_evaluations(path: Path) -> dict[str, np.ndarray]:
@@ -77,10 +87,9 @@ class BudgetProgressBar(BaseCallback):
     def _on_training_end(self) -> None:
         if self.bar is None:
             return
-        if self.num_timesteps < self.budget:
-            self.bar.set_description(f"ended at {self.num_timesteps:,} of {self.budget:,}")
-        self.bar.refresh()
         self.bar.close()
+        if self.num_timesteps < self.budget:
+            print(f"training ended at {self.num_timesteps:,} of {self.budget:,} agent-steps")
 
 
 class NoiseLoggerCallback(BaseCallback):
@@ -266,6 +275,147 @@ class GameEvalCallback(BaseCallback):
             if norm is not None:
                 save_vecnormalize(norm, vecnormalize_path(best), num_timesteps=self.num_timesteps)
             save_model(self.model, best)
+
+
+class MonitorCsvCallback(BaseCallback):
+    """The training episodes as SB3's ``Monitor`` writes them (``monitor.csv``: a ``#{json}``
+    header, then ``r,l,t`` per episode), so rl-zoo's ``plot_train`` and SB3's
+    ``load_results`` read a run. One row per sub-env (agent) episode, from the ``VecMonitor``
+    below the noise: ``r`` the agent's noise-free return, ``l`` its length in steps (so the
+    lengths sum to agent-steps, SB3's x axis), ``t`` seconds since the run started, and
+    ``is_success`` (``plot_train -y success``) and ``timesteps`` (the run's agent-steps when
+    it ended) as extra columns. Rows are appended and flushed as episodes end (as Monitor
+    does); on resume the rows after the resumed model's ``num_timesteps`` are dropped (the
+    resumed run plays those steps again), rewriting the file atomically.
+
+    :param path: the file (``<run_dir>/monitor.csv``).
+    :param env_id: the game, for the header.
+    :param resume: continue the file of the run being resumed.
+    """
+
+    EXTRA_KEYS = ("is_success", "timesteps")
+
+    def __init__(self, path: str | Path, *, env_id: str = "", resume: bool = False) -> None:
+        super().__init__()
+        self.path = Path(path)
+        self.env_id = env_id
+        self.resume = resume
+        self.writer: Any = None
+        self._t_start = 0.0
+
+    def _kept_rows(self) -> str | None:
+        """The file's header and rows up to the model's agent-steps, or None if unreadable."""
+        try:
+            lines = self.path.read_text(encoding="utf-8").splitlines(keepends=True)
+            if len(lines) < 2 or not lines[0].startswith("#"):
+                return None
+            json.loads(lines[0][1:])
+            reader = csv.DictReader(io.StringIO("".join(lines[1:])))
+            if reader.fieldnames is None or "timesteps" not in reader.fieldnames:
+                return None
+            out = io.StringIO()
+            writer = csv.DictWriter(out, fieldnames=reader.fieldnames, lineterminator="\n")
+            writer.writeheader()
+            for row in reader:
+                try:  # a row a kill cut short is dropped with the rows past the save
+                    keep = int(float(row["timesteps"])) <= self.model.num_timesteps
+                except (TypeError, ValueError):
+                    keep = False
+                if keep and None not in row and None not in row.values():
+                    writer.writerow(row)
+        except (OSError, ValueError, TypeError, KeyError, UnicodeDecodeError):
+            return None
+        return lines[0] + out.getvalue()
+
+    def _on_training_start(self) -> None:
+        from stable_baselines3.common.monitor import ResultsWriter
+
+        kept = self._kept_rows() if self.resume and self.path.is_file() else None
+        if kept is not None:
+            self._t_start = float(json.loads(kept.splitlines()[0][1:]).get("t_start", 0.0))
+            atomic_write_text(self.path, kept)
+        else:
+            self._t_start = time.time()
+        header = {"t_start": self._t_start, "env_id": self.env_id}
+        self.writer = ResultsWriter(
+            str(self.path),
+            header=header,
+            extra_keys=self.EXTRA_KEYS,
+            override_existing=kept is None,
+        )
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", ()):
+            episode = info.get("episode")
+            if episode is None:
+                continue
+            success = info.get("is_success")
+            self.writer.write_row(
+                {
+                    "r": round(float(episode["r"]), 6),
+                    "l": int(episode["l"]),
+                    "t": round(time.time() - self._t_start, 6),
+                    "is_success": "" if success is None else float(success),
+                    "timesteps": self.num_timesteps,
+                }
+            )
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+
+class NumberedCheckpointCallback(BaseCallback):
+    """Keep a numbered checkpoint every ``save_freq`` agent-steps, named as SB3's
+    ``CheckpointCallback`` names them under rl-zoo's ``--save-freq``
+    (``rl_model_<num_timesteps>_steps.zip``), each with the training env's VecNormalize
+    statistics beside it (``rl_model_<steps>_steps_vecnormalize.npz``, no pickle), every file
+    written atomically. The check runs at each rollout start (right after an update, so a
+    checkpoint has learnt from every step its name counts) and when training ends; a
+    checkpoint is due when ``num_timesteps`` has crossed a multiple of ``save_freq``, so a
+    resumed run keeps the grid of the run it continues.
+
+    :param folder: where the checkpoints go (the run folder).
+    :param save_freq: agent-steps between checkpoints (at least 1).
+    """
+
+    def __init__(self, folder: str | Path, save_freq: int, verbose: int = 0) -> None:
+        super().__init__(verbose=verbose)
+        if isinstance(save_freq, bool) or not isinstance(save_freq, int) or save_freq < 1:
+            raise ValueError(
+                f"`save_freq` must be a positive integer (agent-steps), got {save_freq!r}"
+            )
+        self.folder = Path(folder)
+        self.save_freq = save_freq
+        self.saved: list[Path] = []
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._last = self.model.num_timesteps
+
+    def _check(self) -> None:
+        steps = self.model.num_timesteps
+        if steps // self.save_freq > self._last // self.save_freq:
+            path = self.folder / checkpoint_name(steps)
+            norm = unwrap_vec_normalize(self.model.get_env())
+            if norm is not None:
+                save_vecnormalize(norm, vecnormalize_path(path), num_timesteps=steps)
+            save_model(self.model, path)
+            self.saved.append(path)
+            if self.verbose >= 2:
+                print(f"checkpoint: {path}")
+        self._last = steps
+
+    def _on_rollout_start(self) -> None:
+        self._check()
+
+    def _on_training_end(self) -> None:
+        self._check()
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class RunInfoCallback(BaseCallback):

@@ -6,7 +6,10 @@ plus the curriculum's folder). Every command finds a run's files through here.
     <log_folder>/<algo>/<env>_<N>/
         <env>.zip                the final (or latest saved) model
         best_model.zip           the best evaluation's model (``best_model_vecnormalize.npz``)
+        rl_model_<steps>_steps.zip  numbered checkpoints of ``train --save-freq`` (rl-zoo's
+                                 names, each with ``_vecnormalize.npz`` when normalising)
         evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
+        monitor.csv              training episodes, as SB3's Monitor writes them (--monitor-csv)
         <env>/config.yml         the entry as used (hyperparameters after overrides)
         <env>/args.yml           the command's arguments
         <env>/vecnormalize.npz   VecNormalize statistics of <env>.zip, with ``normalize``
@@ -28,10 +31,16 @@ __all__ = [
     "ARGS_FILE",
     "COMMAND_FILE",
     "CONFIG_FILE",
+    "BEST_MODEL_FILE",
+    "CHECKPOINT_PREFIX",
     "CURRICULUM_DIR",
+    "MONITOR_FILE",
     "STATISTICS_FILE",
+    "checkpoint_name",
+    "checkpoints",
     "find_run",
     "next_run_dir",
+    "select_model",
     "statistics_path",
 ]
 
@@ -40,6 +49,26 @@ ARGS_FILE = "args.yml"
 STATISTICS_FILE = "vecnormalize.npz"
 COMMAND_FILE = "command.txt"
 CURRICULUM_DIR = "curriculum"
+BEST_MODEL_FILE = "best_model.zip"
+#: the training episodes, as SB3's ``Monitor`` writes them (rl-zoo's ``plot_train`` reads it)
+MONITOR_FILE = "monitor.csv"
+#: SB3's ``CheckpointCallback`` naming, which rl-zoo's ``--save-freq`` uses
+CHECKPOINT_PREFIX = "rl_model"
+_CHECKPOINT = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
+
+
+def checkpoint_name(num_timesteps: int) -> str:
+    """``rl_model_<steps>_steps.zip``: the numbered checkpoint at ``num_timesteps``."""
+    return f"{CHECKPOINT_PREFIX}_{int(num_timesteps)}_steps.zip"
+
+
+def checkpoints(run_dir: str | Path) -> dict[int, Path]:
+    """The numbered checkpoints of a run folder, by their agent-steps, in order."""
+    found = {}
+    for path in Path(run_dir).glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
+        if (match := _CHECKPOINT.match(path.name)) and path.is_file():
+            found[int(match.group(1))] = path
+    return dict(sorted(found.items()))
 
 
 def next_run_dir(log_folder: str | Path, algo: str, env: str) -> Path:
@@ -92,3 +121,58 @@ def statistics_path(model_path: Path, run_dir: Path, env_id: str) -> Path:
     if own.exists() or legacy_vecnormalize_path(own).exists():
         return own
     return run_dir / env_id / STATISTICS_FILE
+
+
+def select_model(
+    model: str | Path,
+    *,
+    load_best: bool = False,
+    load_checkpoint: int | None = None,
+    load_last_checkpoint: bool = False,
+) -> Path:
+    """rl-zoo's choice of a run's model (``enjoy --load-best / --load-checkpoint N /
+    --load-last-checkpoint``): ``best_model.zip``, ``rl_model_<N>_steps.zip`` or the newest
+    numbered checkpoint of the run folder ``model``; without a choice, ``model`` itself.
+
+    :raises ValueError: a choice for a ``.zip`` (it names its model already), or the chosen
+        file is not in the folder (the message lists the checkpoints there are).
+    """
+    path = Path(model)
+    flag = (
+        "--load-best"
+        if load_best
+        else f"--load-checkpoint {load_checkpoint}"
+        if load_checkpoint is not None
+        else "--load-last-checkpoint"
+        if load_last_checkpoint
+        else None
+    )
+    if flag is None:
+        return path
+    if not path.is_dir():
+        what = "is a file" if path.exists() else "not found"
+        raise ValueError(f"{flag} picks a model of a run folder, and {str(path)!r} {what}")
+    saved = checkpoints(path)
+    there = (
+        f"its checkpoints: {', '.join(map(str, saved))} agent-steps"
+        if saved
+        else "it has no numbered checkpoints (train with --save-freq N to keep them)"
+    )
+    if load_best:
+        chosen = path / BEST_MODEL_FILE
+        if not chosen.is_file():
+            raise ValueError(
+                f"--load-best: no {BEST_MODEL_FILE} in {str(path)!r} (evaluations write it; a "
+                "curriculum run or --eval-freq -1 writes none)"
+            )
+        return chosen
+    if load_checkpoint is not None:
+        if load_checkpoint not in saved:
+            raise ValueError(
+                f"--load-checkpoint {load_checkpoint}: no {checkpoint_name(load_checkpoint)} in "
+                f"{str(path)!r}; {there}"
+            )
+        return saved[load_checkpoint]
+    if not saved:
+        raise ValueError(f"--load-last-checkpoint: {str(path)!r}: {there}")
+    return saved[max(saved)]

@@ -10,7 +10,12 @@ Run folder ``<log_folder>/<algo>/<env>_<N>/``::
                              ``save_minutes`` (whichever comes first), and at the end
     best_model.zip           best evaluation success (not under a curriculum), with
                              best_model_vecnormalize.npz when ``normalize`` is on
+    rl_model_<N>_steps.zip   numbered checkpoints every ``checkpoint_freq`` agent-steps
+                             (``--save-freq``; rl-zoo's names), with
+                             rl_model_<N>_steps_vecnormalize.npz when ``normalize`` is on
     evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
+    monitor.csv              with ``monitor_csv``: training episodes as SB3's Monitor
+                             writes them (rl-zoo's plot_train reads it)
     <env>/config.yml         the entry as used (hyperparameters after overrides)
     <env>/args.yml           the command's arguments
     <env>/vecnormalize.npz   VecNormalize statistics of <env>.zip, when ``normalize`` is on
@@ -64,7 +69,9 @@ from sb3_robust_cl.noise.registry import NOISE_KINDS
 from sb3_robust_cl.run.callbacks import (
     BudgetProgressBar,
     GameEvalCallback,
+    MonitorCsvCallback,
     NoiseLoggerCallback,
+    NumberedCheckpointCallback,
     RunInfoCallback,
 )
 from sb3_robust_cl.run.envs import build_env
@@ -74,6 +81,7 @@ from sb3_robust_cl.run.layout import (
     COMMAND_FILE,
     CONFIG_FILE,
     CURRICULUM_DIR,
+    MONITOR_FILE,
     STATISTICS_FILE,
     next_run_dir,
     statistics_path,
@@ -354,6 +362,9 @@ def train(
     verbose: int = 1,
     save_freq: int = DEFAULT_SAVE_FREQ,
     save_minutes: float = DEFAULT_SAVE_MINUTES,
+    checkpoint_freq: int = 0,
+    eval_config: RunConfig | None = None,
+    monitor_csv: bool = False,
     trust_pickle: bool = False,
 ) -> TrainResult:
     """Train ``config.algo`` on ``config.env``; see the module doc for what is written where.
@@ -365,13 +376,22 @@ def train(
     :param final_eval_episodes: game episodes of a last evaluation after training (0: none).
     :param curriculum_kinds: run the lookahead curriculum over these kinds.
     :param resume: a run folder to continue (same folder, same curriculum state).
-    :param init_model: a model zip of this project's own (e.g. a shared noise-free model) whose
-        weights the new model starts from, with the VecNormalize statistics saved beside it;
-        the optimiser, schedules and budget are this run's own.
+    :param init_model: a model zip of this project's own (e.g. a shared noise-free model, or
+        ``train -i/--trained-agent``) whose weights (and optimiser state) the new model starts
+        from, read without unpickling, with the VecNormalize statistics saved beside it; the
+        hyperparameters, schedules, step count and budget are this run's own.
     :param save_freq: agent-steps between saves of ``<env>.zip``, its VecNormalize statistics
         and the curriculum state (0 or less: none by steps).
     :param save_minutes: minutes between the same saves (0 or less: none by time); whichever of
         the two comes first. A model is also saved when training starts and when it ends.
+    :param checkpoint_freq: agent-steps between numbered checkpoints
+        ``rl_model_<steps>_steps.zip`` kept in the run folder (rl-zoo's ``--save-freq``;
+        0 or less: none).
+    :param eval_config: the config the evaluation env is built from (rl-zoo's
+        ``--eval-env-kwargs``: ``config`` with other game options); ``None``: ``config``.
+    :param monitor_csv: write the training episodes to ``monitor.csv`` in SB3's ``Monitor``
+        format (:class:`~sb3_robust_cl.run.callbacks.MonitorCsvCallback`), which rl-zoo's
+        ``plot_train`` reads.
     :param trust_pickle: on ``resume``, let the saved files be unpickled (only for files you
         trust; this project's own runs never need it).
     """
@@ -386,7 +406,8 @@ def train(
 
     # build everything first: a bad entry fails here, before a run folder exists
     env = build_env(config, seed=seed)
-    eval_env = build_env(config, seed=seed + 10_000, evaluation=True)
+    eval_env = build_env(eval_config or config, seed=seed + 10_000, evaluation=True)
+    _check_spaces(env, eval_env)
     run_lock = None
     if resume:
         run_dir = Path(resume)
@@ -404,6 +425,10 @@ def train(
 
     n_sub_envs = env.num_envs
     callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
+    if monitor_csv:
+        callbacks.append(
+            MonitorCsvCallback(run_dir / MONITOR_FILE, env_id=config.env, resume=bool(resume))
+        )
     if tb_dir is not None:
         callbacks.append(
             RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
@@ -436,6 +461,8 @@ def train(
         )
         callbacks.append(curriculum_callback)
     callbacks.extend(_user_callbacks(config))
+    if checkpoint_freq > 0:
+        callbacks.append(NumberedCheckpointCallback(run_dir, checkpoint_freq, verbose=verbose))
     model_path = run_dir / f"{config.env}.zip"
     stats_path = run_dir / config.env / STATISTICS_FILE
     saver = PeriodicCheckpointCallback(
@@ -513,6 +540,21 @@ def train(
     return result
 
 
+def _check_spaces(env: VecEnv, eval_env: VecEnv) -> None:
+    """The evaluation env (``--eval-env-kwargs``) must take the policy the training env trains."""
+    for what in ("observation_space", "action_space"):
+        train_space, eval_space = getattr(env, what), getattr(eval_env, what)
+        if train_space != eval_space:
+            env.close()
+            eval_env.close()
+            raise ValueError(
+                f"--eval-env-kwargs: the evaluation game's {what.replace('_', ' ')} "
+                f"{eval_space} differs from training's {train_space}: the policy cannot play "
+                "it; change only options that keep the spaces (e.g. success_rule, hold_steps, "
+                "max_cycles)"
+            )
+
+
 def _save_final(
     model: BaseAlgorithm,
     model_path: Path,
@@ -535,7 +577,14 @@ def _start_from(
     (weights read with ``weights_only=True``; statistics from ``.npz``)."""
     if not init_model.is_file():
         raise ValueError(f"no model to start from at {str(init_model)!r}")
-    model.set_parameters(load_weights(init_model), exact_match=True, device="cpu")
+    try:
+        model.set_parameters(load_weights(init_model), exact_match=True, device="cpu")
+    except (RuntimeError, KeyError) as error:  # torch's size mismatch, a missing state dict
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise ValueError(
+            f"{str(init_model)!r} does not fit this run's model ({first[:200]}): start from a "
+            "model of the same algorithm, game options and policy_kwargs"
+        ) from None
     if isinstance(env, VecNormalize):
         stats = statistics_path(init_model, init_model.parent, env_id)
         if not load_statistics(env, stats, trust_pickle=trust_pickle):
