@@ -9,7 +9,7 @@ simple_spread_v3:  # cooperative navigation: the settings that master 3 agents (
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
   n_steps: 64
-  batch_size: 6144  # half the rollout (64 copies x 3 agents x 64 steps): 2 minibatches
+  batch_size: 3072  # a quarter of the rollout (64 copies x 3 agents x 64 steps): 4 minibatches
   n_epochs: 10
   learning_rate: lin_7e-4
   gamma: 0.95
