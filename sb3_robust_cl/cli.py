@@ -86,6 +86,21 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
         return super()._get_help_string(action)
 
 
+def _add_action_choice(parser: argparse.ArgumentParser, *, stochastic_help: str) -> None:
+    """``--deterministic`` (the default) or ``--stochastic``, into ``args.deterministic``."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="the policy's deterministic actions (the default)",
+    )
+    group.add_argument(
+        "--stochastic", dest="deterministic", action="store_false", help=stochastic_help
+    )
+
+
 def _verb(sub: Any, name: str, summary: str, example: str) -> argparse.ArgumentParser:
     return sub.add_parser(
         name,
@@ -297,17 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--n-envs", type=_positive_int, default=200, help="game copies stepped at once"
     )
-    group = evaluate.add_mutually_exclusive_group()
-    group.add_argument(
-        "--deterministic",
-        dest="deterministic",
-        action="store_true",
-        default=True,
-        help="deterministic actions (the default)",
-    )
-    group.add_argument(
-        "--stochastic", dest="deterministic", action="store_false", help="sampled actions"
-    )
+    _add_action_choice(evaluate, stochastic_help="sampled actions")
     evaluate.add_argument(
         "--success-rule",
         choices=("held", "any", "final"),
@@ -408,19 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="play the run folder's newest numbered checkpoint",
     )
-    actions = enjoy.add_mutually_exclusive_group()
-    actions.add_argument(
-        "--deterministic",
-        dest="deterministic",
-        action="store_true",
-        default=True,
-        help="the policy's deterministic actions (the default)",
-    )
-    actions.add_argument(
-        "--stochastic",
-        dest="deterministic",
-        action="store_false",
-        help="actions sampled from the policy (both policies, with --compare)",
+    _add_action_choice(
+        enjoy, stochastic_help="actions sampled from the policy (both policies, with --compare)"
     )
     enjoy.add_argument("--fps", type=_positive_int, default=10, help="frames per second")
     enjoy.add_argument(
