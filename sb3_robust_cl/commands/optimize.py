@@ -139,11 +139,12 @@ def optimize(
     if pruner not in PRUNERS:
         raise ValueError(f"unknown pruner {pruner!r}: use one of {', '.join(PRUNERS)}")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    sampler_obj = (
-        optuna.samplers.TPESampler(n_startup_trials=n_startup_trials, seed=seed)
-        if sampler == "tpe"
-        else optuna.samplers.RandomSampler(seed=seed)
-    )
+
+    def make_sampler(sampler_seed: int) -> Any:
+        if sampler == "tpe":
+            return optuna.samplers.TPESampler(n_startup_trials=n_startup_trials, seed=sampler_seed)
+        return optuna.samplers.RandomSampler(seed=sampler_seed)
+
     pruner_obj = (
         optuna.pruners.MedianPruner(n_startup_trials=n_startup_trials, n_warmup_steps=0)
         if pruner == "median"
@@ -153,18 +154,13 @@ def optimize(
     study = optuna.create_study(
         study_name=name,
         storage=storage,
-        sampler=sampler_obj,
+        sampler=make_sampler(seed),
         pruner=pruner_obj,
         direction="maximize",
         load_if_exists=True,
     )
     if study.trials:  # resumed: the same seed must not draw trial 0's values again
-        resumed_seed = seed + len(study.trials)
-        study.sampler = (
-            optuna.samplers.TPESampler(n_startup_trials=n_startup_trials, seed=resumed_seed)
-            if sampler == "tpe"
-            else optuna.samplers.RandomSampler(seed=resumed_seed)
-        )
+        study.sampler = make_sampler(seed + len(study.trials))
     out = Path(output) / name
     base = {k: v for k, v in base_entry.items() if k not in ("curriculum",)}
     n_agents = build_env(build_config(algo, game, base), seed=0, n_envs=1).num_envs
