@@ -37,6 +37,7 @@ from sb3_cl_callbacks.persist import remove_stale_temp_files
 from sb3_robust_cl.commands.arguments import check_folder
 from sb3_robust_cl.config.code import trusted_code, trusted_packages
 from sb3_robust_cl.config.sweep_file import RunSpec, Sweep, load_sweep
+from sb3_robust_cl.run.ladders import SKIPPED, Ladders
 from sb3_robust_cl.run.results import ROWS_DIR, ResultsStore, atomic_write_text
 from sb3_robust_cl.run.sweep_run import base_row, build_run_config, execute_run, one_line
 
@@ -77,6 +78,8 @@ class SweepSummary:
     failed: int = 0
     failed_ids: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    #: ladder levels not trained: the levels right below failed on every seed
+    skipped_levels: int = 0
 
 
 def check_configs(sweep: Sweep, *, build: bool = True) -> None:
@@ -135,12 +138,14 @@ def _sweep_lock(root: Path) -> Iterator[None]:
 
 
 def plan(sweep: Sweep, root: str | Path) -> list[tuple[RunSpec, str]]:
-    """Each run with its state in ``root``: ``finished``, ``failed`` or ``todo``."""
+    """Each run with its state in ``root``: ``finished``, ``failed``, ``skipped`` (a ladder
+    level not trained: decided again when the sweep runs) or ``todo``."""
     store = ResultsStore(root)
     out = []
     for run in sweep.runs:
         row = store.read_row(run.run_id)
-        state = "todo" if row is None else "finished" if row.get("status") == "ok" else "failed"
+        status = None if row is None else row.get("status")
+        state = {None: "todo", "ok": "finished", SKIPPED: "skipped"}.get(status, "failed")
         out.append((run, state))
     return out
 
@@ -191,13 +196,19 @@ def run_sweep(
             f"sweep {sweep.name}: {summary.total} runs, {summary.skipped} finished already "
             f"(skipped), {len(todo)} to run -> {root}"
         )
+        ladders = Ladders(sweep.runs, sweep.skip_after_failed_levels)
+        if sweep.skip_after_failed_levels:  # a ladder's lower levels first, on every seed
+            todo.sort(key=lambda run: (run.method == "baseline_scratch", ladders.position(run)))
         if todo:
-            _run_on_ray(todo, root, store, summary, address, max_concurrent, console)
+            _run_on_ray(todo, root, store, summary, address, max_concurrent, console, ladders)
         store.rebuild_csv()
     summary.seconds = round(time.perf_counter() - started, 1)
+    levels = (
+        f", {summary.skipped_levels} ladder level(s) not trained" if summary.skipped_levels else ""
+    )
     console.print(
         f"sweep {sweep.name}: {summary.ok} ok, {summary.failed} failed, {summary.skipped} "
-        f"skipped in {summary.seconds:.0f} s; results: {store.csv_path}"
+        f"skipped{levels} in {summary.seconds:.0f} s; results: {store.csv_path}"
     )
     return summary
 
@@ -215,14 +226,26 @@ def _warn_changed(store: ResultsStore, finished: Sequence[RunSpec], console: Any
         )
 
 
-def _next_ready(queue: deque[RunSpec], store: ResultsStore) -> RunSpec | None:
-    """Take the first queued run that can start: one whose shared model has finished (runs
-    whose shared model failed stay queued; the caller records them when nothing else runs)."""
+def _next_ready(
+    queue: deque[RunSpec], store: ResultsStore, ladders: Ladders, *, can_wait: bool
+) -> tuple[RunSpec, str] | None:
+    """Take the first queued run that can start, with its ladder verdict (``run`` or
+    ``skip``): one whose shared model has finished (runs whose shared model failed stay
+    queued; the caller records them when nothing else runs). A ladder level waits for the
+    levels below it while ``can_wait`` (runs are in flight), else runs."""
+    waiting = None
     for run in list(queue):
         row = None if run.init_run is None else store.read_row(run.init_run)
         if run.init_run is None or (row is not None and row.get("status") == "ok"):
+            verdict = ladders.verdict(run, store.read_row)
+            if verdict == "wait":
+                waiting = waiting or run
+                continue
             queue.remove(run)
-            return run
+            return run, verdict
+    if waiting is not None and not can_wait:
+        queue.remove(waiting)
+        return waiting, "run"
     return None
 
 
@@ -234,6 +257,7 @@ def _run_on_ray(
     address: str | None,
     max_concurrent: int | None,
     console: Any,
+    ladders: Ladders,
 ) -> None:
     import ray
 
@@ -257,9 +281,20 @@ def _run_on_ray(
         done = 0
         while queue or pending:
             while len(pending) < limit:
-                run = _next_ready(queue, store)
-                if run is None:
+                ready_run = _next_ready(queue, store, ladders, can_wait=bool(pending))
+                if ready_run is None:
                     break
+                run, verdict = ready_run
+                if verdict == "skip":
+                    reason = ladders.reason(run)
+                    store.write_row({**base_row(run), "status": SKIPPED, "error": reason})
+                    summary.skipped_levels += 1
+                    done += 1
+                    console.print(
+                        f"[{done}/{len(todo)} done | {len(pending)} running | "
+                        f"{summary.failed} failed] {run.run_id}: not trained ({reason})"
+                    )
+                    continue
                 trusted = sorted(trusted_packages())
                 pending[task.remote(run, str(root), trusted)] = (run, time.perf_counter())
             if not pending:  # only runs whose shared model failed are left

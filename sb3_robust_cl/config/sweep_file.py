@@ -65,6 +65,7 @@ SWEEP_KEYS = (
     "methods",
     "pretrain",
     "selection",
+    "skip_after_failed_levels",
 )
 
 
@@ -82,6 +83,7 @@ PRETRAIN_KEYS = ("budget",)
 
 CURRICULUM_KEYS = (
     "budget",
+    "budget_per_kind",
     "algorithm",
     "kinds",
     "targets",
@@ -160,6 +162,9 @@ class Sweep:
     path: Path | None
     runs: list[RunSpec]
     text: str = ""
+    #: skip a fixed level of a baseline or randomisation ladder once this many levels right
+    #: below it failed on every seed (``skip_after_failed_levels``); None: run every level
+    skip_after_failed_levels: int | None = None
 
     def __len__(self) -> int:
         return len(self.runs)
@@ -398,6 +403,14 @@ def parse_sweep(
         raise ValueError("`pretrain` needs a budget: agent-steps of the shared noise-free model")
     if "curriculum" in methods and not curriculum.get("kinds"):
         raise ValueError("`methods.curriculum` has no kinds: give kinds: [obs, [obs, action]]")
+    if "budget" in curriculum and "budget_per_kind" in curriculum:
+        raise ValueError(
+            "give `methods.curriculum.budget` or `budget_per_kind`, not both (budget_per_kind: "
+            "a run over n kinds at once gets n times it)"
+        )
+    skip_after = data.get("skip_after_failed_levels")
+    if skip_after is not None:
+        skip_after = _count(skip_after, "skip_after_failed_levels")
 
     base_levels = _levels_by_kind(baseline.get("levels"), "methods.baseline.levels")
     pairs = _pairs(baseline.get("pairs"))
@@ -521,7 +534,15 @@ def parse_sweep(
                                 method="curriculum",
                                 kinds=kinds,
                                 seed=seed,
-                                budget=budget(curriculum, "curriculum"),
+                                budget=(
+                                    _count(
+                                        curriculum["budget_per_kind"],
+                                        "methods.curriculum.budget_per_kind",
+                                    )
+                                    * len(kinds)
+                                    if "budget_per_kind" in curriculum
+                                    else budget(curriculum, "curriculum")
+                                ),
                                 skip_ahead=skip,
                                 hyperparams=hp,
                                 env_kwargs=kw,
@@ -546,7 +567,7 @@ def parse_sweep(
         raise ValueError(
             f"`name` {name!r} must be a plain name (letters, digits, '_.+-', at most 200)"
         )
-    return Sweep(name=name, path=None, runs=runs)
+    return Sweep(name=name, path=None, runs=runs, skip_after_failed_levels=skip_after)
 
 
 def _selection(value: Any) -> str:

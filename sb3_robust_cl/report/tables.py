@@ -101,6 +101,7 @@ class Report(ReportPlots):
         name = escape(self._sweep_name())
         frame, ok = self.all, self.ok
         n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
+        n_skipped = int((frame["status"] == "skipped").sum())
         folders = ", ".join(f"`{root}`" for root in self.roots)
         games = list(  # in the order of the folders given (the paper's: CN, KA, PD)
             dict.fromkeys(
@@ -114,7 +115,13 @@ class Report(ReportPlots):
             f"# Sweep report: {name}",
             "",
             f"Results: {folders}. Runs: {len(frame)} ({n_ok} ok, "
-            f"{len(frame) - n_ok} failed). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
+            f"{len(frame) - n_ok - n_skipped} failed"
+            + (
+                f", {n_skipped} ladder levels not trained: the levels below failed on every seed"
+                if n_skipped
+                else ""
+            )
+            + "). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
             f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
             f"{duration(frame['wall_seconds'].sum())} (summed over runs).",
             "",
@@ -602,7 +609,19 @@ class Report(ReportPlots):
             ]
 
     def _failures(self) -> None:
-        failed = self.all[self.all["status"] != "ok"]
+        failed = self.all[self.all["status"] == "failed"]
+        skipped = self.all[self.all["status"] == "skipped"]
+        if not skipped.empty:
+            rows = [[escape(r["run_id"]), escape(r["error"])] for _, r in skipped.iterrows()]
+            self.lines += [
+                "## Ladder levels not trained",
+                "",
+                "A baseline or randomisation level is skipped once the levels right below it "
+                "failed on every seed under every success rule (`skip_after_failed_levels`).",
+                "",
+                table(["run", "why"], rows),
+                "",
+            ]
         if failed.empty:
             return
         rows = [[escape(r["run_id"]), escape(r["error"])] for _, r in failed.iterrows()]

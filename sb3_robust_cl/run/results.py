@@ -7,7 +7,9 @@ Layout of a sweep folder ``DIR``::
     runs/<run_id>/       the run's own folder (rl-zoo layout below it, TensorBoard logs)
 
 A run is *finished* when its row exists with ``status == "ok"``; a row with
-``status == "failed"`` records the error, and the next ``sweep`` retries that run. Every
+``status == "failed"`` records the error, and the next ``sweep`` retries that run; one with
+``status == "skipped"`` is a ladder level the sweep did not train (the levels below it failed
+on every seed: ``skip_after_failed_levels``), decided again by the next ``sweep``. Every
 writer writes its own file, so concurrent runs never write the same file, and a reader never
 sees half a row. Nested values (levels, evaluations) are JSON text in the CSV; :func:`load_results`
 decodes them.
@@ -112,6 +114,9 @@ ROW_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "success_rule": ((str,), "optional"),
 }
 _FRACTIONS = ("success_mean", "threshold")
+#: a row's ``status``: trained and evaluated, failed (the error says why), or a ladder level
+#: not trained since the levels below it failed on every seed (sweep ``skip_after_failed_levels``)
+ROW_STATUSES = ("ok", "failed", "skipped")
 #: the values ``selection`` may have (``final``: every method returns its final model)
 ROW_SELECTIONS = ("final", "confirmed")
 #: evaluation fields that are success rates when present (both rules, from the same episodes)
@@ -146,8 +151,8 @@ def check_row(row: Any, root: Path, source: Path) -> dict[str, Any]:
             raise _bad(source, field, value, "must be finite")
         if field in _FRACTIONS and value is not None and not 0 <= value <= 1:
             raise _bad(source, field, value, "must be in [0, 1]")
-    if row["status"] not in ("ok", "failed"):
-        raise _bad(source, "status", row["status"], "must be 'ok' or 'failed'")
+    if row["status"] not in ROW_STATUSES:
+        raise _bad(source, "status", row["status"], f"must be one of {ROW_STATUSES}")
     if "selection" in row and row["selection"] not in ROW_SELECTIONS:
         raise _bad(source, "selection", row["selection"], f"must be one of {ROW_SELECTIONS}")
     for k, evaluation in enumerate(row.get("evaluations") or []):
