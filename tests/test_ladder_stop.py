@@ -102,6 +102,17 @@ def test_a_ladder_level_waits_for_every_seed_below_and_stops_after_two_failures(
     )
 
 
+def test_a_randomisation_ladder_is_its_own_curve_and_one_top_is_evaluated_on_the_grid():
+    runs = {run.run_id: run for run in parse_sweep(ladder_sweep()).runs}
+    assert runs["simple_spread_v3-randomisation-obs0-0.4-seed0"].eval_levels == {}
+    data = ladder_sweep()
+    data["methods"]["randomisation"]["levels"] = {"obs": [0.2]}
+    one = {run.run_id: run for run in parse_sweep(data).runs}
+    assert one["simple_spread_v3-randomisation-obs0-0.2-seed0"].eval_levels == {
+        "obs": [0.0, 0.1, 0.2, 0.3, 0.4]
+    }
+
+
 def test_budget_per_kind_scales_with_the_kinds_and_bad_settings_are_refused():
     runs = {run.run_id: run for run in parse_sweep(ladder_sweep()).runs}
     assert runs["simple_spread_v3-curriculum-obs-skip-seed0"].budget == 100
@@ -113,6 +124,22 @@ def test_budget_per_kind_scales_with_the_kinds_and_bad_settings_are_refused():
     with pytest.raises(ValueError, match="skip_after_failed_levels"):
         parse_sweep(ladder_sweep(skip_after_failed_levels=0))
     assert parse_sweep(ladder_sweep(skip_after_failed_levels=None)).skip_after_failed_levels is None
+
+
+def test_a_ladder_may_run_on_fewer_seeds_than_the_curricula():
+    data = ladder_sweep(seeds=[0, 1, 2])
+    data["methods"]["baseline"]["seeds"] = [0, 2]
+    data["methods"]["randomisation"]["seeds"] = [1]
+    runs = parse_sweep(data).runs
+    seeds = {
+        m: sorted({r.seed for r in runs if r.method == m})
+        for m in ("baseline", "randomisation", "curriculum")
+    }
+    assert seeds == {"baseline": [0, 2], "randomisation": [1], "curriculum": [0, 1, 2]}
+    for bad in ([3], [], [True], "0"):
+        data["methods"]["baseline"]["seeds"] = bad
+        with pytest.raises(ValueError, match="methods.baseline.seeds"):
+            parse_sweep(data)
 
 
 @pytest.fixture(scope="module")

@@ -252,20 +252,26 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         ("reward", "obs"),
         ("reward", "action"),
         ("obs", "action"),
+        ("obs", "action", "reward"),
     }
+    budgets = {r.kinds: r.budget for r in cn.runs if r.method == "curriculum"}
+    assert budgets[("obs",)] == 3_000_000 and budgets[("obs", "action", "reward")] == 9_000_000
+    assert cn.skip_after_failed_levels == 2
     steps = {
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 115, "paper_ka": 105, "paper_pd": 100, "paper_cn_small": 30}
+    assert counts == {"paper_cn": 408, "paper_ka": 500, "paper_pd": 498, "paper_cn_small": 30}
     methods = {m: sum(r.method == m for r in cn.runs) for m in {r.method for r in cn.runs}}
     assert methods == {
         "pretrain": 5,
-        "baseline": 60,
+        "baseline": 183,  # ladders on seeds 0-2: obs 0-1 by 0.05, action 0.1-2, reward 1-20
         "baseline_scratch": 5,
-        "curriculum": 30,
-        "randomisation": 15,
+        "curriculum": 35,
+        "randomisation": 180,
     }
+    ladder_seeds = {r.seed for r in cn.runs if r.method in ("baseline", "randomisation")}
+    assert ladder_seeds == {0, 1, 2}
     assert all(
         r.init_run == f"simple_spread_v3-pretrain-seed{r.seed}"
         for r in cn.runs

@@ -72,10 +72,10 @@ SWEEP_KEYS = (
 GAME_KEYS = ("budget", "env_kwargs", "hyperparams")
 
 
-BASELINE_KEYS = ("budget", "levels", "pairs")
+BASELINE_KEYS = ("budget", "levels", "pairs", "seeds")
 
 
-RANDOMISATION_KEYS = ("budget", "levels")
+RANDOMISATION_KEYS = ("budget", "levels", "seeds")
 
 
 PRETRAIN_KEYS = ("budget",)
@@ -370,6 +370,11 @@ def parse_sweep(
         twice = sorted({s for s in seeds_value if seeds_value.count(s) > 1})
         raise ValueError(f"`seeds` lists {twice} more than once: give each seed once")
     seeds = list(seeds_value)
+    method_seeds = {
+        name: _method_seeds(_mapping(block, f"methods.{name}").get("seeds"), seeds, name)
+        for name, block in (data.get("methods") or {}).items()
+        if isinstance(block, Mapping) and name in ("baseline", "baseline_scratch", "randomisation")
+    }
     methods = data.get("methods")
     if not isinstance(methods, Mapping) or not methods:
         raise ValueError(
@@ -462,7 +467,7 @@ def parse_sweep(
                 ("baseline", baseline, base_levels, pairs, init_run),
                 ("baseline_scratch", scratch, scratch_levels, scratch_pairs, None),
             ):
-                if method not in methods:
+                if method not in methods or seed not in method_seeds.get(method, seeds):
                     continue
                 grid = [{k: v} for k, levels in levels_by_kind.items() for v in levels]
                 for pair in level_pairs:
@@ -489,7 +494,7 @@ def parse_sweep(
                             **common,
                         )
                     )
-            if "randomisation" in methods:
+            if "randomisation" in methods and seed in method_seeds.get("randomisation", seeds):
                 for kind, tops in dr_levels.items():
                     for top in tops:
                         runs.append(
@@ -503,9 +508,11 @@ def parse_sweep(
                                 levels={kind: [0.0, top]},
                                 hyperparams=hp,
                                 env_kwargs=kw,
+                                # one top: also evaluated at the baseline's levels; a ladder
+                                # of tops is its own curve (each run at its own L)
                                 eval_levels=(
                                     {kind: base_levels.get(kind) or [top]}
-                                    if get_kind(kind).acts_at_evaluation
+                                    if get_kind(kind).acts_at_evaluation and len(tops) == 1
                                     else {}
                                 ),
                                 init_run=init_run,
@@ -568,6 +575,22 @@ def parse_sweep(
             f"`name` {name!r} must be a plain name (letters, digits, '_.+-', at most 200)"
         )
     return Sweep(name=name, path=None, runs=runs, skip_after_failed_levels=skip_after)
+
+
+def _method_seeds(value: Any, seeds: Sequence[int], method: str) -> list[int]:
+    """A method's own seeds: a subset of the sweep's (default: all of them)."""
+    if value is None:
+        return list(seeds)
+    if (
+        not isinstance(value, list)
+        or not value
+        or any(isinstance(s, bool) or s not in seeds for s in value)
+    ):
+        raise ValueError(
+            f"`methods.{method}.seeds` must be a non-empty list of the sweep's seeds {list(seeds)}, "
+            f"got {value!r}"
+        )
+    return list(dict.fromkeys(value))
 
 
 def _selection(value: Any) -> str:

@@ -1,12 +1,17 @@
-# The paper's comparison on physical deception: the fixed-level baseline, the lookahead
-# curriculum (SkipAhead on, masteries confirmed) and domain randomisation, each kind of noise
-# alone, 5 seeds; the paper shows these only as bar plots. Noise acts on the good agents only.
-# ~2 h on the 2-core machine (158M agent-steps):
+# The paper's comparison on physical deception, like for like (issue 22's protocol,
+# docs/results.md): the fixed-level baseline and domain randomisation raised until failure on
+# the curriculum's own step grid, the lookahead curriculum over each kind, each pair and all
+# three at once, every method returning its final model (`selection: final`). Noise acts on
+# the good agents only (the zoo entry's `agents: default`).
 # - every run of a seed continues from one shared noise-free model of that seed (`pretrain`,
-#   1.5M agent-steps: 0.99 held success, docs/learning.md), each with 1.5M more;
-# - a from-scratch baseline at obs 1.0 keeps the paper's own protocol visible;
-# - baseline levels from a pilot (the noise-free model under fixed noise, 500 episodes: held
-#   success 0.98 at obs 0.5, 0.83 at 1.0; 0.87 at action 0.5, 0.15 at 1.0, 0.01 at 1.5).
+#   1.5M agent-steps), each with 1.5M more per kind (n kinds at once: n times 1.5M);
+# - the ladders start at 0 and stop two levels after the last level some seed holds under
+#   either rule (`skip_after_failed_levels: 2`); `stop` is only a cap (the earlier sweep: obs
+#   0.68 at 1.5, action 0.83 at 0.5, the curricula's highest reward level 15);
+# - the ladders run on seeds 0-2, the curricula on 0-4: on 5 seeds the ladders alone would
+#   take ~7 h of the 2 cores (~55 levels x 2 methods x 5 seeds x ~90 s), over the ~8 h a
+#   game's sweep may take with everything else; the issue's rule is to cut seeds, not levels;
+# - a from-scratch baseline at obs 1.0 keeps the paper's own protocol visible.
 name: paper_pd
 algo: ppo
 games: [simple_adversary_v3]
@@ -16,18 +21,23 @@ pretrain:
 budget: 1500000
 threshold: 0.9
 eval_episodes: 1000
+grid_episodes: 200
+selection: final
+skip_after_failed_levels: 2
 methods:
   baseline:
+    seeds: [0, 1, 2]
     levels:
-      obs: [0.0, 0.5, 1.0, 1.5, 2.0]
-      action: [0.5, 0.75, 1.0, 1.25]
-      reward: [5.0, 10.0, 20.0]
+      obs: {step: 0.05, stop: 2.0}
+      action: {step: 0.1, stop: 1.5}
+      reward: {step: 1, stop: 20}
   baseline_scratch:
     budget: 3000000
     levels:
       obs: [1.0]
   curriculum:
-    kinds: [obs, action, reward]
+    kinds: [obs, action, reward, [reward, obs], [reward, action], [obs, action], [obs, action, reward]]
+    budget_per_kind: 1500000
     steps: {obs: 0.05, action: 0.1, reward: 1.0}
     limits: {obs: 3.0, action: 4.0, reward: 60.0}
     skip_ahead: true
@@ -37,5 +47,12 @@ methods:
     confirm_z: 1.96         # the 95% Wilson lower bound of the confirmation above the threshold
     probe_episodes: 100
     level_budget: 375000
-  randomisation:
-    levels: {obs: [1.5], action: [1.0], reward: [20.0]}
+    eval_levels:            # a coarser grid than the ladders' for the curricula's final models
+      obs: {step: 0.1, stop: 2.0}
+      action: {step: 0.1, stop: 1.5}
+  randomisation:            # each top L of the ladder: levels drawn from [0, L]
+    seeds: [0, 1, 2]
+    levels:
+      obs: {start: 0.05, step: 0.05, stop: 2.0}
+      action: {start: 0.1, step: 0.1, stop: 1.5}
+      reward: {start: 1, step: 1, stop: 20}
