@@ -86,6 +86,30 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
         return super()._get_help_string(action)
 
 
+def _add_model_choice(parser: argparse.ArgumentParser, verb: str) -> None:
+    """rl-zoo's --load-best / --load-checkpoint N / --load-last-checkpoint: which model of a
+    run folder the command ``verb`` s (``run.layout.select_model``)."""
+    pick = parser.add_mutually_exclusive_group()
+    pick.add_argument(
+        "--load-best",
+        action="store_true",
+        help=f"{verb} the run folder's best_model.zip (best evaluation) instead of <env>.zip",
+    )
+    pick.add_argument(
+        "--load-checkpoint",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help=f"{verb} the run folder's numbered checkpoint rl_model_N_steps.zip (train "
+        "--save-freq)",
+    )
+    pick.add_argument(
+        "--load-last-checkpoint",
+        action="store_true",
+        help=f"{verb} the run folder's newest numbered checkpoint",
+    )
+
+
 def _add_action_choice(parser: argparse.ArgumentParser, *, stochastic_help: str) -> None:
     """``--deterministic`` (the default) or ``--stochastic``, into ``args.deterministic``."""
     group = parser.add_mutually_exclusive_group()
@@ -231,9 +255,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--monitor-csv",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="write the training episodes to RUN/monitor.csv in SB3's Monitor format, as "
-        "rl-zoo runs have it (rl_zoo3.plots.plot_train and SB3's load_results read it)",
+        "rl-zoo runs have it (rl_zoo3.plots.plot_train and SB3's load_results read it); "
+        "on unless --no-monitor-csv",
     )
     train.add_argument("--progress", action="store_true", help="show a progress bar")
     train.add_argument(
@@ -312,6 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--n-envs", type=_positive_int, default=200, help="game copies stepped at once"
     )
+    _add_model_choice(evaluate, "evaluate")
     _add_action_choice(evaluate, stochastic_help="sampled actions")
     evaluate.add_argument(
         "--success-rule",
@@ -395,24 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
     output.add_argument(
         "--mp4", default=None, metavar="OUT.mp4", help="write an MP4 (imageio-ffmpeg)"
     )
-    pick = enjoy.add_mutually_exclusive_group()
-    pick.add_argument(
-        "--load-best",
-        action="store_true",
-        help="play the run folder's best_model.zip (best evaluation) instead of <env>.zip",
-    )
-    pick.add_argument(
-        "--load-checkpoint",
-        type=_positive_int,
-        default=None,
-        metavar="N",
-        help="play the run folder's numbered checkpoint rl_model_N_steps.zip (train --save-freq)",
-    )
-    pick.add_argument(
-        "--load-last-checkpoint",
-        action="store_true",
-        help="play the run folder's newest numbered checkpoint",
-    )
+    _add_model_choice(enjoy, "play")
     _add_action_choice(
         enjoy, stochastic_help="actions sampled from the policy (both policies, with --compare)"
     )

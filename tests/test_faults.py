@@ -138,6 +138,13 @@ def assert_whole(run: Path, *, temp_files_allowed: bool) -> None:
         elif path.suffix == ".npz":
             with np.load(path, allow_pickle=False) as data:
                 assert len({len(data[k]) for k in data.files}) == 1, path  # rows agree
+        elif path.name == "monitor.csv":  # SB3's Monitor: a #{json} header, then rows
+            lines = path.read_text().splitlines()
+            assert lines[0].startswith("#") and json.loads(lines[0][1:]), path
+            rows = list(csv.reader(io.StringIO("\n".join(lines[1:]))))
+            if temp_files_allowed and rows:  # a kill may cut the row being appended
+                rows = rows[:-1] if len(rows[-1]) != len(rows[0]) else rows
+            assert len({len(r) for r in rows}) == 1, path
         elif path.suffix == ".csv":
             rows = list(csv.reader(io.StringIO(path.read_text())))
             assert len({len(r) for r in rows}) == 1, path

@@ -2,6 +2,8 @@
 checkpoints, ``enjoy --load-best / --load-checkpoint / --load-last-checkpoint /
 --stochastic``, ``train -i/--trained-agent``, ``train --eval-env-kwargs``."""
 
+import json
+
 import numpy as np
 import pytest
 from conftest import write_tiny_zoo
@@ -265,5 +267,26 @@ def test_a_resume_continues_monitor_csv_without_rows_past_its_model(tmp_path):
     assert not any(row["r"] == "-1.0" for row in rows)
 
 
-def test_no_monitor_csv_unless_asked(run_folder):
-    assert not (run_folder / "monitor.csv").exists()
+def test_monitor_csv_by_default_as_rl_zoo_and_not_with_no_monitor_csv(run_folder, tmp_path):
+    assert len(monitor_rows(run_folder)) > 0  # the plain CLI run wrote it
+    conf = write_tiny_zoo(tmp_path / "conf.yml", steps=ROLLOUT)
+    assert train(tmp_path / "off", conf, "--eval-freq", "-1", "--no-monitor-csv") == 0
+    run = tmp_path / "off" / "ppo" / f"{ENV}_1"
+    assert (run / f"{ENV}.zip").is_file() and not (run / "monitor.csv").exists()
+
+
+def test_evaluate_picks_the_best_model_or_a_checkpoint_as_enjoy_does(checkpointed, capsys):
+    run = checkpointed
+    args = ["evaluate", str(run), "--n-episodes", "2", "--n-envs", "2", "--verbose", "0"]
+    assert main([*args, "--load-best"]) == 0
+    assert json.loads((run / "evaluation_best_model.json").read_text())["rows"]
+    assert main([*args, "--load-checkpoint", str(3 * ROLLOUT)]) == 0
+    assert (run / f"evaluation_rl_model_{3 * ROLLOUT}_steps.json").is_file()
+    assert main([*args, "--load-last-checkpoint"]) == 0
+    assert (run / f"evaluation_rl_model_{4 * ROLLOUT}_steps.json").is_file()
+    assert not (run / "evaluation.json").exists()  # the run's own model was not evaluated
+    capsys.readouterr()
+    assert main([*args, "--load-checkpoint", "7"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--load-checkpoint 7: no rl_model_7_steps.zip" in err[0]
+    assert f"{2 * ROLLOUT}, {3 * ROLLOUT}, {4 * ROLLOUT}" in err[0]

@@ -16,13 +16,20 @@ __all__ = ["run"]
 
 def run(args: argparse.Namespace) -> int:
     from sb3_robust_cl.run.evaluation import evaluate_run
+    from sb3_robust_cl.run.layout import select_model
 
     levels = parse_noise_levels(args.noise, many=True)
     refuse_training_only(levels, "evaluate")
     if args.output is not None:
         check_folder(args.output, "-o/--output")
-    evaluate_run(
+    model = select_model(
         args.model,
+        load_best=args.load_best,
+        load_checkpoint=args.load_checkpoint,
+        load_last_checkpoint=args.load_last_checkpoint,
+    )
+    evaluate_run(
+        model,
         levels,
         n_episodes=args.n_episodes,
         seed=args.seed,

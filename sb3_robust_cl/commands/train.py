@@ -90,7 +90,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         checkpoint_freq=args.save_freq,
         init_model=trained_agent,
         eval_config=eval_config,
-        monitor_csv=args.monitor_csv,
+        monitor_csv=args.monitor_csv is not False,  # on by default, as rl-zoo runs
         trust_pickle=args.trust_pickle,
     )
     _print_result(result)

@@ -9,7 +9,7 @@ plus the curriculum's folder). Every command finds a run's files through here.
         rl_model_<steps>_steps.zip  numbered checkpoints of ``train --save-freq`` (rl-zoo's
                                  names, each with ``_vecnormalize.npz`` when normalising)
         evaluations.npz/.csv     evaluation history (EvalCallback's npz layout, plus successes)
-        monitor.csv              training episodes, as SB3's Monitor writes them (--monitor-csv)
+        monitor.csv              training episodes, as SB3's Monitor writes them (train: unless --no-monitor-csv)
         <env>/config.yml         the entry as used (hyperparameters after overrides)
         <env>/args.yml           the command's arguments
         <env>/vecnormalize.npz   VecNormalize statistics of <env>.zip, with ``normalize``
