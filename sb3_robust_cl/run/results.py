@@ -20,6 +20,9 @@ Example::
     store.write_row({"run_id": "a", "status": "ok"})
     store.rebuild_csv()
     df = load_results("sweeps/smoke")
+
+``root`` may also be a storage URI (``memory://...``, ``s3://bucket/prefix``;
+:mod:`sb3_robust_cl.run.storage`): the same files, written as whole objects.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_cl_callbacks.persist import atomic_write_text as _atomic_write_text
+from sb3_robust_cl.run.storage import Storage, is_uri
 
 __all__ = [
     "COLUMNS",
@@ -128,7 +132,7 @@ def _bad(source: Path, field: str, value: Any, what: str) -> ValueError:
     return ValueError(f"{str(source)!r}: `{field}` {shown} {what}")
 
 
-def check_row(row: Any, root: Path, source: Path) -> dict[str, Any]:
+def check_row(row: Any, root: Path | str, source: Path | str) -> dict[str, Any]:
     """``row`` (read from ``source``) when it has the fields and types of a results row and
     names no path outside ``root`` (:func:`check_row_paths`).
 
@@ -169,7 +173,7 @@ def _fraction(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, _NUMBER) and 0 <= value <= 1
 
 
-def check_row_paths(row: Any, root: Path, source: Path) -> dict[str, Any]:
+def check_row_paths(row: Any, root: Path | str, source: Path | str) -> dict[str, Any]:
     """``row`` when each of its :data:`PATH_FIELDS` is empty or a relative path that stays
     inside ``root`` (no ``..``, no absolute path, no link out of it).
 
@@ -179,7 +183,8 @@ def check_row_paths(row: Any, root: Path, source: Path) -> dict[str, Any]:
         raise ValueError(
             f"{str(source)!r} is not a results row (a JSON object), got {type(row).__name__}"
         )
-    inside = root.resolve()
+    uri = is_uri(str(root))  # no links in an object store: the path's own parts decide
+    inside = None if uri else Path(root).resolve()
     for key in PATH_FIELDS:
         value = row.get(key)
         if value in (None, ""):
@@ -189,7 +194,7 @@ def check_row_paths(row: Any, root: Path, source: Path) -> dict[str, Any]:
             path is None
             or path.is_absolute()
             or ".." in path.parts
-            or not (inside / path).resolve().is_relative_to(inside)
+            or (inside is not None and not (inside / path).resolve().is_relative_to(inside))
         ):
             raise ValueError(
                 f"{str(source)!r}: `{key}` {value!r} is not a path inside the sweep folder "
@@ -205,56 +210,66 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 class ResultsStore:
-    """The results of the sweep in folder ``root``.
+    """The results of the sweep in folder (or storage URI) ``root``.
 
-    :param root: the sweep folder (``sweep -f DIR``).
+    :param root: the sweep folder (``sweep -f DIR``) or its storage (``sweep --storage URI``).
     """
 
-    def __init__(self, root: str | Path) -> None:
-        self.root = Path(root)
-        self.rows_dir = self.root / ROWS_DIR
-        self.csv_path = self.root / CSV_NAME
+    def __init__(self, root: str | Path | Storage) -> None:
+        self.storage = root if isinstance(root, Storage) else Storage(root)
+        local = self.storage.local
+        #: the folder (a Path) or, on an object store, the URI (a str)
+        self.root: Any = local if local is not None else self.storage.url
+        self.rows_dir: Any = (
+            local / ROWS_DIR if local is not None else self.storage.display(ROWS_DIR)
+        )
+        self.csv_path: Any = (
+            local / CSV_NAME if local is not None else self.storage.display(CSV_NAME)
+        )
 
-    def row_path(self, run_id: str) -> Path:
-        return self.rows_dir / f"{run_id}.json"
+    def row_path(self, run_id: str) -> Any:
+        """Where ``run_id``'s row is (a Path, or a URI on an object store)."""
+        if self.storage.local is not None:
+            return self.rows_dir / f"{run_id}.json"
+        return self.storage.display(f"{ROWS_DIR}/{run_id}.json")
 
-    def write_row(self, row: Mapping[str, Any]) -> Path:
+    def write_row(self, row: Mapping[str, Any]) -> Any:
         """Store one run's row (atomic; replaces an earlier row of the same run)."""
         run_id = row.get("run_id")
         if not run_id:
             raise ValueError(f"a results row needs a run_id, got {dict(row)!r}")
-        path = self.row_path(str(run_id))
         text = json.dumps(dict(row), indent=1, sort_keys=True, default=_plain)
-        atomic_write_text(path, text + "\n")
-        return path
+        self.storage.write_text(f"{ROWS_DIR}/{run_id}.json", text + "\n")
+        return self.row_path(str(run_id))
 
     def read_row(self, run_id: str) -> dict[str, Any] | None:
         """The stored row of ``run_id``, ``None`` if there is none (or it is unreadable)."""
-        path = self.row_path(run_id)
-        try:
-            row = json.loads(path.read_text(encoding="utf-8"))
-        except (FileNotFoundError, json.JSONDecodeError):
+        data = self.storage.read_bytes(f"{ROWS_DIR}/{run_id}.json")
+        if data is None:
             return None
-        return check_row(row, self.root, path)
+        try:
+            row = json.loads(data.decode("utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            return None
+        return check_row(row, self.root, self.row_path(run_id))
 
     def rows(self) -> list[dict[str, Any]]:
         """Every stored row, sorted by run id."""
-        if not self.rows_dir.is_dir():
-            return []
         out = []
-        for path in sorted(self.rows_dir.glob("*.json")):
+        for name in self.storage.names(ROWS_DIR, ".json"):
+            data = self.storage.read_bytes(f"{ROWS_DIR}/{name}")
             try:
-                row = json.loads(path.read_text(encoding="utf-8"))
-            except json.JSONDecodeError:  # not ours: ours are written atomically
+                row = json.loads((data or b"").decode("utf-8"))
+            except (json.JSONDecodeError, UnicodeDecodeError):  # not ours: ours are atomic
                 continue
-            out.append(check_row(row, self.root, path))
+            out.append(check_row(row, self.root, self.row_path(name[: -len(".json")])))
         return out
 
     def finished(self) -> set[str]:
         """Run ids with a row of status ``ok`` (the ones a re-run skips)."""
         return {row["run_id"] for row in self.rows() if row.get("status") == "ok"}
 
-    def rebuild_csv(self, rows: Iterable[Mapping[str, Any]] | None = None) -> Path:
+    def rebuild_csv(self, rows: Iterable[Mapping[str, Any]] | None = None) -> Any:
         """Rewrite ``results.csv`` from the rows (atomically). Call from one process only."""
         rows = self.rows() if rows is None else list(rows)
         buffer = io.StringIO()
@@ -263,7 +278,7 @@ class ResultsStore:
         writer.writeheader()
         for row in rows:
             writer.writerow({k: _cell(k, row.get(k)) for k in (*COLUMNS, *extra)})
-        atomic_write_text(self.csv_path, buffer.getvalue())
+        self.storage.write_text(CSV_NAME, buffer.getvalue())
         return self.csv_path
 
 
@@ -302,9 +317,9 @@ def load_results(root: str | Path) -> Any:
             if not pd.api.types.is_numeric_dtype(series):
                 values = [None if _missing(v) else v for v in series]
                 frame[column] = pd.Series(values, index=frame.index, dtype=object)
-    elif store.csv_path.is_file():
+    elif (table := store.storage.read_bytes(CSV_NAME)) is not None:
         try:
-            frame = pd.read_csv(store.csv_path, keep_default_na=False, dtype={"error": str})
+            frame = pd.read_csv(io.BytesIO(table), keep_default_na=False, dtype={"error": str})
             for column in JSON_COLUMNS:
                 if column in frame:
                     frame[column] = [json.loads(v) if v else None for v in frame[column]]
