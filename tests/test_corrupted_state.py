@@ -207,7 +207,7 @@ def test_a_damaged_evaluation_history_at_resume(run, capsys):
         ({"threshold": None}, "no `threshold`"),
         ({"evaluations": "a string"}, "`evaluations` 'a string' must be list"),
         ({"evaluations": [{"success_mean": "x"}]}, r"`evaluations\[0\]`"),
-        ({"status": "weird"}, "`status` 'weird' must be 'ok' or 'failed'"),
+        ({"status": "weird"}, "`status` 'weird' must be one of ok, failed, skipped"),
         ({"seed": True}, "`seed` True must be int"),
     ],
 )

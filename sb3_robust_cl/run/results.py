@@ -156,7 +156,7 @@ def check_row(row: Any, root: Path | str, source: Path | str) -> dict[str, Any]:
         if field in _FRACTIONS and value is not None and not 0 <= value <= 1:
             raise _bad(source, field, value, "must be in [0, 1]")
     if row["status"] not in ROW_STATUSES:
-        raise _bad(source, "status", row["status"], f"must be one of {ROW_STATUSES}")
+        raise _bad(source, "status", row["status"], f"must be one of {', '.join(ROW_STATUSES)}")
     if "selection" in row and row["selection"] not in ROW_SELECTIONS:
         raise _bad(source, "selection", row["selection"], f"must be one of {ROW_SELECTIONS}")
     for k, evaluation in enumerate(row.get("evaluations") or []):
