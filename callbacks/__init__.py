@@ -1,22 +1,27 @@
 """Reusable Stable-Baselines3 callbacks for curriculum learning (lookahead, ramp, your own).
 
 Importable on its own (``import sb3_cl_callbacks``): it depends only on
-stable-baselines3, gymnasium and numpy.
+stable-baselines3, gymnasium and numpy. Its modules, one concept each: ``curriculum`` (the
+callback), ``schedule`` / ``ramp`` / ``protocol`` / ``registry`` (the schedules it runs),
+``evaluation`` (its default success evaluation), ``vec_chain`` (the VecEnv chain walker and the
+level setters), ``state_file`` and ``persist`` (what it saves and reads back), ``checkpoint``.
 """
 
 from .checkpoint import PeriodicCheckpointCallback
-from .lookahead import (
+from .curriculum import (
     LATEST_MODEL_FILE,
     STATE_FILE,
+    CurriculumCallback,
     LookaheadCurriculumCallback,
-    evaluate_success_rate,
-    find_level_holders,
-    nearest_attr,
-    resolve_setter,
-    vecnormalize_path,
-    walk_vec_env,
 )
-from .persist import load_vecnormalize, load_weights, save_model, save_vecnormalize
+from .evaluation import evaluate_success_rate
+from .persist import (
+    load_vecnormalize,
+    load_weights,
+    save_model,
+    save_vecnormalize,
+    vecnormalize_path,
+)
 from .protocol import (
     OUTCOMES,
     Schedule,
@@ -28,6 +33,7 @@ from .protocol import (
 from .ramp import KindRamp, LinearRampSchedule
 from .registry import SCHEDULES, schedule_class
 from .schedule import EVENTS, CurriculumSchedule, KindSchedule
+from .vec_chain import find_level_holders, nearest_attr, resolve_setter, walk_vec_env
 
 __all__ = [
     "EVENTS",
@@ -39,6 +45,7 @@ __all__ = [
     "KindRamp",
     "KindSchedule",
     "LinearRampSchedule",
+    "CurriculumCallback",
     "LookaheadCurriculumCallback",
     "PeriodicCheckpointCallback",
     "Schedule",

@@ -1,4 +1,4 @@
-"""What :class:`~sb3_cl_callbacks.LookaheadCurriculumCallback` needs from a curriculum algorithm.
+"""What :class:`~sb3_cl_callbacks.CurriculumCallback` needs from a curriculum algorithm.
 
 A curriculum algorithm is a *schedule*: a pure state machine (no SB3 inside) that says which
 level of each difficulty kind the environments must show, and learns from the success rates

@@ -194,8 +194,8 @@ class LinearRampSchedule:
     def from_config(cls, config: Mapping[str, Any]) -> LinearRampSchedule:
         """Build from a YAML-style mapping, e.g. ``{"algorithm": "ramp", "kinds": {"obs":
         {"target": 0.5}}, "ramp_steps": 1_000_000}``; unknown keys raise ``ValueError``.
-        :meth:`LookaheadCurriculumCallback.from_config
-        <sb3_cl_callbacks.LookaheadCurriculumCallback.from_config>` takes a whole block
+        :meth:`CurriculumCallback.from_config
+        <sb3_cl_callbacks.CurriculumCallback.from_config>` takes a whole block
         (with the callback's settings such as ``eval_freq`` too)."""
         if not isinstance(config, Mapping):
             raise ValueError(f"a ramp config must be a mapping, got {config!r}")

@@ -1,7 +1,7 @@
 """Curriculum algorithms by name, for configuration files (``algorithm: ramp``).
 
 :data:`SCHEDULES` is the one table of the algorithms this package ships; each class's
-``algorithm`` attribute is its key. ``LookaheadCurriculumCallback.from_config`` reads it.
+``algorithm`` attribute is its key. ``CurriculumCallback.from_config`` reads it.
 The lookahead's settings are the callback's own arguments (``kinds``, ``threshold``,
 ``patience``, ...); every other entry has ``config_keys`` and a ``from_config(mapping)``.
 """

@@ -2,7 +2,7 @@
 
 :class:`CurriculumSchedule` decides which difficulty levels the environment must show next,
 given the success rates a driver reports. It knows nothing about Stable-Baselines3: the
-driver (:class:`~sb3_cl_callbacks.LookaheadCurriculumCallback`, or a test with a scripted
+driver (:class:`~sb3_cl_callbacks.CurriculumCallback`, or a test with a scripted
 list of success rates) trains, evaluates and calls :meth:`CurriculumSchedule.report`.
 
 It generalises Algorithms 1-3 of "Robustness to Multi-Modal Environment Uncertainty in
@@ -220,7 +220,7 @@ class CurriculumSchedule:
     :class:`~sb3_cl_callbacks.SupportsConfirmation`.
     """
 
-    #: The name :class:`~sb3_cl_callbacks.LookaheadCurriculumCallback` writes in its state file.
+    #: The name :class:`~sb3_cl_callbacks.CurriculumCallback` writes in its state file.
     algorithm: ClassVar[str] = "lookahead"
 
     def __init__(

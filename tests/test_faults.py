@@ -359,7 +359,7 @@ def test_the_curriculum_restores_weights_without_unpickling(run_copy, tmp_path):
     """restore_mastered reads a checkpoint with weights_only: a crafted .pth is refused."""
     from stable_baselines3 import PPO
 
-    from sb3_cl_callbacks import LookaheadCurriculumCallback
+    from sb3_cl_callbacks import CurriculumCallback
 
     marker = tmp_path / "marker"
     checkpoint = run_copy / "curriculum" / "latest_model.zip"  # any checkpoint of ours
@@ -368,7 +368,7 @@ def test_the_curriculum_restores_weights_without_unpickling(run_copy, tmp_path):
 
     torch.save({"x": Touch(marker)}, buffer)
     rewrite_zip(checkpoint, member=("policy.pth", buffer.getvalue()))
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         None, {"obs": {"step": 0.05}}, evaluate_fn=lambda *a: 0.0, save_path=tmp_path / "cl"
     )
     callback.last_model_path = str(checkpoint)

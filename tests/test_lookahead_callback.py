@@ -1,4 +1,4 @@
-"""LookaheadCurriculumCallback inside real SB3 learners, on a tiny env with scripted success."""
+"""CurriculumCallback inside real SB3 learners, on a tiny env with scripted success."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecNorm
 
 from sb3_cl_callbacks import (
     STATE_FILE,
+    CurriculumCallback,
     CurriculumSchedule,
     LinearRampSchedule,
-    LookaheadCurriculumCallback,
     evaluate_success_rate,
     find_level_holders,
     load_vecnormalize,
@@ -149,7 +149,7 @@ def test_training_and_eval_envs_follow_the_schedule(algo, tmp_path):
     model = make_model(algo, env)
     capture = Capture()
     model.set_logger(Logger(folder=None, output_formats=[capture]))
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -207,7 +207,7 @@ def test_vecnormalize_statistics_go_with_every_checkpoint_and_restore(tmp_path):
         return evaluate(model, venv, n, det)
 
     def curriculum(eval_env, **kwargs):  # the same curriculum for the run and its resume
-        return LookaheadCurriculumCallback(
+        return CurriculumCallback(
             eval_env,
             {"obs": {"step": 0.1}},
             eval_freq=E,
@@ -248,7 +248,7 @@ def test_vecnormalize_statistics_go_with_every_checkpoint_and_restore(tmp_path):
 def test_skip_ahead_probes_on_the_eval_env_only(algo):
     env, eval_env = make_venv("obs"), make_venv("obs")
     evaluate = ScriptedEval(eval_env, obs=0.3)
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -284,7 +284,7 @@ def test_reward_never_probes_and_kinds_alternate_over_a_wrapper_chain(tmp_path):
         "obs": {"step": 0.1, "skip_ahead": False},
         "action": {"step": 0.1, "skip_ahead": False},
     }
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         kinds,
         eval_freq=E,
@@ -325,7 +325,7 @@ def test_setter_drives_a_kind_without_wrapper(setter):
     env, eval_env = make_venv("obs"), make_venv("obs")
     evaluate = ScriptedEval(eval_env, obs=0.0)
     kinds = {"obs": {"step": 0.1}, "knob": {"step": 2.0, "limit": 4.0, "setter": setter}}
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env, kinds, eval_freq=E, patience=1, skip_ahead=True, evaluate_fn=evaluate
     )
     make_model(PPO, env).learn(BUDGET, callback=callback)
@@ -348,7 +348,7 @@ def test_setter_drives_a_kind_without_wrapper(setter):
 
 def test_missing_wrapper_raises_at_training_start():
     env, eval_env = make_venv("obs"), make_venv("obs")
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env, {"obs": {"step": 0.1}, "action": {"step": 0.1}}, evaluate_fn=lambda *a: 1.0
     )
     with pytest.raises(ValueError, match=r"kind\(s\) \['action'\].*noise_kind == 'action'"):
@@ -358,21 +358,19 @@ def test_missing_wrapper_raises_at_training_start():
 def test_bad_setter_and_arguments_raise():
     eval_env = make_venv("obs")
     with pytest.raises(ValueError, match="no_such_module_xyz"):
-        LookaheadCurriculumCallback(
-            eval_env, {"obs": {"step": 0.1, "setter": "no_such_module_xyz:f"}}
-        )
+        CurriculumCallback(eval_env, {"obs": {"step": 0.1, "setter": "no_such_module_xyz:f"}})
     with pytest.raises(ValueError, match="'stepp'.*did you mean 'step'"):
-        LookaheadCurriculumCallback(eval_env, {"obs": {"stepp": 0.1}})
+        CurriculumCallback(eval_env, {"obs": {"stepp": 0.1}})
     with pytest.raises(ValueError, match="`eval_freq` must be an integer >= 1, got 0"):
-        LookaheadCurriculumCallback(eval_env, {"obs": {"step": 0.1}}, eval_freq=0)
+        CurriculumCallback(eval_env, {"obs": {"step": 0.1}}, eval_freq=0)
     with pytest.raises(ValueError, match="save_path"):
-        LookaheadCurriculumCallback(eval_env, {"obs": {"step": 0.1}}, resume=True)
+        CurriculumCallback(eval_env, {"obs": {"step": 0.1}}, resume=True)
 
 
 def test_default_evaluation_counts_is_success_of_whole_episodes():
     env = make_venv("obs")
     eval_env = make_venv("obs", n_envs=2, length=3, pass_below=0.15)
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env, {"obs": {"step": 0.1}}, eval_freq=E, n_eval_episodes=4, patience=1
     )
     model = make_model(PPO, env)
@@ -404,7 +402,7 @@ def test_resume_continues_an_interrupted_run_identically(algo, tmp_path):
 
     # Uninterrupted: 0, 0.1, 0.2 mastered; 0.3 fails 3 times; done after 6 evaluations.
     env, eval_env = make_venv("obs"), make_venv("obs")
-    full = LookaheadCurriculumCallback(
+    full = CurriculumCallback(
         eval_env,
         kinds,
         evaluate_fn=ScriptedEval(eval_env, obs=0.2),
@@ -418,18 +416,18 @@ def test_resume_continues_an_interrupted_run_identically(algo, tmp_path):
     # setting: new envs, a model loaded from the latest checkpoint, a new callback.
     run = tmp_path / "b"
     env, eval_env = make_venv("obs"), make_venv("obs")
-    first = LookaheadCurriculumCallback(
+    first = CurriculumCallback(
         eval_env, kinds, evaluate_fn=ScriptedEval(eval_env, obs=0.2), save_path=run, **common
     )
     make_model(algo, env).learn(4 * E, callback=first)
     assert not first.done and first.levels == {"obs": 0.3}
-    state = LookaheadCurriculumCallback.load_state(run)
+    state = CurriculumCallback.load_state(run)
     assert state["n_evaluations"] == 4 and state["schedule"]["state"]["evals_at_level"] == 1
 
     env, eval_env = make_venv("obs"), make_venv("obs")
     model = algo.load(state["latest_model_path"], env=env)
     assert model.num_timesteps == 4 * E
-    second = LookaheadCurriculumCallback(
+    second = CurriculumCallback(
         eval_env,
         kinds,
         evaluate_fn=ScriptedEval(eval_env, obs=0.2),
@@ -451,7 +449,7 @@ def test_resume_continues_an_interrupted_run_identically(algo, tmp_path):
 
 def test_resume_with_a_different_curriculum_is_refused(tmp_path):
     env, eval_env = make_venv("obs"), make_venv("obs")
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -460,9 +458,7 @@ def test_resume_with_a_different_curriculum_is_refused(tmp_path):
     )
     make_model(PPO, env).learn(E, callback=callback)
     with pytest.raises(ValueError, match="different curriculum"):
-        LookaheadCurriculumCallback(
-            eval_env, {"obs": {"step": 0.2}}, save_path=tmp_path, resume=True
-        )
+        CurriculumCallback(eval_env, {"obs": {"step": 0.2}}, save_path=tmp_path, resume=True)
 
 
 class SequenceEval:
@@ -480,7 +476,7 @@ class SequenceEval:
 def test_confirmation_evaluations_use_their_own_episode_count():
     env, eval_env = make_venv("obs"), make_venv("obs")
     evaluate = SequenceEval([0.95, 0.80, 0.95, 0.97, 0.0])
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -509,7 +505,7 @@ def test_confirmation_evaluations_use_their_own_episode_count():
 def test_train_on_spends_the_whole_budget_at_the_mastered_levels(train_on):
     env, eval_env = make_venv("obs"), make_venv("obs")
     budget = 40 * E
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -546,7 +542,7 @@ def test_training_on_ends_with_the_last_model_that_held_its_confirmation():
         seen.append((n_episodes, copy.deepcopy(model.policy.state_dict())))
         return after[len(seen) - 1]
 
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -583,7 +579,7 @@ def test_restore_at_end_false_ends_with_the_model_as_trained(tmp_path):
             return before(model, venv, n_episodes, deterministic)
         return 0.0  # never held again while training on
 
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -629,7 +625,7 @@ def test_with_the_plugins_real_envs_and_default_evaluator():
 
     env = make(0, True)
     eval_env = SeesStatistics(make(1, False))
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1, "limit": 0.3}},
         threshold=0.01,
@@ -708,7 +704,7 @@ def test_a_schedule_written_against_the_protocol_plugs_into_the_callback(tmp_pat
     model = make_model(PPO, env)
     capture = Capture()
     model.set_logger(Logger(folder=None, output_formats=[capture]))
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         schedule=UpWhilePassing(0.1),
         eval_freq=E,
@@ -736,14 +732,12 @@ def test_a_schedule_written_against_the_protocol_plugs_into_the_callback(tmp_pat
     assert [d["curriculum/level/obs"] for d in logged] == [0.1, 0.2, 0.3, 0.2]
     assert not [key for d in logged for key in d if key.endswith(("stage", "jumps"))]
 
-    again = LookaheadCurriculumCallback(
+    again = CurriculumCallback(
         eval_env, schedule=UpWhilePassing(0.1), save_path=tmp_path, resume=True
     )
     assert again.resumed and again.done and again.history == callback.history
     with pytest.raises(ValueError, match="different curriculum"):
-        LookaheadCurriculumCallback(
-            eval_env, schedule=UpWhilePassing(0.2), save_path=tmp_path, resume=True
-        )
+        CurriculumCallback(eval_env, schedule=UpWhilePassing(0.2), save_path=tmp_path, resume=True)
 
 
 def test_a_ready_lookahead_schedule_runs_as_the_one_built_from_kinds():
@@ -753,7 +747,7 @@ def test_a_ready_lookahead_schedule_runs_as_the_one_built_from_kinds():
         lambda: {"schedule": CurriculumSchedule({"obs": {"step": 0.1}}, patience=2)},
     ):
         env, eval_env = make_venv("obs"), make_venv("obs")
-        callback = LookaheadCurriculumCallback(
+        callback = CurriculumCallback(
             eval_env, eval_freq=E, evaluate_fn=ScriptedEval(eval_env, obs=0.3), **make()
         )
         make_model(PPO, env).learn(BUDGET, callback=callback)
@@ -764,7 +758,7 @@ def test_a_ready_lookahead_schedule_runs_as_the_one_built_from_kinds():
 
 def test_resuming_with_another_algorithm_is_refused_naming_both(tmp_path):
     env, eval_env = make_venv("obs"), make_venv("obs")
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -776,42 +770,40 @@ def test_resuming_with_another_algorithm_is_refused_naming_both(tmp_path):
     with pytest.raises(
         ValueError, match=r"'lookahead' curriculum \(.*CurriculumSchedule\).*'ramp' \(.*LinearRamp"
     ):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, save_path=tmp_path, resume=True)
+        CurriculumCallback(eval_env, schedule=ramp, save_path=tmp_path, resume=True)
 
     # a state file of the versions before pluggable schedules names no algorithm: a lookahead
     state = json.loads((tmp_path / STATE_FILE).read_text())
     del state["algorithm"], state["schedule_class"]
     (tmp_path / STATE_FILE).write_text(json.dumps(state))
-    again = LookaheadCurriculumCallback(
-        eval_env, {"obs": {"step": 0.1}}, save_path=tmp_path, resume=True
-    )
+    again = CurriculumCallback(eval_env, {"obs": {"step": 0.1}}, save_path=tmp_path, resume=True)
     assert again.resumed and again.n_evaluations == 1
     with pytest.raises(ValueError, match=r"'lookahead' curriculum.*'ramp'"):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, save_path=tmp_path, resume=True)
+        CurriculumCallback(eval_env, schedule=ramp, save_path=tmp_path, resume=True)
 
 
 def test_bad_schedule_arguments_raise():
     eval_env = make_venv("obs")
     ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=100)
     with pytest.raises(ValueError, match="`kinds`.*or `schedule`.*got neither"):
-        LookaheadCurriculumCallback(eval_env)
+        CurriculumCallback(eval_env)
     with pytest.raises(ValueError, match="not both"):
-        LookaheadCurriculumCallback(eval_env, {"obs": {"step": 0.1}}, schedule=ramp)
+        CurriculumCallback(eval_env, {"obs": {"step": 0.1}}, schedule=ramp)
     with pytest.raises(ValueError, match=r"object lacks levels, mastered, done, report"):
-        LookaheadCurriculumCallback(eval_env, schedule=object())
+        CurriculumCallback(eval_env, schedule=object())
     with pytest.raises(ValueError, match=r"`threshold=0\.8` is a setting of the schedule"):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, threshold=0.8)
+        CurriculumCallback(eval_env, schedule=ramp, threshold=0.8)
     with pytest.raises(ValueError, match=r"`skip_ahead=True` is a setting of the schedule"):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, skip_ahead=True)
+        CurriculumCallback(eval_env, schedule=ramp, skip_ahead=True)
     with pytest.raises(ValueError, match="LinearRampSchedule never asks for a confirmation"):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, confirm_episodes=500)
+        CurriculumCallback(eval_env, schedule=ramp, confirm_episodes=500)
     confirming = CurriculumSchedule({"obs": {"step": 0.1}}, confirm=True)
     with pytest.raises(ValueError, match="asks for confirmation.*give `confirm_episodes`"):
-        LookaheadCurriculumCallback(eval_env, schedule=confirming)
+        CurriculumCallback(eval_env, schedule=confirming)
     with pytest.raises(ValueError, match=r"`setters` names kind 'knob'.*\(obs\)"):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, setters={"knob": set_knob})
+        CurriculumCallback(eval_env, schedule=ramp, setters={"knob": set_knob})
     with pytest.raises(ValueError, match="`update_freq` must be an integer >= 1, got 0"):
-        LookaheadCurriculumCallback(eval_env, schedule=ramp, update_freq=0)
+        CurriculumCallback(eval_env, schedule=ramp, update_freq=0)
 
 
 # ---------------------------------------------------------------------- the linear ramp
@@ -823,7 +815,7 @@ STAIRS = {"obs": {"target": 0.4, "step": 0.1}}  # 0.1 more every E agent-steps o
 def test_a_ramp_moves_the_training_env_between_evaluations_and_never_on_them(algo, tmp_path):
     env, eval_env = make_venv("obs"), make_venv("obs")
     evaluate = ScriptedEval(eval_env, obs=0.2)
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
         eval_freq=E,
@@ -863,7 +855,7 @@ def test_a_ramp_moves_the_training_env_between_evaluations_and_never_on_them(alg
 def test_a_continuous_ramp_reaches_the_training_env_every_update_freq_calls(update_freq, warmup):
     env, eval_env = make_venv("obs"), make_venv("obs")
     ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=4 * E, warmup_steps=warmup)
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         schedule=ramp,
         eval_freq=E,
@@ -885,7 +877,7 @@ def test_a_continuous_ramp_reaches_the_training_env_every_update_freq_calls(upda
 def test_training_on_after_a_ramp_stays_at_the_target_and_holds_the_mastered_levels():
     env, eval_env = make_venv("obs"), make_venv("obs")
     evaluate = ScriptedEval(eval_env, obs=0.2)
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
         eval_freq=E,
@@ -904,7 +896,7 @@ def test_training_on_after_a_ramp_stays_at_the_target_and_holds_the_mastered_lev
 
 def test_a_ramp_resumed_mid_way_continues_the_same_levels(tmp_path):
     def curriculum(eval_env, **kwargs):
-        return LookaheadCurriculumCallback(
+        return CurriculumCallback(
             eval_env,
             schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
             eval_freq=E,
@@ -919,7 +911,7 @@ def test_a_ramp_resumed_mid_way_continues_the_same_levels(tmp_path):
     assert not first.done and first.levels == {"obs": 0.2}
 
     env, eval_env = make_venv("obs"), make_venv("obs")
-    model = PPO.load(LookaheadCurriculumCallback.load_state(tmp_path)["latest_model_path"], env=env)
+    model = PPO.load(CurriculumCallback.load_state(tmp_path)["latest_model_path"], env=env)
     second = curriculum(eval_env, resume=True)
     assert second.resumed and second.mastered == {"obs": 0.2}
     model.learn(BUDGET, callback=second, reset_num_timesteps=False)
@@ -945,7 +937,7 @@ def test_from_config_builds_a_ramp_callback_from_a_yaml_block():
         "update_freq": E,
         "threshold": 0.5,
     }
-    callback = LookaheadCurriculumCallback.from_config(
+    callback = CurriculumCallback.from_config(
         eval_env, block, evaluate_fn=ScriptedEval(eval_env, obs=0.2)
     )
     assert isinstance(callback.schedule, LinearRampSchedule) and callback.eval_freq == E
@@ -956,7 +948,7 @@ def test_from_config_builds_a_ramp_callback_from_a_yaml_block():
     assert KNOB_CALLS == [0.0, 0.5, 0.5, 1.0, 1.0, 1.5, 1.5, 2.0, 2.0]
     assert callback.mastered == {"obs": 0.2, "knob": 1.0}
 
-    lookahead = LookaheadCurriculumCallback.from_config(
+    lookahead = CurriculumCallback.from_config(
         eval_env, {"kinds": {"obs": {"step": 0.1}}, "patience": 3}
     )
     assert isinstance(lookahead.schedule, CurriculumSchedule)
@@ -990,7 +982,7 @@ def test_from_config_builds_a_ramp_callback_from_a_yaml_block():
 )
 def test_bad_config_blocks_raise_value_error(block, match):
     with pytest.raises(ValueError, match=match):
-        LookaheadCurriculumCallback.from_config(make_venv("obs"), block)
+        CurriculumCallback.from_config(make_venv("obs"), block)
 
 
 def test_the_wilson_confirmation_counts_the_confirmations_own_episodes():
@@ -1001,7 +993,7 @@ def test_the_wilson_confirmation_counts_the_confirmations_own_episodes():
     assert wilson_lower_bound(0.93, 500) > 0.9 > wilson_lower_bound(0.93, 20)
     env, eval_env = make_venv("obs"), make_venv("obs")
     evaluate = SequenceEval([0.95, 0.93, 0.0, 0.0])
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.1}},
         eval_freq=E,
@@ -1015,3 +1007,11 @@ def test_the_wilson_confirmation_counts_the_confirmations_own_episodes():
     assert evaluate.episodes[:2] == [20, 500]
     events = [e["event"] for e in callback.history]
     assert events[:3] == ["confirming", "mastered", "raised"], events
+
+
+def test_the_callback_keeps_its_earlier_name_as_an_alias():
+    import sb3_cl_callbacks
+    from sb3_cl_callbacks.curriculum import CurriculumCallback, LookaheadCurriculumCallback
+
+    assert LookaheadCurriculumCallback is CurriculumCallback
+    assert sb3_cl_callbacks.LookaheadCurriculumCallback is sb3_cl_callbacks.CurriculumCallback

@@ -33,7 +33,7 @@ def test_wheel_ships_zoo_configs_and_a_plain_install_finds_them(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     for shipped in ("ppo.yml", "a2c.yml", "sweeps/smoke.yml", "sweeps/paper_cn.yml"):
         assert f"sb3_robust_cl/zoo_configs/{shipped}" in names, shipped
-    assert "sb3_cl_callbacks/lookahead.py" in names
+    assert "sb3_cl_callbacks/curriculum.py" in names
     modules = [str(p.relative_to(ROOT)) for p in (ROOT / "sb3_robust_cl").rglob("*.py")]
     assert len(modules) > 40
     missing = sorted(m for m in modules if m not in names)

@@ -20,7 +20,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from sb3_cl_callbacks import LookaheadCurriculumCallback
+from sb3_cl_callbacks import CurriculumCallback
 
 EPISODE_STEPS = 100  # an episode succeeds when the pole is still up after this many steps
 
@@ -75,7 +75,7 @@ def make_env(n_envs: int, seed: int) -> ObservationNoise:
     return ObservationNoise(venv, seed=seed)
 
 
-def main(argv: list[str] | None = None) -> LookaheadCurriculumCallback:
+def main(argv: list[str] | None = None) -> CurriculumCallback:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=int, default=30_000, help="training budget")
     parser.add_argument("--save-path", default=None, help="checkpoint folder (default: temp)")
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> LookaheadCurriculumCallback:
     model = PPO("MlpPolicy", env, n_steps=128, batch_size=128, seed=args.seed, verbose=0)
 
     save_path = args.save_path or tempfile.mkdtemp(prefix="curriculum_")
-    callback = LookaheadCurriculumCallback(
+    callback = CurriculumCallback(
         eval_env,
         {"obs": {"step": 0.05, "limit": 0.5}},
         threshold=0.8,

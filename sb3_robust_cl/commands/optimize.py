@@ -182,9 +182,7 @@ def optimize(
         model.learn(n_timesteps, callback=pruning)
         if pruning.pruned:
             raise optuna.TrialPruned()
-        if isinstance(eval_env, VecNormalize):
-            eval_env.obs_rms = env.obs_rms
-        stats = evaluate_games(model, eval_env, eval_episodes, train_env=env)
+        stats = evaluate_games(model, eval_env, eval_episodes, train_env=env)  # syncs statistics
         _save_trial_model(model, env, out / "trials" / f"trial_{trial.number}.zip")
         ret = float(np.nanmean(stats.true_return)) if len(stats.true_return) else 0.0
         trial.set_user_attr("success", stats.success_rate)

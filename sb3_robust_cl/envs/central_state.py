@@ -21,7 +21,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sb3_cl_callbacks import nearest_attr
+from sb3_cl_callbacks.vec_chain import nearest_attr
 
 __all__ = ["VecCentralState"]
 

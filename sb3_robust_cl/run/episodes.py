@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
-from sb3_cl_callbacks import nearest_attr
+from sb3_cl_callbacks.vec_chain import nearest_attr
 from sb3_robust_cl.envs.games.specs import is_adversary
 
 __all__ = ["RECORDED_RULES", "EpisodeStats", "evaluate_games", "good_agent_rows"]

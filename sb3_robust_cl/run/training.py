@@ -50,7 +50,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_cl_callbacks import (
     LATEST_MODEL_FILE,
-    LookaheadCurriculumCallback,
+    CurriculumCallback,
     PeriodicCheckpointCallback,
 )
 from sb3_cl_callbacks.persist import (
@@ -160,7 +160,7 @@ def _curriculum_callback(
     resume: bool,
     trust_pickle: bool,
     verbose: int,
-) -> LookaheadCurriculumCallback:
+) -> CurriculumCallback:
     """The curriculum callback of a checked block: the lookahead (the default) or the
     ``algorithm`` it names, built from ``sb3_cl_callbacks.SCHEDULES``."""
     common: dict[str, Any] = dict(
@@ -185,8 +185,8 @@ def _curriculum_callback(
             for k in ("algorithm", *schedule_class(algorithm).config_keys)  # the schedule's own
             if k in curriculum
         }
-        return LookaheadCurriculumCallback.from_config(eval_env, schedule, **common)
-    return LookaheadCurriculumCallback(
+        return CurriculumCallback.from_config(eval_env, schedule, **common)
+    return CurriculumCallback(
         eval_env,
         curriculum["kinds"],  # each kind's skip_ahead comes from the registry
         threshold=float(curriculum.get("threshold", 0.9)),
@@ -559,7 +559,7 @@ def _save_final(
     model: BaseAlgorithm,
     model_path: Path,
     stats_path: Path,
-    curriculum_callback: LookaheadCurriculumCallback | None,
+    curriculum_callback: CurriculumCallback | None,
 ) -> None:
     """The last save of a run (also on Ctrl-C): statistics, model, curriculum state."""
     norm = model.get_env()

@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from sb3_cl_callbacks import nearest_attr, walk_vec_env
+from sb3_cl_callbacks.vec_chain import nearest_attr, walk_vec_env
 from sb3_robust_cl.noise.sampling import TruncatedNormalStream, check_std, check_truncate
 
 __all__ = ["VecNoiseWrapper", "find_noise_wrappers"]

@@ -7,7 +7,7 @@ from typing import Any, ClassVar
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sb3_cl_callbacks import nearest_attr
+from sb3_cl_callbacks.vec_chain import nearest_attr
 from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper
 
 __all__ = ["VecObservationNoise"]

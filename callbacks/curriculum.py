@@ -1,4 +1,5 @@
-"""Stable-Baselines3 callback that runs a curriculum during ``model.learn``.
+"""Stable-Baselines3 callback that runs a curriculum during ``model.learn``
+(:class:`CurriculumCallback`; ``LookaheadCurriculumCallback`` is its earlier name).
 
 The curriculum logic lives in a schedule: by default the lookahead curriculum,
 :class:`~sb3_cl_callbacks.schedule.CurriculumSchedule`, or any object implementing
@@ -13,12 +14,11 @@ from __future__ import annotations
 
 import copy
 import difflib
-import importlib
 import inspect
 import json
 import os
 import re
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,10 +29,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import (
     DummyVecEnv,
     VecEnv,
-    VecEnvWrapper,
     unwrap_vec_normalize,
 )
 
+from .evaluation import evaluate_success_rate
 from .persist import (
     atomic_write_text,
     legacy_vecnormalize_path,
@@ -51,17 +51,10 @@ from .protocol import (
 )
 from .registry import schedule_class
 from .schedule import CurriculumSchedule, KindSchedule
+from .state_file import read_state_file
+from .vec_chain import Setter, find_level_holders, resolve_setter
 
-__all__ = [
-    "LookaheadCurriculumCallback",
-    "evaluate_success_rate",
-    "find_level_holders",
-    "walk_vec_env",
-    "resolve_setter",
-    "vecnormalize_path",
-    "STATE_FILE",
-    "LATEST_MODEL_FILE",
-]
+__all__ = ["LATEST_MODEL_FILE", "STATE_FILE", "CurriculumCallback", "LookaheadCurriculumCallback"]
 
 #: Name of the curriculum state file written in ``save_path``.
 STATE_FILE = "curriculum_state.json"
@@ -74,187 +67,6 @@ _STATE_VERSION = 1
 _LOOKAHEAD_ARGS = ("threshold", "patience", "stage0_patience", "skip_ahead", "confirm_z")
 
 EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
-Setter = Callable[[float], None]
-
-
-def evaluate_success_rate(
-    model: BaseAlgorithm, env: VecEnv, n_episodes: int, deterministic: bool = True
-) -> float:
-    """Fraction of ``n_episodes`` whole episodes whose last ``info`` has a true ``is_success``.
-
-    The env is reset first, so no episode is counted from the middle. Episodes are spread
-    evenly over the sub-envs (as in SB3's ``evaluate_policy``) so that short episodes are not
-    over-represented. Episode ends without an ``is_success`` key are not counted.
-
-    :param model: the policy to evaluate, through ``model.predict``.
-    :param env: the evaluation VecEnv; its auto-reset is relied on.
-    :param n_episodes: number of episodes to count.
-    :param deterministic: passed to ``model.predict``.
-    :return: success rate in [0, 1].
-    """
-    if n_episodes < 1:
-        raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes!r}")
-    n_envs = env.num_envs
-    targets = np.array([(n_episodes + i) // n_envs for i in range(n_envs)], dtype=int)
-    counts = np.zeros(n_envs, dtype=int)
-    successes = 0
-    ends_without_flag = 0
-    observations = env.reset()
-    states = None
-    episode_starts = np.ones((n_envs,), dtype=bool)
-    while (counts < targets).any():
-        actions, states = model.predict(
-            observations, state=states, episode_start=episode_starts, deterministic=deterministic
-        )
-        observations, _, dones, infos = env.step(actions)
-        episode_starts = dones
-        for i in np.flatnonzero(dones):
-            if counts[i] >= targets[i]:
-                continue
-            if "is_success" not in infos[i]:
-                ends_without_flag += 1
-                if ends_without_flag >= max(n_episodes, 10) and counts.sum() == 0:
-                    raise ValueError(
-                        f"{ends_without_flag} evaluation episodes ended without "
-                        "info['is_success']; add it in the env (e.g. a small wrapper) or pass "
-                        "evaluate_fn to the callback"
-                    )
-                continue
-            counts[i] += 1
-            successes += bool(infos[i]["is_success"])
-    return successes / int(targets.sum())
-
-
-_MISSING = object()
-
-
-def _own_attribute(obj: Any, name: str) -> Any:
-    """``obj.name`` without ``VecEnvWrapper.__getattr__``, which would find the attribute of a
-    wrapper further down the chain (a VecNormalize above a noise wrapper is not a holder)."""
-    try:
-        return object.__getattribute__(obj, name)
-    except AttributeError:
-        return _MISSING
-
-
-def find_level_holders(env: Any, kind: str) -> list[Any]:
-    """Objects in a VecEnv wrapper chain with ``noise_kind == kind`` and a ``std`` attribute
-    of their own (not reached through ``VecEnvWrapper``'s forwarding of attribute lookups).
-
-    The chain is walked from ``env`` down through ``.venv`` while the object is a
-    :class:`~stable_baselines3.common.vec_env.VecEnvWrapper`, like SB3's
-    ``unwrap_vec_wrapper``; the innermost VecEnv is checked too.
-
-    :param env: the outermost VecEnv (e.g. ``model.get_env()``); ``None`` gives ``[]``.
-    :param kind: the kind name to match.
-    :return: the matching objects, outermost first.
-    """
-    return [
-        layer
-        for layer in walk_vec_env(env)
-        if _own_attribute(layer, "noise_kind") == kind
-        and _own_attribute(layer, "std") is not _MISSING
-    ]
-
-
-#: the fields of ``curriculum_state.json`` beside the schedule, and the types they must have
-_STATE_FIELDS: dict[str, tuple[type, ...]] = {
-    "num_timesteps": (int,),
-    "n_evaluations": (int,),
-    "n_held": (int,),
-    "skip_ahead_jumps": (int,),
-    "last_model_path": (str, type(None)),
-    "latest_model_path": (str, type(None)),
-    "schedule": (dict,),
-}
-
-
-def read_state_file(path: Path) -> dict[str, Any]:
-    """A ``curriculum_state.json``, checked: a JSON object with each field of
-    :data:`_STATE_FIELDS` of its type (counts >= 0); the schedule is checked by its class.
-
-    :raises ValueError: one line naming the file, the field and the value.
-    """
-    try:
-        state = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as error:
-        raise ValueError(
-            f"{path}: not a readable curriculum state ({type(error).__name__})"
-        ) from None
-    if not isinstance(state, dict):
-        raise ValueError(f"{path}: a curriculum state is a JSON object, got {type(state).__name__}")
-    for field, types in _STATE_FIELDS.items():
-        if field not in state:
-            if field in ("n_held", "skip_ahead_jumps"):
-                continue
-            raise ValueError(f"{path}: no `{field}` in the curriculum state")
-        value = state[field]
-        if isinstance(value, bool) or not isinstance(value, types):
-            raise ValueError(f"{path}: `{field}` {value!r} has the wrong type")
-        if isinstance(value, int) and value < 0:
-            raise ValueError(f"{path}: `{field}` {value!r} must be >= 0")
-    return state
-
-
-def walk_vec_env(env: Any) -> Iterator[Any]:
-    """Every layer of a VecEnv wrapper chain, outermost first: ``env``, then down through
-    ``.venv`` while the layer is a ``VecEnvWrapper`` (as SB3's ``unwrap_vec_wrapper``), the
-    innermost VecEnv last. The one walker of the chain in this project."""
-    while env is not None:
-        yield env
-        if not isinstance(env, VecEnvWrapper):
-            return
-        env = env.venv
-
-
-def nearest_attr(env: Any, name: str, default: Any = None) -> Any:
-    """Attribute ``name`` of the outermost layer of ``env``'s chain that holds it itself.
-
-    SB3's ``VecEnvWrapper.__getattr__`` refuses an attribute held at two layers (a wrapper that
-    widens ``obs_feature_mask`` or keeps its own ``copy_index``, below a ``VecNormalize``), so a
-    plain ``getattr`` with a default silently returns the default there."""
-    for layer in walk_vec_env(env):
-        if name in vars(layer) or isinstance(getattr(type(layer), name, None), property):
-            return getattr(layer, name)
-    return default
-
-
-def resolve_setter(setter: Setter | str, kind: str = "?") -> Setter:
-    """Turn a setter given as a callable or a dotted name into a callable.
-
-    :param setter: a callable ``setter(level) -> None``, or ``"pkg.module:func"`` /
-        ``"pkg.module.func"`` naming one.
-    :param kind: the kind the setter is for, for error messages.
-    :return: the callable.
-    """
-    if callable(setter):
-        return setter
-    if not isinstance(setter, str) or not setter:
-        raise ValueError(
-            f"kind {kind!r}: `setter` must be a callable or a dotted name such as "
-            f"'pkg.module:func', got {setter!r}"
-        )
-    module_name, sep, attr = setter.partition(":")
-    if not sep:
-        module_name, _, attr = setter.rpartition(".")
-    if not module_name or not attr:
-        raise ValueError(
-            f"kind {kind!r}: setter {setter!r} must look like 'pkg.module:func' or "
-            "'pkg.module.func'"
-        )
-    try:
-        obj: Any = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ValueError(
-            f"kind {kind!r}: cannot import module {module_name!r} of setter {setter!r}: {error}"
-        ) from error
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"kind {kind!r}: setter {setter!r}: {module_name} has no {attr!r}")
-        obj = getattr(obj, part)
-    if not callable(obj):
-        raise ValueError(f"kind {kind!r}: setter {setter!r} is not callable, got {obj!r}")
-    return obj
 
 
 def _take_setters(kinds: Any) -> tuple[Any, dict[str, Any]]:
@@ -287,7 +99,7 @@ def _levels_text(levels: dict[str, Any]) -> str:
     return ", ".join(parts) or "none"
 
 
-class LookaheadCurriculumCallback(BaseCallback):
+class CurriculumCallback(BaseCallback):
     """Curriculum learning: move difficulty levels as a schedule says, by default the
     lookahead curriculum, which raises them as the model masters them.
 
@@ -314,14 +126,14 @@ class LookaheadCurriculumCallback(BaseCallback):
 
     Example::
 
-        callback = LookaheadCurriculumCallback(
+        callback = CurriculumCallback(
             eval_env, {"obs": {"step": 0.05, "limit": 2.0}}, eval_freq=5_000, skip_ahead=True
         )
         model.learn(1_000_000, callback=callback)
         callback.mastered  # {'obs': 0.35}
 
         ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=500_000)
-        callback = LookaheadCurriculumCallback(eval_env, schedule=ramp, eval_freq=5_000)
+        callback = CurriculumCallback(eval_env, schedule=ramp, eval_freq=5_000)
 
     :param eval_env: the evaluation env (a VecEnv, or a gym.Env that is wrapped in a
         DummyVecEnv); may be ``None`` only when ``evaluate_fn`` is given.
@@ -567,7 +379,7 @@ class LookaheadCurriculumCallback(BaseCallback):
     @classmethod
     def from_config(
         cls, eval_env: VecEnv | gym.Env | None, config: Mapping[str, Any], **kwargs: Any
-    ) -> LookaheadCurriculumCallback:
+    ) -> CurriculumCallback:
         """Build the callback from one YAML-style block: ``algorithm`` (default
         ``"lookahead"``) picks the schedule class in :data:`~sb3_cl_callbacks.SCHEDULES`,
         the schedule's keys build it (for the lookahead, every key is the callback's
@@ -576,7 +388,7 @@ class LookaheadCurriculumCallback(BaseCallback):
 
         Example::
 
-            LookaheadCurriculumCallback.from_config(eval_env, {
+            CurriculumCallback.from_config(eval_env, {
                 "algorithm": "ramp", "kinds": {"obs": {"target": 0.5}},
                 "ramp_steps": 1_000_000, "eval_freq": 10_000, "threshold": 0.8,
             })
@@ -1045,3 +857,7 @@ class LookaheadCurriculumCallback(BaseCallback):
         :raises ValueError: one line naming the file and what is wrong with it.
         """
         return read_state_file(Path(save_path) / STATE_FILE)
+
+
+#: The callback's earlier name (it runs any schedule, not only the lookahead).
+LookaheadCurriculumCallback = CurriculumCallback
