@@ -810,8 +810,6 @@ class CurriculumCallback(BaseCallback):
             return
         atomic_write_text(path, json.dumps(self.state_dict(), indent=2))
 
-    _save_state = save_state
-
     def _load_state(self) -> None:
         path = self.state_path
         assert path is not None  # checked in __init__

@@ -21,11 +21,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from .schedule import make_kind
+from .schedule import LEVEL_DECIMALS, make_kind
 
 __all__ = ["KindRamp", "LinearRampSchedule"]
-
-_DECIMALS = 10
 
 
 def _number(value: Any, what: str) -> float:
@@ -102,8 +100,8 @@ class KindRamp:
         span = self.target - self.start
         moved = (timesteps - warmup) / ramp * abs(span)
         if self.step is not None:
-            moved = math.floor(round(moved / self.step, _DECIMALS)) * self.step
-        return round(self.start + math.copysign(moved, span), _DECIMALS) + 0.0
+            moved = math.floor(round(moved / self.step, LEVEL_DECIMALS)) * self.step
+        return round(self.start + math.copysign(moved, span), LEVEL_DECIMALS) + 0.0
 
     def end(self, warmup_steps: int, ramp_steps: int) -> int:
         """The agent-steps from which this kind is at ``target``."""

@@ -45,7 +45,8 @@ EVENTS = (
     "done",  # every kind is saturated
 )
 
-_DECIMALS = 10
+#: Levels are rounded to this many decimals (0.1 + 0.2 is level 0.3), in every schedule.
+LEVEL_DECIMALS = 10
 
 
 def wilson_lower_bound(success: float, n: int, z: float = 1.96) -> float:
@@ -113,11 +114,11 @@ class KindSchedule:
 
     def level(self, k: int) -> float:
         """The level after ``k`` steps above ``start``, rounded so ``0.1 * 3 == 0.3``."""
-        return round(self.start + k * self.step, _DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+        return round(self.start + k * self.step, LEVEL_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
 
     def within_limit(self, k: int) -> bool:
         """Whether the level after ``k`` steps is still at or below the limit."""
-        return self.limit is None or self.level(k) <= round(self.limit, _DECIMALS)
+        return self.limit is None or self.level(k) <= round(self.limit, LEVEL_DECIMALS)
 
     def to_dict(self) -> dict[str, Any]:
         """The kind as plain JSON data."""

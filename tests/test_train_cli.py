@@ -618,3 +618,35 @@ def test_train_console_says_what_runs_and_prints_one_curriculum_evaluation(tmp_p
     assert 1 <= len(unmastered) < 5
     output = done.stdout + done.stderr
     assert "3,000/3,000" in output and "3,072/3,000" not in output
+
+
+def test_train_closes_its_envs_when_learning_fails_with_any_error(tmp_path, monkeypatch):
+    import dataclasses
+
+    from conftest import write_tiny_zoo
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import sb3_robust_cl.run.training as training
+
+    class Boom(BaseCallback):
+        def _on_step(self):
+            raise RuntimeError("boom in the middle of learn")
+
+    built = []
+
+    def recorded_build_env(*args, **kwargs):  # the real envs, with their close() counted
+        env = build_env(*args, **kwargs)
+        closes = []
+        original = env.close
+        env.close = lambda: (closes.append(1), original())[1]
+        built.append(closes)
+        return env
+
+    monkeypatch.setattr(training, "build_env", recorded_build_env)
+    config = load_config("ppo", "cn", write_tiny_zoo(tmp_path / "conf.yml"))
+    config = dataclasses.replace(config, callbacks=[(Boom, {})])
+    with pytest.raises(RuntimeError, match="boom"):
+        training.train(config, log_folder=tmp_path / "logs", seed=0, eval_freq=0, verbose=0)
+    assert len(built) == 2 and all(closes == [1] for closes in built)  # training and eval env
+    run = tmp_path / "logs" / "ppo" / "simple_spread_v3_1"
+    assert (run / "simple_spread_v3.zip").is_file()  # and the model was saved on the way out

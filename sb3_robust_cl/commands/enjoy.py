@@ -29,6 +29,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_robust_cl.commands.arguments import CliError, parse_noise_levels, refuse_training_only
+from sb3_robust_cl.noise.levels import describe_levels
 from sb3_robust_cl.noise.registry import evaluable
 from sb3_robust_cl.run.layout import CURRICULUM_DIR, select_model
 from sb3_robust_cl.run.saved import SavedRun, open_run
@@ -129,13 +130,8 @@ def method_label(policy: Policy) -> str:
     (a range for domain randomisation), or no noise."""
     if (policy.run_dir / CURRICULUM_DIR).is_dir():
         return "curriculum"
-    levels = []
-    for kind, level in evaluable(policy.config.noise).items():
-        if isinstance(level, (list, tuple)):
-            levels.append(f"{kind} {level[0]:g}-{level[1]:g}")
-        elif float(level) > 0:
-            levels.append(f"{kind} {float(level):g}")
-    return f"trained at {', '.join(levels)}" if levels else "trained without noise"
+    levels = describe_levels(policy.config.noise)
+    return f"trained at {levels}" if levels else "trained without noise"
 
 
 def _legend(fig: Any, state: Any, with_beliefs: bool) -> None:

@@ -23,7 +23,7 @@ from sb3_cl_callbacks.registry import schedule_class
 from sb3_robust_cl.config.checks import suggest
 from sb3_robust_cl.config.zoo import read_yaml_mapping
 from sb3_robust_cl.envs.games import get_game
-from sb3_robust_cl.noise.levels import check_level
+from sb3_robust_cl.noise.levels import check_level, format_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
 
 __all__ = ["METHODS", "SELECTIONS", "RunSpec", "Sweep", "ladder", "load_sweep", "parse_sweep"]
@@ -305,10 +305,6 @@ def _levels_by_kind(value: Any, where: str) -> dict[str, list[float]]:
     }
 
 
-def fmt_level(level: float) -> str:
-    return format(float(level), "g")
-
-
 def _bools(value: Any, where: str) -> list[bool]:
     items = value if isinstance(value, list) else [value]
     if not items or any(not isinstance(v, bool) for v in items):
@@ -478,7 +474,7 @@ def parse_sweep(
                 noise_free = [g for g in grid if not any(g.values())]
                 grid = [g for g in grid if any(g.values()) or g is noise_free[0]]
                 for levels in grid:
-                    tag = "-".join(f"{k}{fmt_level(v)}" for k, v in levels.items())
+                    tag = "-".join(f"{k}{format_level(v)}" for k, v in levels.items())
                     runs.append(
                         RunSpec(
                             run_id=f"{game}-{method}-{tag}-seed{seed}",
@@ -499,7 +495,7 @@ def parse_sweep(
                     for top in tops:
                         runs.append(
                             RunSpec(
-                                run_id=f"{game}-randomisation-{kind}0-{fmt_level(top)}-seed{seed}",
+                                run_id=f"{game}-randomisation-{kind}0-{format_level(top)}-seed{seed}",
                                 game=game,
                                 method="randomisation",
                                 kinds=(kind,),

@@ -15,7 +15,7 @@ from typing import Any
 
 from sb3_robust_cl.noise.registry import NOISE_KINDS, get_kind
 
-__all__ = ["Level", "Levels", "check_level", "parse_noise"]
+__all__ = ["Level", "Levels", "check_level", "describe_levels", "format_level", "parse_noise"]
 
 Level = float | tuple[float, float]
 
@@ -74,3 +74,22 @@ def parse_noise(noise: Mapping[str, Any] | None, where: str = "noise") -> Levels
         else:
             levels[kind] = check_level(kind, value, name)
     return levels
+
+
+def format_level(level: float) -> str:
+    """A level as people and run ids write it: ``0.15``, ``20``, never ``0.15000000000000002``."""
+    return format(float(level), "g")
+
+
+def describe_levels(noise: Mapping[str, Any]) -> str:
+    """The noise a run trains at, for people: ``obs 0.3, action 0-1`` (a range: domain
+    randomisation), kinds at 0 left out; ``""`` when every kind is at 0. The one wording of
+    the console's start line and ``enjoy``'s panel titles."""
+    parts = []
+    for kind in NOISE_KINDS:
+        level = noise.get(kind, 0.0)
+        if isinstance(level, (list, tuple)):
+            parts.append(f"{kind} {format_level(level[0])}-{format_level(level[1])}")
+        elif float(level) > 0:
+            parts.append(f"{kind} {format_level(level)}")
+    return ", ".join(parts)

@@ -21,10 +21,6 @@ def escape(text: Any) -> str:
     return _MARKDOWN.sub(r"\\\1", plain)
 
 
-def fmt_level(level: float) -> str:
-    return format(float(level), "g")
-
-
 def table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]

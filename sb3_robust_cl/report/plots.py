@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 
 from sb3_robust_cl.envs.games import get_game
-from sb3_robust_cl.report.markdown import bold, fmt_level, slug, table
+from sb3_robust_cl.noise.levels import format_level
+from sb3_robust_cl.report.markdown import bold, slug, table
 from sb3_robust_cl.report.statistics import (
     KIND_NAMES,
     RULE_NAMES,
@@ -92,7 +93,7 @@ class ReportPlots:
         values = np.full((len(obs), len(action)), np.nan)
         rows = []
         for i, o in enumerate(obs):
-            row = [fmt_level(o)]
+            row = [format_level(o)]
             for j, a in enumerate(action):
                 p, _, _ = pooled(grid.get((o, a), []))
                 values[i, j] = p
@@ -101,14 +102,14 @@ class ReportPlots:
         self.lines += [
             f"(obs, action) success grid, {label} ({n_seeds} seed(s); bold: > {threshold:g}):",
             "",
-            table(["obs \\ action", *map(fmt_level, action)], rows),
+            table(["obs \\ action", *map(format_level, action)], rows),
             "",
         ]
         plt = self.plt
         fig, ax = plt.subplots(figsize=(1.2 + 0.8 * len(action), 1.0 + 0.6 * len(obs)))
         image = ax.imshow(values, vmin=0, vmax=1, cmap="viridis", origin="lower", aspect="auto")
-        ax.set_xticks(range(len(action)), [fmt_level(a) for a in action])
-        ax.set_yticks(range(len(obs)), [fmt_level(o) for o in obs])
+        ax.set_xticks(range(len(action)), [format_level(a) for a in action])
+        ax.set_yticks(range(len(obs)), [format_level(o) for o in obs])
         ax.set_xlabel(AXIS_NAMES["action"])
         ax.set_ylabel(AXIS_NAMES["obs"])
         for i in range(len(obs)):
@@ -299,7 +300,9 @@ class ReportPlots:
                     continue
                 name = r["label"]
                 if is_fixed_level(r["method"]):
-                    name += " " + ", ".join(f"{k}={fmt_level(v)}" for k, v in r["levels"].items())
+                    name += " " + ", ".join(
+                        f"{k}={format_level(v)}" for k, v in r["levels"].items()
+                    )
                 first = name not in legend
                 index = legend.setdefault(name, len(legend))
                 ax.plot(

@@ -9,13 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.noise.levels import format_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS
 from sb3_robust_cl.report.markdown import (
     bold,
     cell,
     duration,
     escape,
-    fmt_level,
     span,
     table,
     yes_no,
@@ -304,7 +304,7 @@ class Report(ReportPlots):
         }
         rows = []
         for i, level in enumerate(levels):
-            row = [fmt_level(level)]
+            row = [format_level(level)]
             for label in labels:
                 text, mastered = cells[label][i]
                 row.append(bold(text, mastered and best[label] == level) if text else "")
@@ -315,11 +315,11 @@ class Report(ReportPlots):
             group = runs[runs["label"] == label]
             per_seed = highest_mastered(group, kind, threshold)
             mastered_row.append(
-                ", ".join("none" if v is None else fmt_level(v) for v in per_seed.values())
+                ", ".join("none" if v is None else format_level(v) for v in per_seed.values())
             )
             declared = declared_masteries(group, kind) if label.startswith("curriculum") else {}
             declared_row.append(
-                ", ".join("none" if v is None else fmt_level(v) for v in declared.values())
+                ", ".join("none" if v is None else format_level(v) for v in declared.values())
             )
         rows.append(mastered_row)
         rules = recorded_rules(runs)
@@ -328,7 +328,7 @@ class Report(ReportPlots):
             for label in labels:
                 per_seed = highest_mastered(runs[runs["label"] == label], kind, threshold, rule)
                 rule_row.append(
-                    ", ".join("none" if v is None else fmt_level(v) for v in per_seed.values())
+                    ", ".join("none" if v is None else format_level(v) for v in per_seed.values())
                 )
             rows.append(rule_row)
         if any(label.startswith("curriculum") for label in labels):
@@ -341,7 +341,7 @@ class Report(ReportPlots):
         ]
         paper = PAPER.get((game, kind))
         ours = ", ".join(
-            f"{label} {'none' if best[label] is None else fmt_level(best[label])}"
+            f"{label} {'none' if best[label] is None else format_level(best[label])}"
             for label in labels
         )
         line = f"Highest mastered here: {ours}."
@@ -356,7 +356,7 @@ class Report(ReportPlots):
             line += (
                 f" Under the {RULE_NAMES[rule]} rule: "
                 + ", ".join(
-                    f"{label} {'none' if v is None else fmt_level(v)}"
+                    f"{label} {'none' if v is None else format_level(v)}"
                     for label, v in at_rule.items()
                 )
                 + "."
@@ -555,7 +555,7 @@ class Report(ReportPlots):
                         r["label"],
                         str(r["seed"]),
                         *[
-                            "none" if mastered.get(k) is None else fmt_level(mastered[k])
+                            "none" if mastered.get(k) is None else format_level(mastered[k])
                             for k in names
                         ],
                         f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
@@ -595,7 +595,7 @@ class Report(ReportPlots):
             for _, r in base.sort_values("seed").iterrows():
                 rows.append(
                     [
-                        *[fmt_level(r["levels"][k]) for k in names],
+                        *[format_level(r["levels"][k]) for k in names],
                         str(r["seed"]),
                         f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
                         "yes" if r["converged"] else "no",

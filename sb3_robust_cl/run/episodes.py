@@ -12,7 +12,7 @@ Reward noise never acts here: evaluation envs are built without it.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -65,11 +65,6 @@ class EpisodeStats:
             else float("nan"),
             "episodes": self.n_episodes,
         }
-
-    def as_dict(self) -> dict[str, Any]:
-        data = asdict(self)
-        by_rule = {rule: np.asarray(v).tolist() for rule, v in data.pop("by_rule").items()}
-        return {**{k: np.asarray(v).tolist() for k, v in data.items()}, "by_rule": by_rule}
 
 
 def _mean(values: np.ndarray) -> float:

@@ -21,8 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from sb3_cl_callbacks import STATE_FILE
-from sb3_robust_cl.config.sweep_file import RunSpec, fmt_level
+from sb3_robust_cl.config.sweep_file import RunSpec
 from sb3_robust_cl.config.zoo import merge_overrides
+from sb3_robust_cl.noise.levels import format_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.layout import CURRICULUM_DIR
 from sb3_robust_cl.run.results import ResultsStore, atomic_write_text
@@ -160,7 +161,7 @@ def _confirmed_at(run_dir: Path) -> dict[str, dict[str, int]]:
     for event in history:
         if event["event"] in ("mastered", "probe_passed"):
             for kind, level in event["levels"].items():
-                out.setdefault(kind, {}).setdefault(fmt_level(level), int(event["timesteps"]))
+                out.setdefault(kind, {}).setdefault(format_level(level), int(event["timesteps"]))
     return out
 
 

@@ -65,7 +65,7 @@ from sb3_robust_cl.config.curriculum import curriculum_settings
 from sb3_robust_cl.config.zoo import (
     RunConfig,
 )
-from sb3_robust_cl.noise.registry import NOISE_KINDS
+from sb3_robust_cl.noise.levels import describe_levels
 from sb3_robust_cl.run.callbacks import (
     BudgetProgressBar,
     GameEvalCallback,
@@ -322,12 +322,8 @@ def _start_line(
     if curriculum is not None:
         what = f"curriculum over {', '.join(curriculum.get('kinds') or {})}"
     else:
-        levels = [
-            f"{k} {v}" if isinstance(v, (list, tuple)) else f"{k} {float(v):g}"
-            for k, v in config.noise.items()
-            if k in NOISE_KINDS and (isinstance(v, (list, tuple)) or float(v) > 0)
-        ]
-        what = f"noise {', '.join(levels)}" if levels else "no noise"
+        levels = describe_levels(config.noise)
+        what = f"noise {levels}" if levels else "no noise"
     start = f"resumed at {resumed_at:,}" if resumed_at is not None else "from step 0"
     return (
         f"train: {config.algo} on {config.env} ({config.critic} critic), "
@@ -406,147 +402,155 @@ def train(
 
     # build everything first: a bad entry fails here, before a run folder exists
     env = build_env(config, seed=seed)
-    eval_env = build_env(eval_config or config, seed=seed + 10_000, evaluation=True)
-    _check_spaces(env, eval_env)
-    run_lock = None
-    if resume:
-        run_dir = Path(resume)
-        check_no_links(run_dir)
-        run_lock = lock_run_dir(run_dir)
-        model = _load_for_resume(run_dir, config, env, trust_pickle)
-        model.tensorboard_log = str(tb_dir) if tb_dir else None
-        env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
-        eval_env.seed(seed + 10_000 + model.num_timesteps)
-    else:
-        run_dir = next_run_dir(log_folder, config.algo, config.env)
-        model = build_model(config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None)
-        if init_model is not None:
-            _start_from(model, env, Path(init_model), config.env, trust_pickle)
-
-    n_sub_envs = env.num_envs
-    callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
-    if monitor_csv:
-        callbacks.append(
-            MonitorCsvCallback(run_dir / MONITOR_FILE, env_id=config.env, resume=bool(resume))
-        )
-    if tb_dir is not None:
-        callbacks.append(
-            RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
-        )
-    if plain_freq > 0:
-        callbacks.append(
-            GameEvalCallback(
-                eval_env,
-                eval_freq=max(plain_freq // n_sub_envs, 1),
-                n_eval_episodes=eval_episodes,
-                log_path=run_dir,
-                save_best=curriculum is None,
-                # under a curriculum its own evaluations are the ones printed (these, at the
-                # training levels on other episodes, go to TensorBoard and evaluations.csv)
-                verbose=verbose if curriculum is None else 0,
-            )
-        )
-    curriculum_callback = None
-    if curriculum is not None:
-        curriculum_callback = _curriculum_callback(
-            curriculum,
-            eval_env,
-            eval_freq=cl_freq,
-            eval_episodes=eval_episodes,
-            n_sub_envs=n_sub_envs,
-            save_path=run_dir / CURRICULUM_DIR,
-            resume=bool(resume),
-            trust_pickle=trust_pickle,
-            verbose=verbose,
-        )
-        callbacks.append(curriculum_callback)
-    callbacks.extend(_user_callbacks(config))
-    if checkpoint_freq > 0:
-        callbacks.append(NumberedCheckpointCallback(run_dir, checkpoint_freq, verbose=verbose))
-    model_path = run_dir / f"{config.env}.zip"
-    stats_path = run_dir / config.env / STATISTICS_FILE
-    saver = PeriodicCheckpointCallback(
-        model_path,
-        stats_path=stats_path,
-        save_freq=save_freq,
-        save_seconds=60.0 * save_minutes,
-        on_save=[curriculum_callback.save_state] if curriculum_callback else [],
-    )
-    callbacks.append(saver)  # last: it saves after the curriculum has set up
-
-    tb_run = None
-    if tb_dir is not None:
-        tb_run = _tensorboard_run(run_dir, config, tb_dir, resume=bool(resume))
-        model.set_logger(configure_logger(str(tb_run), ["tensorboard"]))
-    if resume:
-        remove_stale_temp_files(run_dir)  # a killed writer's leftovers
-        warn_on_drift(run_dir, config.env, "the resumed run")
-    else:
-        _claim_run_dir(run_dir)
-        run_lock = lock_run_dir(run_dir)
-        _dump_yaml(
-            run_dir / config.env / CONFIG_FILE,
-            {"algo": config.algo, "env": config.env, **config.raw},
-        )
-        _dump_yaml(run_dir / config.env / ARGS_FILE, {**(args or {}), "seed": seed})
-        atomic_write_text(run_dir / COMMAND_FILE, " ".join(shlex.quote(a) for a in sys.argv) + "\n")
-        _dump_yaml(run_dir / config.env / VERSIONS_FILE, current_versions())
-    if tb_run is not None:
-        atomic_write_text(run_dir / config.env / TENSORBOARD_FILE, str(tb_run) + "\n")
-
-    remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
-    if verbose >= 1:
-        print(
-            _start_line(
-                config,
-                run_dir,
-                seed,
-                curriculum,
-                resumed_at=model.num_timesteps if resume else None,
-            )
-        )
-    if progress:
-        callbacks.append(BudgetProgressBar(config.n_timesteps))
-    interrupted = False
     try:
-        model.learn(
-            max(remaining, 0),
-            callback=callbacks,
-            progress_bar=False,
-            tb_log_name=config.algo.upper(),
-            reset_num_timesteps=not resume,
+        eval_env = build_env(eval_config or config, seed=seed + 10_000, evaluation=True)
+    except BaseException:
+        env.close()
+        raise
+    try:
+        _check_spaces(env, eval_env)
+        run_lock = None
+        if resume:
+            run_dir = Path(resume)
+            check_no_links(run_dir)
+            run_lock = lock_run_dir(run_dir)
+            model = _load_for_resume(run_dir, config, env, trust_pickle)
+            model.tensorboard_log = str(tb_dir) if tb_dir else None
+            env.seed(seed + model.num_timesteps)  # fresh streams, not a replay of the run's start
+            eval_env.seed(seed + 10_000 + model.num_timesteps)
+        else:
+            run_dir = next_run_dir(log_folder, config.algo, config.env)
+            model = build_model(
+                config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None
+            )
+            if init_model is not None:
+                _start_from(model, env, Path(init_model), config.env, trust_pickle)
+
+        n_sub_envs = env.num_envs
+        callbacks: list[BaseCallback] = [NoiseLoggerCallback()]
+        if monitor_csv:
+            callbacks.append(
+                MonitorCsvCallback(run_dir / MONITOR_FILE, env_id=config.env, resume=bool(resume))
+            )
+        if tb_dir is not None:
+            callbacks.append(
+                RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
+            )
+        if plain_freq > 0:
+            callbacks.append(
+                GameEvalCallback(
+                    eval_env,
+                    eval_freq=max(plain_freq // n_sub_envs, 1),
+                    n_eval_episodes=eval_episodes,
+                    log_path=run_dir,
+                    save_best=curriculum is None,
+                    # under a curriculum its own evaluations are the ones printed (these, at the
+                    # training levels on other episodes, go to TensorBoard and evaluations.csv)
+                    verbose=verbose if curriculum is None else 0,
+                )
+            )
+        curriculum_callback = None
+        if curriculum is not None:
+            curriculum_callback = _curriculum_callback(
+                curriculum,
+                eval_env,
+                eval_freq=cl_freq,
+                eval_episodes=eval_episodes,
+                n_sub_envs=n_sub_envs,
+                save_path=run_dir / CURRICULUM_DIR,
+                resume=bool(resume),
+                trust_pickle=trust_pickle,
+                verbose=verbose,
+            )
+            callbacks.append(curriculum_callback)
+        callbacks.extend(_user_callbacks(config))
+        if checkpoint_freq > 0:
+            callbacks.append(NumberedCheckpointCallback(run_dir, checkpoint_freq, verbose=verbose))
+        model_path = run_dir / f"{config.env}.zip"
+        stats_path = run_dir / config.env / STATISTICS_FILE
+        saver = PeriodicCheckpointCallback(
+            model_path,
+            stats_path=stats_path,
+            save_freq=save_freq,
+            save_seconds=60.0 * save_minutes,
+            on_save=[curriculum_callback.save_state] if curriculum_callback else [],
         )
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        _save_final(model, model_path, stats_path, curriculum_callback)
-        run_lock.close()
-    result = TrainResult(
-        run_dir,
-        model_path,
-        model,
-        interrupted=interrupted,
-        tensorboard_dir=tb_dir,
-        mastered=curriculum_callback.mastered if curriculum_callback else None,
-    )
-    if curriculum_callback is not None and curriculum_callback.last_model_path:
-        result.mastered_model_path = Path(curriculum_callback.last_model_path)
-    if final_eval_episodes > 0 and not interrupted:
-        result.final_eval = evaluate_games(
-            model, eval_env, final_eval_episodes, train_env=model.get_env()
-        ).summary()
-    env.close()
-    eval_env.close()
-    return result
+        callbacks.append(saver)  # last: it saves after the curriculum has set up
+
+        tb_run = None
+        if tb_dir is not None:
+            tb_run = _tensorboard_run(run_dir, config, tb_dir, resume=bool(resume))
+            model.set_logger(configure_logger(str(tb_run), ["tensorboard"]))
+        if resume:
+            remove_stale_temp_files(run_dir)  # a killed writer's leftovers
+            warn_on_drift(run_dir, config.env, "the resumed run")
+        else:
+            _claim_run_dir(run_dir)
+            run_lock = lock_run_dir(run_dir)
+            _dump_yaml(
+                run_dir / config.env / CONFIG_FILE,
+                {"algo": config.algo, "env": config.env, **config.raw},
+            )
+            _dump_yaml(run_dir / config.env / ARGS_FILE, {**(args or {}), "seed": seed})
+            atomic_write_text(
+                run_dir / COMMAND_FILE, " ".join(shlex.quote(a) for a in sys.argv) + "\n"
+            )
+            _dump_yaml(run_dir / config.env / VERSIONS_FILE, current_versions())
+        if tb_run is not None:
+            atomic_write_text(run_dir / config.env / TENSORBOARD_FILE, str(tb_run) + "\n")
+
+        remaining = config.n_timesteps - (model.num_timesteps if resume else 0)
+        if verbose >= 1:
+            print(
+                _start_line(
+                    config,
+                    run_dir,
+                    seed,
+                    curriculum,
+                    resumed_at=model.num_timesteps if resume else None,
+                )
+            )
+        if progress:
+            callbacks.append(BudgetProgressBar(config.n_timesteps))
+        interrupted = False
+        try:
+            model.learn(
+                max(remaining, 0),
+                callback=callbacks,
+                progress_bar=False,
+                tb_log_name=config.algo.upper(),
+                reset_num_timesteps=not resume,
+            )
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            _save_final(model, model_path, stats_path, curriculum_callback)
+            run_lock.close()
+        result = TrainResult(
+            run_dir,
+            model_path,
+            model,
+            interrupted=interrupted,
+            tensorboard_dir=tb_dir,
+            mastered=curriculum_callback.mastered if curriculum_callback else None,
+        )
+        if curriculum_callback is not None and curriculum_callback.last_model_path:
+            result.mastered_model_path = Path(curriculum_callback.last_model_path)
+        if final_eval_episodes > 0 and not interrupted:
+            result.final_eval = evaluate_games(
+                model, eval_env, final_eval_episodes, train_env=model.get_env()
+            ).summary()
+        return result
+    finally:  # on every exit path: a failure, Ctrl-C, or the end
+        env.close()
+        eval_env.close()
 
 
 def _check_spaces(env: VecEnv, eval_env: VecEnv) -> None:
     """The evaluation env (``--eval-env-kwargs``) must take the policy the training env trains."""
     for what in ("observation_space", "action_space"):
         train_space, eval_space = getattr(env, what), getattr(eval_env, what)
-        if train_space != eval_space:
-            env.close()
-            eval_env.close()
+        if train_space != eval_space:  # the caller closes both
             raise ValueError(
                 f"--eval-env-kwargs: the evaluation game's {what.replace('_', ' ')} "
                 f"{eval_space} differs from training's {train_space}: the policy cannot play "
