@@ -51,6 +51,7 @@ from .protocol import (
 )
 from .registry import schedule_class
 from .schedule import CurriculumSchedule, KindSchedule
+from .settings import SETTINGS, defaults
 from .state_file import read_state_file
 from .vec_chain import Setter, find_level_holders, resolve_setter
 
@@ -64,7 +65,8 @@ _STATE_VERSION = 1
 
 #: The callback's arguments that only build the lookahead schedule (with ``kinds``): a ready
 #: ``schedule`` has its own settings, so they must stay at their defaults then.
-_LOOKAHEAD_ARGS = ("threshold", "patience", "stage0_patience", "skip_ahead", "confirm_z")
+_LOOKAHEAD_ARGS = tuple(name for name, s in SETTINGS.items() if s.schedule)
+_D = defaults()  # the signature's defaults: the one table of sb3_cl_callbacks.settings
 
 EvaluateFn = Callable[[BaseAlgorithm, Any, int, bool], float]
 
@@ -209,20 +211,20 @@ class CurriculumCallback(BaseCallback):
         *,
         schedule: Schedule | None = None,
         setters: Mapping[str, Setter | str] | None = None,
-        threshold: float = 0.9,
-        eval_freq: int = 10_000,
+        threshold: float = _D["threshold"],
+        eval_freq: int = _D["eval_freq"],
         update_freq: int = 1,
-        n_eval_episodes: int = 100,
-        skip_ahead: bool = False,
-        probe_episodes: int = 100,
-        patience: int = 10,
-        stage0_patience: int | None = None,
-        confirm_episodes: int | None = None,
-        confirm_z: float | None = None,
-        train_on: bool = False,
-        restore_at_end: bool = True,
-        video_steps: int = 0,
-        deterministic: bool = True,
+        n_eval_episodes: int = _D["n_eval_episodes"],
+        skip_ahead: bool = _D["skip_ahead"],
+        probe_episodes: int = _D["probe_episodes"],
+        patience: int = _D["patience"],
+        stage0_patience: int | None = _D["stage0_patience"],
+        confirm_episodes: int | None = _D["confirm_episodes"],
+        confirm_z: float | None = _D["confirm_z"],
+        train_on: bool = _D["train_on"],
+        restore_at_end: bool = _D["restore_at_end"],
+        video_steps: int = _D["video_steps"],
+        deterministic: bool = _D["deterministic"],
         save_path: str | os.PathLike[str] | None = None,
         evaluate_fn: EvaluateFn | None = None,
         resume: bool = False,

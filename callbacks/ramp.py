@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from .schedule import LEVEL_DECIMALS, make_kind
+from .settings import SETTINGS
 
 __all__ = ["KindRamp", "LinearRampSchedule"]
 
@@ -163,7 +164,7 @@ class LinearRampSchedule:
         *,
         ramp_steps: int,
         warmup_steps: int = 0,
-        threshold: float = 0.9,
+        threshold: float = SETTINGS["threshold"].default,
     ) -> None:
         if not isinstance(kinds, Mapping) or not kinds:
             raise ValueError(
@@ -173,15 +174,7 @@ class LinearRampSchedule:
         self.kinds: list[KindRamp] = [_make_kind(name, spec) for name, spec in kinds.items()]
         self.ramp_steps = _steps(ramp_steps, "`ramp_steps`")
         self.warmup_steps = _steps(warmup_steps, "`warmup_steps`")
-        if (
-            isinstance(threshold, bool)
-            or not isinstance(threshold, (int, float))
-            or not 0 < threshold < 1
-        ):
-            raise ValueError(
-                f"`threshold` must be a success rate in (0, 1) (success must beat it), got "
-                f"{threshold!r}"
-            )
+        SETTINGS["threshold"].check(threshold)  # one rule: a success rate in (0, 1)
         self.threshold = float(threshold)
         self._timesteps = 0
         self._mastered: dict[str, float] | None = None

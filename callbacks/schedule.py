@@ -29,6 +29,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from .settings import SETTINGS
+
 __all__ = ["KindSchedule", "CurriculumSchedule", "EVENTS", "wilson_lower_bound"]
 
 #: Names of the events recorded in :attr:`CurriculumSchedule.history`.
@@ -228,7 +230,7 @@ class CurriculumSchedule:
         self,
         kinds: Mapping[str, Mapping[str, Any] | KindSchedule],
         *,
-        threshold: float = 0.9,
+        threshold: float = SETTINGS["threshold"].default,
         patience: int = 10,
         stage0_patience: int | None = None,
         confirm: bool = False,
@@ -240,15 +242,7 @@ class CurriculumSchedule:
                 f"got {kinds!r}"
             )
         self.kinds: list[KindSchedule] = [_make_kind(name, spec) for name, spec in kinds.items()]
-        if (
-            isinstance(threshold, bool)
-            or not isinstance(threshold, (int, float))
-            or not 0 < threshold < 1
-        ):
-            raise ValueError(
-                f"`threshold` must be a success rate in (0, 1) (success must beat it), got "
-                f"{threshold!r}; the paper uses 0.9"
-            )
+        SETTINGS["threshold"].check(threshold)  # one rule: a success rate in (0, 1)
         if not isinstance(confirm, bool):
             raise ValueError(f"`confirm` must be True or False, got {confirm!r}")
         self.confirm = confirm

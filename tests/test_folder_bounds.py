@@ -27,6 +27,20 @@ def test_a_link_inside_a_run_folder_stops_a_resume_before_it_writes(run_folder, 
     assert before == after  # nothing written through the link
 
 
+def holds_flock(pid, path):
+    """Whether process ``pid`` holds a flock on ``path`` (Linux's /proc/locks)."""
+    if not path.exists():
+        return False
+    inode = str(os.stat(path).st_ino)
+    with open("/proc/locks") as locks:
+        for line in locks:
+            fields = line.split()
+            if "FLOCK" in fields and str(pid) in fields:
+                if any(f.split(":")[-1] == inode for f in fields if f.count(":") == 2):
+                    return True
+    return False
+
+
 def test_a_second_training_of_one_run_folder_is_refused(run_folder, tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     first = subprocess.Popen(
@@ -51,9 +65,8 @@ def test_a_second_training_of_one_run_folder_is_refused(run_folder, tmp_path):
         deadline = time.monotonic() + 120
         lock = run_folder / ".train.lock"
         while time.monotonic() < deadline and first.poll() is None:
-            probe = subprocess.run(["flock", "-n", str(lock), "true"], capture_output=True)
-            if lock.exists() and probe.returncode != 0:
-                break  # the first one holds the lock: it is training
+            if holds_flock(first.pid, lock):  # read from /proc/locks: probing by taking the
+                break  # lock would race the first process for it
             time.sleep(0.2)
         assert first.poll() is None, first.stderr.read()
         second = subprocess.run(

@@ -57,10 +57,11 @@ def _number_text(value: Any) -> str:
     return str(value) if isinstance(value, int) else f"{value:g}"
 
 
-def _bounds(low: Any, high: Any, low_open: bool = False) -> str:
+def _bounds(low: Any, high: Any, low_open: bool = False, high_open: bool = False) -> str:
     if high is None:
         return f"{'>' if low_open else '>='} {_number_text(low)}"
-    return f"in {'(' if low_open else '['}{_number_text(low)}, {_number_text(high)}]"
+    left, right = "(" if low_open else "[", ")" if high_open else "]"
+    return f"in {left}{_number_text(low)}, {_number_text(high)}{right}"
 
 
 def why(reason: str) -> str:
@@ -104,6 +105,7 @@ def check_real(
     low: float | None = None,
     high: float | None = None,
     low_open: bool = False,
+    high_open: bool = False,
     reason: str = "",
 ) -> float:
     """A finite number (numeric text counts) within the bounds. One-line ``ValueError``."""
@@ -114,9 +116,13 @@ def check_real(
     if not math.isfinite(number):
         raise ValueError(f"`{where}` must be a finite number, got {value!r}")
     too_low = low is not None and (number <= low if low_open else number < low)
-    too_high = high is not None and number > high
+    too_high = high is not None and (number >= high if high_open else number > high)
     if too_low or too_high:
-        span = _bounds(low, high, low_open) if low is not None else f"<= {_number_text(high)}"
+        span = (
+            _bounds(low, high, low_open, high_open)
+            if low is not None
+            else f"{'<' if high_open else '<='} {_number_text(high)}"
+        )
         reason_text = why(reason) if too_high else ""
         raise ValueError(f"`{where}` must be {span}, got {value!r}{reason_text}")
     return number

@@ -7,7 +7,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from sb3_cl_callbacks.registry import schedule_class
-from sb3_robust_cl.config.checks import check_count, check_real, suggest
+from sb3_cl_callbacks.settings import SETTINGS
+from sb3_robust_cl.config.checks import check_count, check_real, numeric, suggest
 from sb3_robust_cl.config.zoo import RunConfig
 from sb3_robust_cl.noise.levels import check_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, get_kind
@@ -15,51 +16,16 @@ from sb3_robust_cl.noise.registry import NOISE_KINDS, get_kind
 __all__ = ["CURRICULUM_KEYS", "curriculum_settings"]
 
 
-CURRICULUM_KEYS = (
-    "algorithm",
-    "kinds",
-    "ramp_steps",
-    "warmup_steps",
-    "threshold",
-    "skip_ahead",
-    "eval_freq",
-    "n_eval_episodes",
-    "probe_episodes",
-    "patience",
-    "stage0_patience",
-    "confirm_episodes",
-    "confirm_z",
-    "train_on",
-    "restore_at_end",
-    "video_steps",
-    "deterministic",
-)
-
-
-_CURRICULUM_COUNTS = (
-    "eval_freq",
-    "n_eval_episodes",
-    "probe_episodes",
-    "patience",
-    "stage0_patience",
-    "confirm_episodes",
-)
+#: The block's keys: the schedule's choice and kinds, the ramp's, and every setting of the
+#: callback (``sb3_cl_callbacks.settings.SETTINGS``: defaults and bounds, declared there once).
+CURRICULUM_KEYS = ("algorithm", "kinds", "ramp_steps", "warmup_steps", *SETTINGS)
 
 
 _KIND_SPEC_KEYS = ("step", "start", "limit", "skip_ahead", "patience")
 #: A ramp kind's keys (``sb3_cl_callbacks.ramp.KindRamp``).
 _RAMP_KIND_KEYS = ("target", "start", "staircase", "warmup_steps", "ramp_steps")
 #: Settings only the lookahead has: a ramp ignores them when the entry's block holds them.
-_LOOKAHEAD_ONLY = (
-    "skip_ahead",
-    "probe_episodes",
-    "patience",
-    "stage0_patience",
-    "confirm_episodes",
-)
-
-
-_MAX_EPISODES = 1_000_000
+_LOOKAHEAD_ONLY = tuple(name for name, setting in SETTINGS.items() if setting.lookahead_only)
 
 
 def _check_kind_spec(kind: str, spec: Any) -> dict[str, Any]:
@@ -180,30 +146,18 @@ def curriculum_settings(
             if key in block:
                 raise ValueError(f"`curriculum.{key}` belongs to `algorithm: ramp`: remove it")
         block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
-    if "threshold" in block:
-        block["threshold"] = check_real(
-            block["threshold"], "curriculum.threshold", low=0.0, high=1.0, low_open=True
+    for key, setting in SETTINGS.items():
+        if key not in block or (block[key] is None and setting.type is not bool):
+            continue
+        value = block[key]
+        if setting.type is not bool and numeric(value) is not None:
+            value = numeric(value)  # YAML reads 3e6 as text
+        block[key] = setting.check(value, f"curriculum.{key}")
+    if block.get("confirm_z") is not None and block.get("confirm_episodes") is None:
+        raise ValueError(
+            "`curriculum.confirm_z` tests the confirmation evaluation: set "
+            "`confirm_episodes` too (e.g. 500)"
         )
-    for key in _CURRICULUM_COUNTS:
-        if block.get(key) is not None:
-            high = _MAX_EPISODES if "episodes" in key else None
-            block[key] = check_count(block[key], f"curriculum.{key}", high=high)
-    if block.get("confirm_z") is not None:
-        block["confirm_z"] = check_real(
-            block["confirm_z"], "curriculum.confirm_z", low=0.0, high=10.0, low_open=True
-        )
-        if block.get("confirm_episodes") is None:
-            raise ValueError(
-                "`curriculum.confirm_z` tests the confirmation evaluation: set "
-                "`confirm_episodes` too (e.g. 500)"
-            )
-    if block.get("video_steps") is not None:
-        block["video_steps"] = check_count(
-            block["video_steps"], "curriculum.video_steps", low=0, high=100_000
-        )
-    for key in ("skip_ahead", "train_on", "restore_at_end", "deterministic"):
-        if key in block and not isinstance(block[key], bool):
-            raise ValueError(f"`curriculum.{key}` must be true or false, got {block[key]!r}")
     if skip_ahead is not None and algorithm != "ramp":
         block["skip_ahead"] = skip_ahead
     return block

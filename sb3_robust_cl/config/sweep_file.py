@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_cl_callbacks.registry import schedule_class
+from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.checks import suggest
 from sb3_robust_cl.config.zoo import read_yaml_mapping
 from sb3_robust_cl.envs.games import get_game
@@ -81,7 +82,10 @@ RANDOMISATION_KEYS = ("budget", "levels", "seeds")
 PRETRAIN_KEYS = ("budget",)
 
 
-CURRICULUM_KEYS = (
+#: A sweep's `methods.curriculum` keys: budgets in agent-steps (the sweep turns them into the
+#: callback's patience), steps, limits, evaluation levels, and the settings a sweep lets vary (the
+#: threshold is the sweep's own, `restore_at_end` follows `selection`).
+SWEEP_CURRICULUM_KEYS = (
     "budget",
     "budget_per_kind",
     "algorithm",
@@ -136,7 +140,7 @@ class RunSpec:
     eval_levels: dict[str, list[float]] = field(default_factory=dict)
     eval_episodes: int = 100
     grid_episodes: int = 100
-    threshold: float = 0.9
+    threshold: float = SETTINGS["threshold"].default
     init_run: str | None = None  # the run (a shared noise-free model) this one starts from
     selection: str = "final"  # which model the run returns (SELECTIONS), for every method
 
@@ -341,9 +345,9 @@ def parse_sweep(
     if conf_file is not None:
         conf_path = Path(conf_file)
         conf_file = str(conf_path if conf_path.is_absolute() else Path(base_dir) / conf_path)
-    threshold = _number(data.get("threshold", 0.9), "threshold", positive=True)
-    if threshold > 1:
-        raise ValueError(f"`threshold` is a success rate in (0, 1], got {threshold:g}")
+    threshold = SETTINGS["threshold"].check(  # the callback's own rule: in (0, 1)
+        data.get("threshold", SETTINGS["threshold"].default), "threshold"
+    )
     eval_episodes = _count(data.get("eval_episodes", 100), "eval_episodes")
     grid_episodes = _count(data.get("grid_episodes", eval_episodes), "grid_episodes")
     hyperparams = _mapping(data.get("hyperparams"), "hyperparams")
@@ -388,7 +392,7 @@ def parse_sweep(
     randomisation = _mapping(methods.get("randomisation"), "methods.randomisation")
     _check_keys(baseline, BASELINE_KEYS, "methods.baseline")
     _check_keys(scratch, BASELINE_KEYS, "methods.baseline_scratch")
-    _check_keys(curriculum, CURRICULUM_KEYS, "methods.curriculum")
+    _check_keys(curriculum, SWEEP_CURRICULUM_KEYS, "methods.curriculum")
     _check_keys(randomisation, RANDOMISATION_KEYS, "methods.randomisation")
     for name, block in (("baseline", baseline), ("baseline_scratch", scratch)):
         if name in methods and not (block.get("levels") or block.get("pairs")):

@@ -61,6 +61,7 @@ from sb3_cl_callbacks.persist import (
     save_vecnormalize,
 )
 from sb3_cl_callbacks.registry import schedule_class
+from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.curriculum import curriculum_settings
 from sb3_robust_cl.config.zoo import (
     RunConfig,
@@ -163,13 +164,17 @@ def _curriculum_callback(
 ) -> CurriculumCallback:
     """The curriculum callback of a checked block: the lookahead (the default) or the
     ``algorithm`` it names, built from ``sb3_cl_callbacks.SCHEDULES``."""
+    # the block's settings as checked; the rest take the callback's defaults (its settings
+    # table), but for the episode counts: this run's --eval-episodes
+    given = {k: curriculum[k] for k in SETTINGS if curriculum.get(k) is not None}
     common: dict[str, Any] = dict(
+        {
+            k: given[k]
+            for k in ("train_on", "restore_at_end", "video_steps", "deterministic")
+            if k in given
+        },
         eval_freq=max(eval_freq // n_sub_envs, 1),
-        n_eval_episodes=int(curriculum.get("n_eval_episodes", eval_episodes)),
-        train_on=bool(curriculum.get("train_on", False)),
-        restore_at_end=bool(curriculum.get("restore_at_end", True)),
-        video_steps=int(curriculum.get("video_steps", 0)),
-        deterministic=bool(curriculum.get("deterministic", True)),
+        n_eval_episodes=int(given.get("n_eval_episodes", eval_episodes)),
         save_path=save_path,
         evaluate_fn=lambda m, venv, n, det: (
             evaluate_games(m, venv, n, deterministic=det, train_env=m.get_env()).success_rate
@@ -189,13 +194,13 @@ def _curriculum_callback(
     return CurriculumCallback(
         eval_env,
         curriculum["kinds"],  # each kind's skip_ahead comes from the registry
-        threshold=float(curriculum.get("threshold", 0.9)),
-        skip_ahead=bool(curriculum.get("skip_ahead", False)),
-        probe_episodes=int(curriculum.get("probe_episodes", eval_episodes)),
-        patience=int(curriculum.get("patience", 10)),
-        stage0_patience=curriculum.get("stage0_patience"),
-        confirm_episodes=curriculum.get("confirm_episodes"),
-        confirm_z=curriculum.get("confirm_z"),
+        probe_episodes=int(given.get("probe_episodes", eval_episodes)),
+        **{
+            k: given[k]
+            for k in ("threshold", "skip_ahead", "patience", "stage0_patience")
+            + ("confirm_episodes", "confirm_z")
+            if k in given
+        },
         **common,
     )
 
