@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import difflib
 
+from .protocol import SupportsProbes, missing_members
 from .ramp import LinearRampSchedule
 from .schedule import CurriculumSchedule
 
-__all__ = ["SCHEDULES", "schedule_class"]
+__all__ = ["DEFAULT_ALGORITHM", "SCHEDULES", "can_probe", "schedule_class"]
+
+#: The algorithm of a curriculum that names none: the lookahead.
+DEFAULT_ALGORITHM = CurriculumSchedule.algorithm
 
 #: Algorithm name -> schedule class.
 SCHEDULES: dict[str, type] = {
@@ -33,3 +37,9 @@ def schedule_class(name: str) -> type:
         raise ValueError(
             f"unknown curriculum algorithm {name!r}: {hint}use one of {', '.join(SCHEDULES)}"
         ) from None
+
+
+def can_probe(name: str) -> bool:
+    """Whether algorithm ``name`` probes higher levels without training (SkipAhead): its
+    schedule implements :class:`~sb3_cl_callbacks.protocol.SupportsProbes`."""
+    return not missing_members(schedule_class(name), SupportsProbes)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sb3_cl_callbacks.registry import schedule_class
+from sb3_cl_callbacks.registry import DEFAULT_ALGORITHM, can_probe, schedule_class
 from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.checks import check_count, check_real, numeric, suggest
 from sb3_robust_cl.config.zoo import RunConfig
@@ -127,7 +127,7 @@ def curriculum_settings(
     spec = block.get("kinds") or {}
     if not isinstance(spec, Mapping):
         raise ValueError(f"`curriculum.kinds` must be a mapping of kinds, got {spec!r}")
-    algorithm = block.setdefault("algorithm", "lookahead")
+    algorithm = block.setdefault("algorithm", DEFAULT_ALGORITHM)
     schedule_class(algorithm)  # an unknown name: "did you mean ...?"
     if algorithm == "ramp":
         for key in _LOOKAHEAD_ONLY:
@@ -158,6 +158,6 @@ def curriculum_settings(
             "`curriculum.confirm_z` tests the confirmation evaluation: set "
             "`confirm_episodes` too (e.g. 500)"
         )
-    if skip_ahead is not None and algorithm != "ramp":
+    if skip_ahead is not None and can_probe(algorithm):
         block["skip_ahead"] = skip_ahead
     return block

@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
-from sb3_cl_callbacks.registry import schedule_class
+from sb3_cl_callbacks.registry import DEFAULT_ALGORITHM, can_probe, schedule_class
 from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.checks import suggest
 from sb3_robust_cl.config.zoo import read_yaml_mapping
@@ -335,6 +335,170 @@ def _curriculum_kinds(value: Any) -> list[tuple[str, ...]]:
     return out
 
 
+@dataclass
+class _Cell:
+    """One game and seed of the grid: what every method's runs there share."""
+
+    game: str
+    seed: int
+    hyperparams: dict[str, Any]
+    env_kwargs: dict[str, Any]
+    common: dict[str, Any]  # algo, conf_file, threshold, episodes, selection
+    budgets: tuple[Any, Any]  # the game's and the sweep's budget (None when not given)
+    init_run: str | None = None  # the shared noise-free model the methods start from
+
+    def budget(self, block: Mapping[str, Any], name: str) -> int:
+        """A run's budget: the method's, else the game's, else the sweep's."""
+        value = block.get(
+            "budget", self.budgets[0] if self.budgets[0] is not None else self.budgets[1]
+        )
+        if value is None:
+            raise ValueError(
+                f"no budget for {name} on {self.game}: set `budget` (agent-steps per run)"
+            )
+        return _count(value, "budget" if "budget" not in block else f"methods.{name}.budget")
+
+    def run(self, **fields: Any) -> RunSpec:
+        fields.setdefault("init_run", self.init_run)
+        return RunSpec(
+            game=self.game,
+            seed=self.seed,
+            hyperparams=self.hyperparams,
+            env_kwargs=self.env_kwargs,
+            **self.common,
+            **fields,
+        )
+
+
+def _parse_fixed(block: Mapping[str, Any], name: str, _: Any) -> dict[str, Any]:
+    return {
+        "name": name,
+        "block": block,
+        "levels": _levels_by_kind(block.get("levels"), f"methods.{name}.levels"),
+        "pairs": _pairs(block.get("pairs")),
+        "from_shared": name == "baseline",  # baseline_scratch starts from scratch
+    }
+
+
+def _expand_fixed(method: Mapping[str, Any], cell: _Cell) -> list[RunSpec]:
+    """A baseline: one run per kind and level (the other kinds at 0), and per pair cell."""
+    name = method["name"]
+    grid = [{k: v} for k, levels in method["levels"].items() for v in levels]
+    for pair in method["pairs"]:
+        (k1, l1), (k2, l2) = pair.items()
+        grid += [{k1: a, k2: b} for a in l1 for b in l2]
+    # Every kind at 0 is the same noise-free training: run it once (the report shares it with
+    # every kind's table).
+    noise_free = [g for g in grid if not any(g.values())]
+    grid = [g for g in grid if any(g.values()) or g is noise_free[0]]
+    out = []
+    for levels in grid:
+        tag = "-".join(f"{k}{format_level(v)}" for k, v in levels.items())
+        out.append(
+            cell.run(
+                run_id=f"{cell.game}-{name}-{tag}-seed{cell.seed}",
+                method=name,
+                kinds=tuple(levels),
+                budget=cell.budget(method["block"], name),
+                levels=dict(levels),
+                init_run=cell.init_run if method["from_shared"] else None,
+            )
+        )
+    return out
+
+
+def _parse_randomisation(
+    block: Mapping[str, Any], name: str, base_levels: Mapping[str, list[float]]
+) -> dict[str, Any]:
+    levels = _levels_by_kind(block.get("levels"), "methods.randomisation.levels")
+    return {"block": block, "levels": levels, "base_levels": base_levels}
+
+
+def _expand_randomisation(method: Mapping[str, Any], cell: _Cell) -> list[RunSpec]:
+    """Domain randomisation: one run per kind and top ``L``, levels drawn from ``[0, L]``."""
+    out = []
+    for kind, tops in method["levels"].items():
+        for top in tops:
+            out.append(
+                cell.run(
+                    run_id=f"{cell.game}-randomisation-{kind}0-{format_level(top)}-seed{cell.seed}",
+                    method="randomisation",
+                    kinds=(kind,),
+                    budget=cell.budget(method["block"], "randomisation"),
+                    levels={kind: [0.0, top]},
+                    # one top: also evaluated at the baseline's levels; a ladder of tops is its
+                    # own curve (each run at its own L)
+                    eval_levels=(
+                        {kind: method["base_levels"].get(kind) or [top]}
+                        if get_kind(kind).acts_at_evaluation and len(tops) == 1
+                        else {}
+                    ),
+                )
+            )
+    return out
+
+
+def _parse_curriculum(
+    block: Mapping[str, Any], name: str, base_levels: Mapping[str, list[float]]
+) -> dict[str, Any]:
+    return {**_curriculum_block(block, base_levels), "raw": block}
+
+
+def _expand_curriculum(method: Mapping[str, Any], cell: _Cell) -> list[RunSpec]:
+    """The curriculum: one run per kind set (and SkipAhead setting, when it can probe)."""
+    algorithm = method["block"].get("algorithm", DEFAULT_ALGORITHM)
+    probes = can_probe(algorithm)
+    raw = method["raw"]
+    out = []
+    for kinds in method["kinds"]:
+        evaluable = [k for k in kinds if get_kind(k).acts_at_evaluation]
+        skips: list[bool | None] = list(method["skip_ahead"]) if evaluable and probes else [None]
+        for skip in skips:
+            tag = ("" if algorithm == DEFAULT_ALGORITHM else f"{algorithm}-") + "+".join(kinds)
+            if skip is not None:
+                tag += "-skip" if skip else "-noskip"
+            budget = (
+                _count(raw["budget_per_kind"], "methods.curriculum.budget_per_kind") * len(kinds)
+                if "budget_per_kind" in raw
+                else cell.budget(raw, "curriculum")
+            )
+            out.append(
+                cell.run(
+                    run_id=f"{cell.game}-curriculum-{tag}-seed{cell.seed}",
+                    method="curriculum",
+                    kinds=kinds,
+                    budget=budget,
+                    skip_ahead=skip,
+                    curriculum={
+                        **method["block"],
+                        "kinds": {k: method["kind_specs"][k] for k in kinds},
+                    },
+                    eval_levels={
+                        k: method["eval_levels"][k] for k in evaluable if k in method["eval_levels"]
+                    },
+                )
+            )
+    return out
+
+
+@dataclass(frozen=True)
+class _Method:
+    """A method of a sweep file: how its block is read, and how it expands into runs."""
+
+    parse: Callable[[Mapping[str, Any], str, Mapping[str, list[float]]], Any]
+    expand: Callable[[Any, _Cell], list[RunSpec]]
+
+
+#: The sweep methods, in the order their runs are made for each game and seed. Adding a
+#: method is one row here, its two functions, and its name in :data:`METHODS`.
+METHOD_TABLE: dict[str, _Method] = {
+    "baseline": _Method(_parse_fixed, _expand_fixed),
+    "baseline_scratch": _Method(_parse_fixed, _expand_fixed),
+    "randomisation": _Method(_parse_randomisation, _expand_randomisation),
+    "curriculum": _Method(_parse_curriculum, _expand_curriculum),
+}
+
+
 def parse_sweep(
     data: Mapping[str, Any], *, base_dir: str | Path = ".", default_name: str = "sweep"
 ) -> Sweep:
@@ -418,12 +582,17 @@ def parse_sweep(
         skip_after = _count(skip_after, "skip_after_failed_levels")
 
     base_levels = _levels_by_kind(baseline.get("levels"), "methods.baseline.levels")
-    pairs = _pairs(baseline.get("pairs"))
-    scratch_levels = _levels_by_kind(scratch.get("levels"), "methods.baseline_scratch.levels")
-    scratch_pairs = _pairs(scratch.get("pairs"))
-    dr_levels = _levels_by_kind(randomisation.get("levels"), "methods.randomisation.levels")
-    cl = _curriculum_block(curriculum, base_levels) if "curriculum" in methods else None
-
+    blocks = {
+        "baseline": baseline,
+        "baseline_scratch": scratch,
+        "randomisation": randomisation,
+        "curriculum": curriculum,
+    }
+    parsed = {
+        name: method.parse(blocks[name], name, base_levels)
+        for name, method in METHOD_TABLE.items()
+        if name in methods
+    }
     common = dict(
         algo=algo,
         conf_file=conf_file,
@@ -435,134 +604,28 @@ def parse_sweep(
     runs: list[RunSpec] = []
     for seed in seeds:
         for game, game_block in games.items():
-            hp = {**hyperparams, **game_block["hyperparams"]}
-            kw = {**env_kwargs, **game_block["env_kwargs"]}
-
-            def budget(method: Mapping[str, Any], name: str, game=game, block=game_block) -> int:
-                value = method.get("budget", block.get("budget", data.get("budget")))
-                if value is None:
-                    raise ValueError(
-                        f"no budget for {name} on {game}: set `budget` (agent-steps per run)"
-                    )
-                where = "budget" if "budget" not in method else f"methods.{name}.budget"
-                return _count(value, where)
-
-            init_run = None
+            cell = _Cell(
+                game=game,
+                seed=seed,
+                hyperparams={**hyperparams, **game_block["hyperparams"]},
+                env_kwargs={**env_kwargs, **game_block["env_kwargs"]},
+                common=common,
+                budgets=(game_block.get("budget"), data.get("budget")),
+            )
             if pretrain:
-                init_run = f"{game}-pretrain-seed{seed}"
+                cell.init_run = f"{game}-pretrain-seed{seed}"
                 runs.append(
-                    RunSpec(
-                        run_id=init_run,
-                        game=game,
+                    cell.run(
+                        run_id=cell.init_run,
                         method="pretrain",
                         kinds=(),
-                        seed=seed,
                         budget=_count(pretrain["budget"], "pretrain.budget"),
-                        hyperparams=hp,
-                        env_kwargs=kw,
-                        **common,
+                        init_run=None,
                     )
                 )
-            for method, block, levels_by_kind, level_pairs, start in (
-                ("baseline", baseline, base_levels, pairs, init_run),
-                ("baseline_scratch", scratch, scratch_levels, scratch_pairs, None),
-            ):
-                if method not in methods or seed not in method_seeds.get(method, seeds):
-                    continue
-                grid = [{k: v} for k, levels in levels_by_kind.items() for v in levels]
-                for pair in level_pairs:
-                    (k1, l1), (k2, l2) = pair.items()
-                    grid += [{k1: a, k2: b} for a in l1 for b in l2]
-                # Every kind at 0 is the same noise-free training: run it once (the report
-                # shares it with every kind's table).
-                noise_free = [g for g in grid if not any(g.values())]
-                grid = [g for g in grid if any(g.values()) or g is noise_free[0]]
-                for levels in grid:
-                    tag = "-".join(f"{k}{format_level(v)}" for k, v in levels.items())
-                    runs.append(
-                        RunSpec(
-                            run_id=f"{game}-{method}-{tag}-seed{seed}",
-                            game=game,
-                            method=method,
-                            kinds=tuple(levels),
-                            seed=seed,
-                            budget=budget(block, method),
-                            levels=dict(levels),
-                            hyperparams=hp,
-                            env_kwargs=kw,
-                            init_run=start,
-                            **common,
-                        )
-                    )
-            if "randomisation" in methods and seed in method_seeds.get("randomisation", seeds):
-                for kind, tops in dr_levels.items():
-                    for top in tops:
-                        runs.append(
-                            RunSpec(
-                                run_id=f"{game}-randomisation-{kind}0-{format_level(top)}-seed{seed}",
-                                game=game,
-                                method="randomisation",
-                                kinds=(kind,),
-                                seed=seed,
-                                budget=budget(randomisation, "randomisation"),
-                                levels={kind: [0.0, top]},
-                                hyperparams=hp,
-                                env_kwargs=kw,
-                                # one top: also evaluated at the baseline's levels; a ladder
-                                # of tops is its own curve (each run at its own L)
-                                eval_levels=(
-                                    {kind: base_levels.get(kind) or [top]}
-                                    if get_kind(kind).acts_at_evaluation and len(tops) == 1
-                                    else {}
-                                ),
-                                init_run=init_run,
-                                **common,
-                            )
-                        )
-            if cl is not None:
-                for kinds in cl["kinds"]:
-                    evaluable = [k for k in kinds if get_kind(k).acts_at_evaluation]
-                    ramp = cl["block"].get("algorithm") == "ramp"
-                    skips: list[bool | None] = (
-                        list(cl["skip_ahead"]) if evaluable and not ramp else [None]
-                    )
-                    for skip in skips:
-                        tag = ("ramp-" if ramp else "") + "+".join(kinds)
-                        if skip is not None:
-                            tag += "-skip" if skip else "-noskip"
-                        block = {
-                            **cl["block"],
-                            "kinds": {k: cl["kind_specs"][k] for k in kinds},
-                        }
-                        runs.append(
-                            RunSpec(
-                                run_id=f"{game}-curriculum-{tag}-seed{seed}",
-                                game=game,
-                                method="curriculum",
-                                kinds=kinds,
-                                seed=seed,
-                                budget=(
-                                    _count(
-                                        curriculum["budget_per_kind"],
-                                        "methods.curriculum.budget_per_kind",
-                                    )
-                                    * len(kinds)
-                                    if "budget_per_kind" in curriculum
-                                    else budget(curriculum, "curriculum")
-                                ),
-                                skip_ahead=skip,
-                                hyperparams=hp,
-                                env_kwargs=kw,
-                                curriculum=block,
-                                eval_levels={
-                                    k: cl["eval_levels"][k]
-                                    for k in evaluable
-                                    if k in cl["eval_levels"]
-                                },
-                                init_run=init_run,
-                                **common,
-                            )
-                        )
+            for name, settings in parsed.items():  # in the table's order
+                if seed in method_seeds.get(name, seeds):
+                    runs += METHOD_TABLE[name].expand(settings, cell)
     if not runs:
         raise ValueError("the grid is empty: no runs to make")
     if len(runs) > MAX_RUNS:
@@ -679,7 +742,7 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
         _kind(k, "methods.curriculum.steps/limits")
     skip = _bools(block.get("skip_ahead", True), "methods.curriculum.skip_ahead")
     out: dict[str, Any] = {}
-    algorithm = block.get("algorithm", "lookahead")
+    algorithm = block.get("algorithm", DEFAULT_ALGORITHM)
     schedule_class(algorithm)  # an unknown name: "did you mean ...?"
     targets = _mapping(block.get("targets"), "methods.curriculum.targets")
     if algorithm == "ramp":

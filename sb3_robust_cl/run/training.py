@@ -60,7 +60,7 @@ from sb3_cl_callbacks.persist import (
     save_model,
     save_vecnormalize,
 )
-from sb3_cl_callbacks.registry import schedule_class
+from sb3_cl_callbacks.registry import DEFAULT_ALGORITHM, schedule_class
 from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.curriculum import curriculum_settings
 from sb3_robust_cl.config.zoo import (
@@ -183,8 +183,8 @@ def _curriculum_callback(
         trust_pickle=trust_pickle,
         verbose=verbose,
     )
-    algorithm = curriculum.get("algorithm", "lookahead")
-    if algorithm != "lookahead":
+    algorithm = curriculum.get("algorithm", DEFAULT_ALGORITHM)
+    if algorithm != DEFAULT_ALGORITHM:
         schedule = {
             k: curriculum[k]
             for k in ("algorithm", *schedule_class(algorithm).config_keys)  # the schedule's own
