@@ -186,4 +186,6 @@ def test_a_sweep_skips_the_levels_above_two_failed_ones_and_the_report_lists_the
     assert (again.ok, again.failed, again.skipped, again.skipped_levels) == (0, 0, 4, 4)
     report = write_report([tmp_path], tmp_path / "report").read_text()
     assert "4 ladder levels not trained" in report and "## Ladder levels not trained" in report
+    assert "Runs: 8 (4 ok, 0 failed, 4 ladder levels not trained" in report
+    assert "Seeds: 0, 1. Mastered: success > 0.99." in report
     assert "## Failed runs" not in report

@@ -121,7 +121,7 @@ class Report(ReportPlots):
                 if n_skipped
                 else ""
             )
-            + "). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
+            + f"). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
             f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
             f"{duration(frame['wall_seconds'].sum())} (summed over runs).",
             "",
