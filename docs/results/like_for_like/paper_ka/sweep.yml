@@ -1,0 +1,53 @@
+# The paper's comparison on keep-away, like for like (issue 22's protocol, docs/results.md):
+# the fixed-level baseline and domain randomisation raised until failure on the curriculum's
+# own step grid, the lookahead curriculum over each kind, each pair and all three at once,
+# every method returning its final model (`selection: final`), 5 seeds. Noise acts on the
+# good agent only (the zoo entry's `agents: default`), as in the paper.
+# - every run of a seed continues from one shared noise-free model of that seed (`pretrain`,
+#   1M agent-steps: keep-away is mastered at 250k, docs/learning.md), each with 1M more per
+#   kind (a curriculum over n kinds at once: n times 1M);
+# - the ladders start at 0 and stop two levels after the last level some seed holds under
+#   either success rule (`skip_after_failed_levels: 2`); `stop` is only a cap: obs and action
+#   fail on every seed well below it (the earlier sweep: obs 0.1, action 0.5), reward's cap
+#   20 is above the highest reward level any curriculum reached there (19);
+# - a from-scratch baseline at obs 0.1 keeps the paper's own protocol visible.
+name: paper_ka
+algo: ppo
+games: [simple_push_v3]
+seeds: [0, 1, 2, 3, 4]
+pretrain:
+  budget: 1000000
+budget: 1000000
+threshold: 0.9
+eval_episodes: 1000
+grid_episodes: 200
+selection: final
+skip_after_failed_levels: 2
+methods:
+  baseline:
+    levels:
+      obs: {step: 0.05, stop: 0.5}
+      action: {step: 0.1, stop: 1.5}
+      reward: {step: 1, stop: 20}
+  baseline_scratch:
+    budget: 2000000
+    levels:
+      obs: [0.1]
+  curriculum:
+    kinds: [obs, action, reward, [reward, obs], [reward, action], [obs, action], [obs, action, reward]]
+    budget_per_kind: 1000000
+    steps: {obs: 0.05, action: 0.1, reward: 1.0}
+    limits: {obs: 3.0, action: 4.0, reward: 60.0}
+    skip_ahead: true
+    eval_freq: 50000
+    n_eval_episodes: 100
+    confirm_episodes: 500
+    confirm_z: 1.96         # the 95% Wilson lower bound of the confirmation above the threshold
+    probe_episodes: 100
+    level_budget: 250000
+    # evaluated at every level of the baseline's ladders (a pair with obs and action: their grid)
+  randomisation:            # each top L of the ladder: levels drawn from [0, L]
+    levels:
+      obs: {start: 0.05, step: 0.05, stop: 0.5}
+      action: {start: 0.1, step: 0.1, stop: 1.5}
+      reward: {start: 1, step: 1, stop: 20}
