@@ -189,3 +189,37 @@ def test_a_sweep_skips_the_levels_above_two_failed_ones_and_the_report_lists_the
     assert "Runs: 8 (4 ok, 0 failed, 4 ladder levels not trained" in report
     assert "Seeds: 0, 1. Mastered: success > 0.99." in report
     assert "## Failed runs" not in report
+
+
+def test_the_report_marks_a_mastery_at_the_top_of_a_ladder_as_censored(tmp_path):
+    data = ladder_sweep(seeds=[0])
+    data["methods"] = {"baseline": {"levels": {"obs": [0.0, 0.1, 0.2]}}}
+    runs = {run.run_id: run for run in parse_sweep(data).runs}
+    store = ResultsStore(tmp_path)
+    for level, success in ((0.0, 0.99), (0.1, 0.95)):  # 0.2 not run (yet): 0.1 is the top
+        run = runs[f"simple_spread_v3-baseline-obs{level:g}-seed0"]
+        evaluation = {
+            "role": "fixed",
+            "noise_obs": level,
+            "noise_action": 0.0,
+            "noise_dynamics": 0.0,
+            "success_mean": success,
+            "success_std": 0.1,
+            "return_mean": -1.0,
+            "episodes": 10,
+        }
+        store.write_row(
+            {
+                **base_row(run),
+                "status": "ok",
+                "success_mean": success,
+                "success_std": 0.1,
+                "return_mean": -1.0,
+                "converged": True,
+                "evaluations": [evaluation],
+            }
+        )
+    store.rebuild_csv()
+    report = write_report([tmp_path], tmp_path / "report").read_text()
+    assert "| highest mastered per seed | >= 0.1 |" in report
+    assert "Highest mastered here: baseline >= 0.1." in report

@@ -256,7 +256,7 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     # 0.90 is not above the threshold: not mastered, not bold; the curriculum's 0.4 is one
     # seed's 0.93 (its grid has no 0.4, so its own-level evaluation fills the cell)
     assert cells["0.4"] == ["0.90 +- 0.30", "**0.93 +- 0.26**"]
-    assert cells["highest mastered per seed"] == ["0.2, 0", "0.4, 0"]
+    assert cells["highest mastered per seed"] == ["0.2, 0", ">= 0.4, 0"]  # its grid ends at 0.4
     assert cells["declared by the curriculum per seed"] == ["", "0.4, 0.2"]
     assert "Declared masteries that hold in the final evaluation: 1 of 2 (50%)." in text
 

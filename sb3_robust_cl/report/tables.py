@@ -134,7 +134,8 @@ class Report(ReportPlots):
             "thing in every table: the final evaluation beats the threshold (bold: the highest "
             "such level per method; *highest mastered per seed* and the bar plot likewise). "
             "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
-            "is the separate *declared* row.",
+            "is the separate *declared* row. *>= L*: mastered at the highest level the method "
+            "was trained or evaluated at, so it may master more (the ladder or grid stops there).",
             "",
             self._protocol_line(),
             "",
@@ -302,6 +303,19 @@ class Report(ReportPlots):
             label: max((lv for lv, (_, m) in zip(levels, col) if m), default=None)
             for label, col in cells.items()
         }
+        # the highest level each method has a cell at: mastered there is censored (it may
+        # master more; no higher level was trained or evaluated)
+        tops = {
+            label: max((lv for lv, (text, _) in zip(levels, col) if text), default=None)
+            for label, col in cells.items()
+        }
+
+        def shown(label: str, value: float | None) -> str:
+            if value is None:
+                return "none"
+            at_top = tops[label] is not None and math.isclose(value, tops[label])
+            return f">= {format_level(value)}" if at_top else format_level(value)
+
         rows = []
         for i, level in enumerate(levels):
             row = [format_level(level)]
@@ -314,9 +328,7 @@ class Report(ReportPlots):
         for label in labels:
             group = runs[runs["label"] == label]
             per_seed = highest_mastered(group, kind, threshold)
-            mastered_row.append(
-                ", ".join("none" if v is None else format_level(v) for v in per_seed.values())
-            )
+            mastered_row.append(", ".join(shown(label, v) for v in per_seed.values()))
             declared = declared_masteries(group, kind) if label.startswith("curriculum") else {}
             declared_row.append(
                 ", ".join("none" if v is None else format_level(v) for v in declared.values())
@@ -327,9 +339,7 @@ class Report(ReportPlots):
             rule_row = [f"highest mastered per seed, {RULE_NAMES[rule]} rule"]
             for label in labels:
                 per_seed = highest_mastered(runs[runs["label"] == label], kind, threshold, rule)
-                rule_row.append(
-                    ", ".join("none" if v is None else format_level(v) for v in per_seed.values())
-                )
+                rule_row.append(", ".join(shown(label, v) for v in per_seed.values()))
             rows.append(rule_row)
         if any(label.startswith("curriculum") for label in labels):
             rows.append(declared_row)
@@ -340,10 +350,7 @@ class Report(ReportPlots):
             "",
         ]
         paper = PAPER.get((game, kind))
-        ours = ", ".join(
-            f"{label} {'none' if best[label] is None else format_level(best[label])}"
-            for label in labels
-        )
+        ours = ", ".join(f"{label} {shown(label, best[label])}" for label in labels)
         line = f"Highest mastered here: {ours}."
         for rule in rules:
             at_rule = {}
@@ -355,10 +362,7 @@ class Report(ReportPlots):
                 at_rule[label] = max(passed, default=None)
             line += (
                 f" Under the {RULE_NAMES[rule]} rule: "
-                + ", ".join(
-                    f"{label} {'none' if v is None else format_level(v)}"
-                    for label, v in at_rule.items()
-                )
+                + ", ".join(f"{label} {shown(label, v)}" for label, v in at_rule.items())
                 + "."
             )
         if paper:
