@@ -40,6 +40,7 @@ test-slow: install-test
 # kill -9, SIGTERM, crafted files and bad input with real processes, the slow ones included
 test-faults: install-test
 	$(PYTHON) -m pytest -m "slow or not slow" tests/test_faults.py tests/test_faults_ray.py
+	$(PYTHON) -m pytest -m slow tests/test_sweep_cluster.py
 
 # Drift, found by us: a throwaway venv with the newest versions setup.cfg's ranges allow (not
 # the lock), then the quick tests. Not part of .ci/run, whose result must not depend on the day.

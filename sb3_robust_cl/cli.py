@@ -378,6 +378,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("sweep_file", metavar="SWEEP.yml", help="e.g. zoo_configs/sweeps/smoke.yml")
     sweep.add_argument("-f", "--folder", required=True, metavar="DIR", help="results and runs")
+    sweep.add_argument(
+        "--storage",
+        default=None,
+        metavar="URI",
+        help="where rows, results.csv and run folders go: a folder or a URI fsspec opens "
+        "(s3://bucket/prefix, credentials from the environment); none: DIR",
+    )
     sweep.add_argument("--address", default=None, help="join this Ray cluster; none: local")
     sweep.add_argument(
         "--max-concurrent",
@@ -401,7 +408,10 @@ def build_parser() -> argparse.ArgumentParser:
         f"{PROG} report sweeps/smoke -o sweeps/smoke/report",
     )
     report.add_argument(
-        "folders", metavar="DIR", nargs="+", help="sweep folders (sweep -f DIR), one or more"
+        "folders",
+        metavar="DIR",
+        nargs="+",
+        help="sweep folders (sweep -f DIR) or storage URIs (sweep --storage URI), one or more",
     )
     report.add_argument("-o", "--output", required=True, metavar="OUT", help="report folder")
     report.add_argument("--verbose", **verbose)

@@ -16,6 +16,9 @@ Writes ``OUT/report.md`` and PNG plots beside it (contents in ``docs/sweeps.md``
 - success against noise level per method; curriculum level against timesteps (from
   ``curriculum_state.json``); training curves read back from TensorBoard logs (tbparse).
 
+A storage URI (``sweep --storage s3://bucket/prefix``) stands for a folder too: its files are
+copied into a temporary local folder first (credentials from the environment, as ``sweep``).
+
 Success mean +- std pools the evaluation episodes of every seed (the paper's "0.94 +- 0.2" is
 over episodes); the confidence intervals are over seeds. matplotlib is imported only here.
 """
@@ -23,14 +26,16 @@ over episodes); the confidence intervals are over seeds. matplotlib is imported 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from sb3_robust_cl.commands.arguments import CliError, check_folder
 from sb3_robust_cl.report.tables import Report
+from sb3_robust_cl.run.storage import Storage, is_uri
 
 __all__ = ["run", "write_report"]
 
@@ -43,15 +48,36 @@ def write_report(roots: str | Path | Sequence[str | Path], out: str | Path) -> P
     """
     if isinstance(roots, (str, Path)):
         roots = [roots]
-    folders = [Path(root) for root in roots]
-    if not folders:
+    if not roots:
         raise ValueError("no sweep folder given: pass at least one (sweep -f DIR)")
-    for folder in folders:
-        if not folder.is_dir():
-            raise ValueError(f"sweep folder {str(folder)!r} not found")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    return Report(folders, out).write()
+    with _local_copies(roots) as folders:
+        for folder in folders:
+            if not folder.is_dir():
+                raise ValueError(f"sweep folder {str(folder)!r} not found")
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        return Report(folders, out).write()
+
+
+@contextlib.contextmanager
+def _local_copies(roots: Sequence[str | Path]) -> Iterator[list[Path]]:
+    """Each of ``roots`` as a local folder: a path as it is, a storage URI copied into a
+    temporary folder (removed after), named as its URI's last part so the report names it."""
+    with tempfile.TemporaryDirectory(prefix="sb3-robust-cl-report-") as tmp:
+        folders = []
+        for k, root in enumerate(roots):
+            if isinstance(root, str) and is_uri(root) and not root.startswith("file://"):
+                storage = Storage(root)
+                name = root.rstrip("/").rsplit("/", 1)[-1] or "storage"
+                folder = storage.download(Path(tmp) / str(k) / name)
+                if not any(folder.iterdir()):
+                    raise ValueError(f"no results in {root!r}: nothing stored there")
+                folders.append(folder)
+            else:
+                folders.append(
+                    Path(str(root)[len("file://") :] if str(root).startswith("file://") else root)
+                )
+        yield folders
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
     is fsynced and renamed into OUT: a reader never sees half a report file."""
 
     for folder in args.folders:
-        if not Path(folder).is_dir():
+        if is_uri(folder):
+            Storage(folder)  # an unknown scheme: one line, exit 2
+        elif not Path(folder).is_dir():
             raise CliError(f"report: sweep folder {folder!r} not found")
     out = check_folder(args.output, "-o/--output")
     made = not out.exists()

@@ -5,9 +5,11 @@ methods, seeds, budgets and evaluation settings. :func:`load_sweep` validates it
 into :class:`RunSpec` s with ids that depend only on the grid (game, method, kinds, levels,
 SkipAhead, seed), so running the same command again skips the runs already finished.
 :func:`run_sweep` runs the rest on a local or remote Ray cluster; every run trains with
-:func:`sb3_robust_cl.run.training.train` into ``DIR/runs/<run_id>/``, evaluates with
-:func:`sb3_robust_cl.run.evaluation.evaluate_run`, and stores one row
-(:mod:`sb3_robust_cl.run.results`).
+:func:`sb3_robust_cl.run.training.train` in a scratch folder of its worker, evaluates with
+:func:`sb3_robust_cl.run.evaluation.evaluate_run`, and its folder travels back through Ray
+(:mod:`sb3_robust_cl.run.remote`): the driver alone writes ``runs/<run_id>/`` and the row
+(:mod:`sb3_robust_cl.run.results`) into the sweep's storage (``DIR``, or ``--storage URI``),
+so the cluster needs no shared filesystem.
 
 Example::
 
@@ -24,6 +26,7 @@ import contextlib
 import json
 import os
 import re
+import shutil
 import signal
 import sys
 import time
@@ -35,11 +38,12 @@ from typing import Any
 
 from sb3_cl_callbacks.persist import remove_stale_temp_files
 from sb3_robust_cl.commands.arguments import check_folder
-from sb3_robust_cl.config.code import trusted_code, trusted_packages
+from sb3_robust_cl.config.code import trusted_packages
 from sb3_robust_cl.config.sweep_file import RunSpec, Sweep, load_sweep
 from sb3_robust_cl.run.ladders import SKIPPED, Ladders
 from sb3_robust_cl.run.results import ROWS_DIR, ResultsStore, atomic_write_text
-from sb3_robust_cl.run.sweep_run import base_row, build_run_config, execute_run, one_line
+from sb3_robust_cl.run.storage import INCOMING, Storage, is_uri
+from sb3_robust_cl.run.sweep_run import base_row, build_run_config
 
 __all__ = [
     "RAY_SESSION_FILE",
@@ -61,10 +65,22 @@ SESSION_MARKER = "sb3_robust_cl_sweep.json"
 SESSION_NAME = re.compile(r"session_\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2}_\d+_\d+")
 
 
-def _execute_task(run: RunSpec, root: str, trusted: Sequence[str] = ()) -> dict[str, Any]:
-    # the driver's --trust-code travels with the task: a worker is another process
-    with trusted_code(trusted):
-        return execute_run(run, root)
+#: seconds the driver waits for a finished run before it looks for shipped saves again
+POLL_SECONDS = 0.5
+
+
+def _execute_task(
+    run: RunSpec,
+    trusted: Sequence[str],
+    shared: Mapping[str, Any] | None,
+    inbox: Any,
+    saves: Mapping[str, Any] | None,
+) -> dict[str, Any]:
+    """One run on a worker, in its own scratch folder (:func:`run_in_scratch`); the driver's
+    --trust-code travels with the task: a worker is another process."""
+    from sb3_robust_cl.run.remote import run_in_scratch
+
+    return run_in_scratch(run, trusted, shared, inbox, saves)
 
 
 # --------------------------------------------------------------------------- the driver
@@ -154,16 +170,29 @@ def run_sweep(
     sweep: Sweep,
     root: str | Path,
     *,
+    storage: str | None = None,
     address: str | None = None,
     max_concurrent: int | None = None,
     console: Any = None,
+    save_freq: int | None = None,
+    save_minutes: float | None = None,
 ) -> SweepSummary:
-    """Run the unfinished runs of ``sweep`` as Ray tasks, storing rows in ``root``.
+    """Run the unfinished runs of ``sweep`` as Ray tasks, storing rows in ``root`` (or
+    ``storage``).
 
     With Ray already initialised (e.g. by a test) that instance is used; otherwise ``address``
     joins a running cluster (``ray start --head`` prints it) and no address starts a local Ray
     with this machine's CPUs. One CPU per run; at most ``max_concurrent`` runs in flight
-    (default: the cluster's CPUs).
+    (default: the cluster's CPUs). Workers need no shared filesystem: runs train in scratch
+    folders of their workers and their folders travel back through Ray.
+
+    :param root: the driver's own local folder (``-f DIR``): its lock, the record of a local
+        Ray it starts, and the results unless ``storage`` is given.
+    :param storage: where rows, ``results.csv`` and run folders go: a local path or a URI
+        fsspec opens (``s3://bucket/prefix``; credentials from the environment); None: ``root``.
+    :param save_freq: agent-steps between each run's periodic saves, each shipped to the
+        driver (a lost worker's retry continues from the last); None: ``train``'s default.
+    :param save_minutes: minutes between the same saves; None: ``train``'s default.
     """
     if max_concurrent is not None and max_concurrent < 1:
         raise ValueError(f"--max-concurrent must be >= 1, got {max_concurrent}")
@@ -172,35 +201,45 @@ def run_sweep(
 
         console = Console(highlight=False, soft_wrap=True)
     root = Path(root).resolve()
+    where = Storage(root if storage is None else storage)
+    saves = {
+        key: value
+        for key, value in (("save_freq", save_freq), ("save_minutes", save_minutes))
+        if value is not None
+    }
     check_configs(sweep)
     started = time.perf_counter()
     for name in (ROWS_DIR, "runs", "sweep.yml", "results.csv"):
-        if (root / name).is_symlink():  # a sweep deletes and rewrites below these
+        if where.local is not None and (where.local / name).is_symlink():  # rewritten below
             raise ValueError(
-                f"{str(root / name)!r} is a symbolic link: a sweep writes and deletes only "
-                "inside its own folder; replace the link by a folder"
+                f"{str(where.local / name)!r} is a symbolic link: a sweep writes and deletes "
+                "only inside its own folder; replace the link by a folder"
             )
     with _sweep_lock(root):
         cleaned = cleanup_local_ray(root)  # what a killed driver of this folder left running
         if cleaned:
             console.print(f"stopped {cleaned} leftover Ray process(es) of a killed sweep driver")
-        remove_stale_temp_files(root / ROWS_DIR, recursive=False)
-        store = ResultsStore(root)
+        if where.local is not None:
+            remove_stale_temp_files(where.local / ROWS_DIR, recursive=False)
+            shutil.rmtree(where.local / INCOMING, ignore_errors=True)  # a killed driver's
+        store = ResultsStore(where)
         if sweep.text:
-            atomic_write_text(root / "sweep.yml", sweep.text)
-        states = plan(sweep, root)
+            where.write_text("sweep.yml", sweep.text)
+        states = plan(sweep, where.url)
         todo = [run for run, state in states if state != "finished"]
         summary = SweepSummary(total=len(sweep.runs), skipped=len(sweep.runs) - len(todo))
         _warn_changed(store, [run for run, state in states if state == "finished"], console)
         console.print(
             f"sweep {sweep.name}: {summary.total} runs, {summary.skipped} finished already "
-            f"(skipped), {len(todo)} to run -> {root}"
+            f"(skipped), {len(todo)} to run -> {where.url}"
         )
         ladders = Ladders(sweep.runs, sweep.skip_after_failed_levels)
         if sweep.skip_after_failed_levels:  # a ladder's lower levels first, on every seed
             todo.sort(key=lambda run: (run.method == "baseline_scratch", ladders.position(run)))
         if todo:
-            _run_on_ray(todo, root, store, summary, address, max_concurrent, console, ladders)
+            _run_on_ray(
+                todo, root, store, summary, address, max_concurrent, console, ladders, saves
+            )
         store.rebuild_csv()
     summary.seconds = round(time.perf_counter() - started, 1)
     levels = (
@@ -258,8 +297,17 @@ def _run_on_ray(
     max_concurrent: int | None,
     console: Any,
     ladders: Ladders,
+    saves: Mapping[str, Any],
 ) -> None:
     import ray
+
+    from sb3_robust_cl.run.remote import (
+        RunInbox,
+        failed_row,
+        saved_bundle,
+        shared_model_bundle,
+        store_run_files,
+    )
 
     own_ray = not ray.is_initialized()
     local = own_ray and not address
@@ -274,6 +322,8 @@ def _run_on_ray(
     try:
         # a worker that dies (killed, out of memory) is retried; execute_run never raises
         task = ray.remote(num_cpus=1, max_retries=RUN_RETRIES)(_execute_task)
+        inbox = _start_inbox(ray, RunInbox)
+        shared: dict[str, Any] = {}  # init run -> its model bundle, put in Ray's store once
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = max_concurrent or max(cpus, 1)
         queue = deque(todo)
@@ -296,7 +346,27 @@ def _run_on_ray(
                     )
                     continue
                 trusted = sorted(trusted_packages())
-                pending[task.remote(run, str(root), trusted)] = (run, time.perf_counter())
+                if store.read_row(run.run_id) is None:  # a killed driver's run: its last save
+                    saved = saved_bundle(store, run.run_id)
+                    if saved is not None:
+                        ray.get(inbox.put.remote(run.run_id, *saved))
+                model = None
+                if run.init_run is not None:
+                    try:
+                        if run.init_run not in shared:
+                            bundle = shared_model_bundle(store, run.init_run)
+                            shared[run.init_run] = ray.put(bundle)
+                    except ValueError as error:  # its files are gone from the storage
+                        store.write_row({**base_row(run), "error": str(error)})
+                        summary.failed += 1
+                        summary.failed_ids.append(run.run_id)
+                        done += 1
+                        console.print(f"[{done}/{len(todo)} done] {run.run_id}: FAILED ({error})")
+                        continue
+                    model = shared[run.init_run]
+                store.storage.make_folder(f"runs/{run.run_id}")  # started: a folder, no row
+                ref = task.remote(run, trusted, model, inbox, dict(saves))
+                pending[ref] = (run, time.perf_counter())
             if not pending:  # only runs whose shared model failed are left
                 for run in queue:
                     row = {**base_row(run), "error": f"its shared model {run.init_run} failed"}
@@ -304,19 +374,21 @@ def _run_on_ray(
                     summary.failed += 1
                     summary.failed_ids.append(run.run_id)
                 break
-            ready, _ = ray.wait(list(pending), num_returns=1)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_SECONDS)
+            in_flight = {run.run_id for ref, (run, _) in pending.items() if ref not in ready}
+            for run_id, origin, files in ray.get(inbox.take.remote()):
+                if run_id in in_flight:  # a periodic save: at most one interval is lost
+                    store_run_files(store, run_id, origin, files)
             for ref in ready:
                 run, t0 = pending.pop(ref)
                 try:
-                    row = ray.get(ref)
+                    result = ray.get(ref)
+                    row = result["row"]
+                    store_run_files(store, run.run_id, result["origin"], result["files"])
                 except Exception as error:  # the worker died (out of memory, killed, ...)
-                    row = {
-                        **base_row(run),
-                        "error": one_line(error),
-                        "wall_seconds": round(time.perf_counter() - t0, 2),
-                    }
-                if store.read_row(run.run_id) != row:  # a worker on a node without root
-                    store.write_row(row)
+                    row = failed_row(run, error, time.perf_counter() - t0)
+                inbox.forget.remote(run.run_id)
+                store.write_row(row)  # last: the row says the folder is whole
                 done += 1
                 if row["status"] == "ok":
                     summary.ok += 1
@@ -337,6 +409,16 @@ def _run_on_ray(
             ray.shutdown()
         if local:
             (root / RAY_SESSION_FILE).unlink(missing_ok=True)
+
+
+def _start_inbox(ray: Any, inbox_class: type) -> Any:
+    """The sweep's :class:`~sb3_robust_cl.run.remote.RunInbox` actor, on the driver's node
+    (its saves then survive the loss of any worker node), holding no CPU."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=True)
+    actor = ray.remote(num_cpus=0)(inbox_class)
+    return actor.options(scheduling_strategy=here).remote()
 
 
 # --------------------------------------------------------------------------- local Ray
@@ -512,13 +594,22 @@ def _running(pid: int) -> bool:
 def run(args: argparse.Namespace) -> int:
 
     check_folder(args.folder, "-f/--folder")
+    storage = getattr(args, "storage", None)
+    if storage is not None:
+        if not is_uri(storage):
+            check_folder(storage, "--storage")
+        Storage(storage)  # an unknown scheme: one line, exit 2
     sweep = load_sweep(args.sweep_file)
     if args.dry_run:  # resolves every run's config, builds nothing
         check_configs(sweep, build=False)
-        for run, state in plan(sweep, args.folder):
+        for run, state in plan(sweep, storage or args.folder):
             print(f"{state:8} {run.run_id}  ({run.budget} agent-steps)")
         return 0
     summary = run_sweep(
-        sweep, args.folder, address=args.address, max_concurrent=args.max_concurrent
+        sweep,
+        args.folder,
+        storage=storage,
+        address=args.address,
+        max_concurrent=args.max_concurrent,
     )
     return 1 if summary.failed else 0

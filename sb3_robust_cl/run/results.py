@@ -105,6 +105,7 @@ ROW_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "seed": ((int,), "optional"),
     "budget": ((int,), "optional"),
     "timesteps": ((int,), "optional"),
+    "resumed_at": ((int,), "optional"),  # a retried run: the agent-step it continued from
     "threshold": (_NUMBER, "ok"),
     "wall_seconds": (_NUMBER + (type(None),), "optional"),
     "success_mean": (_NUMBER + (type(None),), "optional"),

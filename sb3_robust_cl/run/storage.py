@@ -31,7 +31,10 @@ from typing import Any
 
 from sb3_cl_callbacks.persist import atomic_write_bytes
 
-__all__ = ["Storage", "is_uri"]
+__all__ = ["INCOMING", "Storage", "is_uri"]
+
+#: folder of a local storage where folders are put together before they are renamed in place
+INCOMING = ".incoming"
 
 
 def is_uri(location: str | os.PathLike[str]) -> bool:
@@ -163,28 +166,37 @@ class Storage:
         self.fs.makedirs(str(PurePosixPath(path).parent), exist_ok=True)
         self.fs.pipe_file(path, data)  # one PUT: the whole object or the old one
 
+    def make_folder(self, rel: str) -> None:
+        """Make folder ``rel`` if it is missing (a local folder; an object store has no empty
+        folders, so nothing is written there)."""
+        if self.local is not None:
+            Path(self.path(rel)).mkdir(parents=True, exist_ok=True)
+
     def write_text(self, rel: str, text: str) -> None:
         self.write_bytes(rel, text.encode("utf-8"))
 
     def replace_folder(self, rel: str, files: Mapping[str, bytes]) -> None:
         """Make folder ``rel`` hold exactly ``files`` (relative path -> bytes).
 
-        Local: the files are written into a temporary folder beside ``rel``, which then takes
-        ``rel``'s place by rename (the old folder is renamed away first and removed after),
-        so a reader sees the old folder or the new one. Object store: each file is one PUT, and
+        Local: the files are written into a temporary folder in the storage's ``.incoming/``,
+        which then takes ``rel``'s place by rename (the old folder is renamed away first and
+        removed after), so a reader sees the old folder or the new one (or, for a moment
+        between the two renames, none). Object store: each file is one PUT, and
         the files ``files`` no longer holds are removed after.
         """
         names = {_relative(name) for name in files}
         if self.local is not None:
             target = Path(self.path(rel))
             target.parent.mkdir(parents=True, exist_ok=True)
-            staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+            incoming = self.local / INCOMING  # beside, not in, the folder's parent: readers
+            incoming.mkdir(exist_ok=True)  # listing it (runs/) see only whole folders
+            staging = Path(tempfile.mkdtemp(prefix=f"{target.name}.", dir=incoming))
             try:
                 for name in sorted(names):
                     atomic_write_bytes(staging / name, files[name])
                 old = None
                 if target.exists():
-                    old = target.with_name(f".{target.name}.{os.getpid()}.old")
+                    old = incoming / f"{target.name}.{os.getpid()}.old"
                     shutil.rmtree(old, ignore_errors=True)
                     os.replace(target, old)
                 os.replace(staging, target)
@@ -212,8 +224,11 @@ class Storage:
 
     def download(self, dest: Path) -> Path:
         """Copy the whole storage into the local folder ``dest`` (for ``report``)."""
+        dest.mkdir(parents=True, exist_ok=True)
         if self.local is not None:
             shutil.copytree(self.local, dest, dirs_exist_ok=True)
+            return dest
+        if not self.fs.exists(self.base):
             return dest
         for name in sorted(self.fs.find(self.base)):
             atomic_write_bytes(dest / _relative(_below(name, self.base)), self.fs.cat_file(name))

@@ -7,6 +7,11 @@ is spent). A curriculum's last confirmed model (the one that last held its level
 evaluated at the same levels, once, under the role ``mastered_confirmed_model``, so the
 report can state what selecting it would change. Each final evaluation records the run's own
 success rule (``success_mean``) and both the any-step and held rules from the same episodes.
+
+On a cluster ``root`` is the worker's own scratch folder (``sb3_robust_cl.commands.sweep``
+ships it to the driver); a run then continues from a save shipped back earlier
+(``resume_files``: the run folder's files, ``train --resume`` semantics) when its last worker
+was lost.
 """
 
 from __future__ import annotations
@@ -20,13 +25,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_cl_callbacks import STATE_FILE
+from sb3_cl_callbacks import LATEST_MODEL_FILE, STATE_FILE
 from sb3_robust_cl.config.sweep_file import RunSpec
 from sb3_robust_cl.config.zoo import merge_overrides
 from sb3_robust_cl.noise.levels import format_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.layout import CURRICULUM_DIR
 from sb3_robust_cl.run.results import ResultsStore, atomic_write_text
+from sb3_robust_cl.run.shipping import relocate, unpack_folder
 from sb3_robust_cl.run.versions import current_versions
 
 __all__ = [
@@ -165,7 +171,25 @@ def _confirmed_at(run_dir: Path) -> dict[str, dict[str, int]]:
     return out
 
 
-def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, Any]:
+def _saved_run_dir(run_root: Path) -> Path | None:
+    """The run folder below ``run_root`` (``<algo>/<env>_1``) when it holds a saved model to
+    resume from (``<env>.zip`` or ``curriculum/latest_model.zip``), else None."""
+    for folder in sorted(run_root.glob("*/*_1")):
+        env = folder.name[: -len("_1")]
+        if (folder / f"{env}.zip").is_file() or (
+            folder / CURRICULUM_DIR / LATEST_MODEL_FILE
+        ).is_file():
+            return folder
+    return None
+
+
+def _train_and_evaluate(
+    run: RunSpec,
+    run_root: Path,
+    root: Path,
+    resume: Path | None = None,
+    saves: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
     from sb3_robust_cl.run.training import train
 
     config = build_run_config(run)
@@ -178,9 +202,11 @@ def _train_and_evaluate(run: RunSpec, run_root: Path, root: Path) -> dict[str, A
         eval_freq=0,
         curriculum_kinds=list(run.kinds) if curriculum else None,
         skip_ahead=run.skip_ahead if curriculum else None,
-        init_model=_init_model(run, root),
+        init_model=None if resume is not None else _init_model(run, root),
+        resume=resume,
         args={"sweep_run": run.to_dict()},
         verbose=0,
+        **dict(saves or {}),
     )
     if result.interrupted:
         raise RuntimeError("training was interrupted")
@@ -277,12 +303,27 @@ def one_line(error: BaseException) -> str:
     return f"{type(error).__name__}: {text}"[:500]
 
 
-def execute_run(run: RunSpec, root: str | Path) -> dict[str, Any]:
+def execute_run(
+    run: RunSpec,
+    root: str | Path,
+    *,
+    resume_files: Mapping[str, bytes] | None = None,
+    resume_origin: str = "",
+    saves: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
     """Train and evaluate one run into ``root/runs/<run_id>/`` and store its row.
 
     Never raises for a failing run: the row says ``status: failed`` and holds the error (the
     traceback goes to ``runs/<run_id>/error.txt``). Leftovers of an earlier attempt (a killed
     or failed one) are removed first, so the run folder is always ``runs/<run_id>/<algo>/<env>_1``.
+
+    :param resume_files: the files of this run's folder as last saved (a
+        :func:`sb3_robust_cl.run.shipping.pack_folder` bundle of ``runs/<run_id>/``, written in
+        ``resume_origin``): the run continues from its newest saved model, as ``train
+        --resume`` does (the row's ``resumed_at`` says from which agent-step); without a saved
+        model in them it starts again from zero.
+    :param saves: ``save_freq``/``save_minutes`` for :func:`~sb3_robust_cl.run.training.train`
+        (how often the run saves, and so how much a lost worker loses).
     """
     root = Path(root)
     run_root = root / "runs" / run.run_id
@@ -291,8 +332,21 @@ def execute_run(run: RunSpec, root: str | Path) -> dict[str, Any]:
     run_root.mkdir(parents=True)
     start = time.perf_counter()
     row = base_row(run)
+    resume = None
+    if resume_files:
+        unpack_folder(relocate(resume_files, resume_origin, str(run_root)), run_root)
+        resume = _saved_run_dir(run_root)
+        if resume is None:  # nothing saved yet: from zero
+            shutil.rmtree(run_root)
+            run_root.mkdir(parents=True)
+        else:
+            from sb3_robust_cl.run.models import saved_timesteps
+
+            env = resume.name[: -len("_1")]
+            models = [resume / f"{env}.zip", resume / CURRICULUM_DIR / LATEST_MODEL_FILE]
+            row["resumed_at"] = max(saved_timesteps(m) for m in models if m.is_file())
     try:
-        row.update(_train_and_evaluate(run, run_root, root))
+        row.update(_train_and_evaluate(run, run_root, root, resume, saves))
         row["status"] = "ok"
     except Exception as error:
         row["status"], row["error"] = "failed", one_line(error)
