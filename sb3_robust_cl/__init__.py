@@ -5,16 +5,23 @@ The MPE games as shared-policy SB3 VecEnvs with truncated-normal noise wrappers,
 lookahead curriculum of Agrawal et al. (2023) as a reusable SB3 callback (``sb3_cl_callbacks``).
 """
 
-from sb3_robust_cl.envs.build import make_vec_env
-from sb3_robust_cl.envs.games import GAMES, get_game, resolve_game
-from sb3_robust_cl.noise.levels import parse_noise
-from sb3_robust_cl.noise.wrappers import (
-    VecActionNoise,
-    VecDynamicsNoise,
-    VecObservationNoise,
-    VecRewardNoise,
-    find_noise_wrappers,
-)
+from sb3_robust_cl._lazy import lazy_exports
+
+#: each name and its module, imported on first use (nothing heavy on ``import``)
+_EXPORTS = {
+    "make_vec_env": "sb3_robust_cl.envs.build",
+    "GAMES": "sb3_robust_cl.envs.games",
+    "get_game": "sb3_robust_cl.envs.games",
+    "resolve_game": "sb3_robust_cl.envs.games",
+    "parse_noise": "sb3_robust_cl.noise.levels",
+    "VecActionNoise": "sb3_robust_cl.noise.wrappers",
+    "VecDynamicsNoise": "sb3_robust_cl.noise.wrappers",
+    "VecObservationNoise": "sb3_robust_cl.noise.wrappers",
+    "VecRewardNoise": "sb3_robust_cl.noise.wrappers",
+    "find_noise_wrappers": "sb3_robust_cl.noise.wrappers",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+
 
 __version__ = "0.1.0"
 

@@ -68,3 +68,24 @@ def test_top_help_names_every_verb_without_markup_and_algo_help_says_which_have_
         main(["train", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "ppo and a2c entries" in text
+
+
+def test_importing_the_package_imports_neither_torch_nor_sb3_until_a_name_is_used():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, sb3_robust_cl, sb3_robust_cl.envs, sb3_robust_cl.envs.games\n"
+        "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
+        "assert 'make_vec_env' in dir(sb3_robust_cl)\n"
+        "from sb3_robust_cl import make_vec_env, GAMES\n"
+        "assert 'stable_baselines3' in sys.modules and len(GAMES) == 3\n"
+        "try:\n"
+        "    sb3_robust_cl.no_such_name\n"
+        "except AttributeError as error:\n"
+        "    assert 'no_such_name' in str(error)\n"
+        "else:\n"
+        "    raise SystemExit('no AttributeError')\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
