@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sb3_robust_cl.commands.sweep import RAY_SESSION_FILE, local_ray_processes
+from sb3_robust_cl.run.local_ray import RAY_SESSION_FILE, local_ray_processes
 from sb3_robust_cl.run.results import COLUMNS, ResultsStore, load_results
 
 ray = pytest.importorskip("ray")
@@ -187,7 +187,7 @@ def test_sigterm_shuts_the_drivers_ray_down_and_kill_9_leftovers_are_stopped_nex
 def test_a_crafted_ray_session_file_stops_nothing_it_did_not_start(ray_cluster, tmp_path):
     """A sweep folder's .ray_session.json is a file someone may have crafted: naming another
     Ray's session (this module's own, alive), "/", or any pid stops nothing of theirs."""
-    from sb3_robust_cl.commands.sweep import cleanup_local_ray
+    from sb3_robust_cl.run.local_ray import cleanup_local_ray
 
     _, session = ray_cluster
     # an unrelated process of the user's whose command line says "ray" and "/"

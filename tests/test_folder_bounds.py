@@ -155,8 +155,8 @@ def test_a_resume_follows_a_saved_tensorboard_folder_only_where_the_run_logged(
 
 
 def test_a_sweep_folder_whose_runs_or_rows_are_links_is_refused(tmp_path):
-    from sb3_robust_cl.commands.sweep import run_sweep
     from sb3_robust_cl.config.sweep_file import load_sweep
+    from sb3_robust_cl.run.sweep_driver import run_sweep
 
     sweep = load_sweep("zoo_configs/sweeps/smoke.yml")
     for name in ("runs", "rows"):

@@ -5,10 +5,10 @@ times ``budget_per_kind``. Real rows in a real store; one real sweep on a local 
 import pytest
 
 from sb3_robust_cl.commands.report import write_report
-from sb3_robust_cl.commands.sweep import plan, run_sweep
 from sb3_robust_cl.config.sweep_file import parse_sweep
 from sb3_robust_cl.run.ladders import Ladders, level_failed
 from sb3_robust_cl.run.results import ResultsStore, load_results
+from sb3_robust_cl.run.sweep_driver import plan, run_sweep
 from sb3_robust_cl.run.sweep_run import base_row
 
 TINY = {"n_envs": 2, "policy_kwargs": "dict(net_arch=[8])", "n_steps": 16, "batch_size": 32}

@@ -12,9 +12,9 @@ import pytest
 import yaml
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.commands.sweep import check_configs, plan, run_sweep
 from sb3_robust_cl.config.sweep_file import load_sweep, parse_sweep
 from sb3_robust_cl.run.results import ResultsStore, load_results
+from sb3_robust_cl.run.sweep_driver import check_configs, plan, run_sweep
 from sb3_robust_cl.run.sweep_run import base_row, build_run_config
 
 ray = pytest.importorskip("ray")

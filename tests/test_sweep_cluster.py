@@ -20,11 +20,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sb3_robust_cl.commands.sweep import local_ray_processes, run_sweep
 from sb3_robust_cl.config.sweep_file import parse_sweep
+from sb3_robust_cl.run.local_ray import local_ray_processes
 from sb3_robust_cl.run.models import saved_timesteps
 from sb3_robust_cl.run.results import COLUMNS, ResultsStore, load_results
 from sb3_robust_cl.run.storage import Storage
+from sb3_robust_cl.run.sweep_driver import run_sweep
 
 ray = pytest.importorskip("ray")
 
@@ -191,7 +192,7 @@ def start_driver(path: Path, folder: Path, address: str) -> subprocess.Popen:
     """The sweep CLI, joined to the cluster; saves every SAVE_FREQ agent-steps (a tiny run's
     periodic saves, set through the Python API the CLI calls)."""
     code = (
-        "import sys; from sb3_robust_cl.commands.sweep import run_sweep; "
+        "import sys; from sb3_robust_cl.run.sweep_driver import run_sweep; "
         "from sb3_robust_cl.config.sweep_file import load_sweep; "
         f"s = run_sweep(load_sweep(sys.argv[1]), sys.argv[2], address=sys.argv[3], "
         f"save_freq={SAVE_FREQ}); sys.exit(1 if s.failed else 0)"

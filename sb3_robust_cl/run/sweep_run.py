@@ -8,7 +8,7 @@ evaluated at the same levels, once, under the role ``mastered_confirmed_model``,
 report can state what selecting it would change. Each final evaluation records the run's own
 success rule (``success_mean``) and both the any-step and held rules from the same episodes.
 
-On a cluster ``root`` is the worker's own scratch folder (``sb3_robust_cl.commands.sweep``
+On a cluster ``root`` is the worker's own scratch folder (``sb3_robust_cl.run.sweep_driver``
 ships it to the driver); a run then continues from a save shipped back earlier
 (``resume_files``: the run folder's files, ``train --resume`` semantics) when its last worker
 was lost.
