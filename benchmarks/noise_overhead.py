@@ -5,11 +5,14 @@ on, against the same without noise, alternating in one run; prints the ratio.
     python benchmarks/noise_overhead.py --ppo [--rounds 4]   # PPO learn, shipped entry
 
 On the batched engine the game is so fast that the noise is a large share of env-only
-stepping: ~3,800 truncated-normal samples a step at 64 copies. With the float32 ziggurat draw
-(``noise.sampling``) the ratio went from 0.70 to 0.80 at 64 copies (0.80 to 0.85 at 8; medians
-of several runs on 2 busy cores; the env-only target is 0.95, not met): about half of what is
-left is the draw (~15 ns a sample in place, the numpy passes over cold caches), half the
-wrappers' numpy calls. ``--ppo`` measures what it costs where it matters, in training with the
+stepping: ~3,840 truncated-normal samples a step at 64 copies. With the float32 ziggurat draw
+(``noise.sampling``; 128 layers, reused work arrays, spares instead of compaction) the ratio
+is 0.82 at 64 copies (medians of 40 rounds of 200 steps, the cores otherwise idle: 413 us a
+step without noise, ~90 us of noise; the 256-layer draw before it: 0.795; float64 rejection
+sampling: 0.70). The env-only target 0.95 is not met: about a third of what is left is the
+draw (~8 ns a sample, of which ~2.5 ns are the generator's words), the rest the wrappers'
+numpy calls (1-4 us each on this VM). Single runs of 10 rounds vary by +-0.07 here: use
+``--rounds 40``. ``--ppo`` measures what it costs where it matters, in training with the
 shipped navigation entry.
 """
 

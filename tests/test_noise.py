@@ -39,7 +39,7 @@ def test_the_ziggurat_draw_is_the_truncated_normal_to_fine_bins(truncate):
     sees a bias of about 1 % in one bin), and symmetric about 0."""
     rng = np.random.default_rng(2)
     x = np.concatenate([draw_unit_truncated_normal(rng, 1 << 20, truncate) for _ in range(4)])
-    assert x.dtype == np.float32 and 0.99 < len(x) / (4 << 20) <= 1
+    assert x.dtype == np.float32 and len(x) == 4 << 20
     assert np.abs(x).max() <= truncate
     exact = stats.truncnorm(-truncate, truncate)
     edges = np.linspace(-truncate, truncate, 201)
@@ -51,13 +51,21 @@ def test_the_ziggurat_draw_is_the_truncated_normal_to_fine_bins(truncate):
 
 @pytest.mark.parametrize("truncate", [0.05, 2.0, 7.0])
 def test_the_ziggurat_rectangles_have_equal_areas_and_cover_the_curve(truncate):
-    _, widths, heights = _ziggurat(truncate)
+    table = _ziggurat(truncate)
+    widths, heights = table.widths, table.heights
     areas = widths[:-1] * np.diff(heights)
     assert len(areas) == LAYERS and np.allclose(areas, areas[0], rtol=1e-9)
     assert heights[0] == 0 and heights[-1] == 1 and widths.max() == truncate
     # each rectangle reaches the curve at its lower edge: the region is covered
     inside = np.minimum(truncate, np.sqrt(-2 * np.log(np.maximum(heights[1:-1], 1e-300))))
     assert np.all(widths[1:-1] >= inside - 1e-12)
+    # the largest position kept without a test gives a float32 |x| inside the layer's core
+    core, scale = table.core[0::2], table.signed_scale[0::2]
+    assert np.array_equal(table.core[1::2], core) and np.array_equal(
+        table.signed_scale[1::2], -scale
+    )
+    largest = np.maximum(core - 1, 0).astype(np.float32) * scale
+    assert np.all((largest < widths[1:]) | (core == 0)) and core[-1] == 0
 
 
 def test_the_stream_hands_out_the_draws_in_order_across_refills():
@@ -67,9 +75,9 @@ def test_the_stream_hands_out_the_draws_in_order_across_refills():
 
     first, again = takes(5), takes(5)
     assert all(a.dtype == np.float32 and np.array_equal(a, b) for a, b in zip(first, again))
-    # the second take starts with what the first block had left (its ~990 samples, in order)
-    block = TruncatedNormalStream(np.random.default_rng(5), 2.0, block=1000).take(990)
-    assert np.array_equal(first[0], block[:300]) and np.array_equal(first[1][:690], block[300:])
+    # the second take starts with what the first block had left (its 700 samples, in order)
+    block = TruncatedNormalStream(np.random.default_rng(5), 2.0, block=1000).take(1000)
+    assert np.array_equal(first[0], block[:300]) and np.array_equal(first[1][:700], block[300:])
     assert not np.array_equal(takes(6)[0], first[0])
 
 

@@ -86,6 +86,21 @@ def test_observation_noise_never_touches_the_true_state(spread):
     assert not deviations[:, ~state].any()  # the always-zero comm slots stay exactly 0
 
 
+@pytest.mark.parametrize("mask, one_block", [(None, True), (["agent_0", "agent_2"], False)])
+def test_observation_noise_has_its_spread_on_the_one_block_and_the_masked_path(
+    spread, mask, one_block
+):
+    """Every agent perturbed: the noise is one block of columns; some agents: scattered by
+    the mask. Both give truncated-normal noise on exactly the masked state entries."""
+    clean_obs, _, _ = rollout(spread(8, seed=3))
+    venv = VecObservationNoise(spread(8, seed=3), 0.7, mask=mask, seed=1)
+    assert (venv._block is not None) == one_block
+    noisy_obs, _, _ = rollout(venv)
+    deviations = noisy_obs - clean_obs
+    assert_noise_std(deviations[:, venv.feature_mask], 0.7)
+    assert not deviations[:, ~venv.feature_mask].any()
+
+
 def test_action_noise_changes_what_the_game_executes_not_the_reward_rule(spread):
     _, _, clean_pos = rollout(spread(2, seed=3))
     venv = spread(2, seed=3, noise={"action": 1.0})

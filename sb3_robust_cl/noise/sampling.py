@@ -8,17 +8,19 @@ The draw is a ziggurat built for the truncated density itself: the region under
 ``exp(-x**2 / 2)`` on ``[0, truncate]`` is covered by :data:`LAYERS` horizontal rectangles of
 equal area; a point drawn uniformly from their union is kept when it lies under the curve,
 and its ``x`` (with a random sign) is then exactly truncated-normal. One 32-bit word of the
-generator gives the rectangle, the sign and the position; about 99 % of points fall in the
+generator gives the rectangle, the sign and the position; about 98 % of points fall in the
 part of their rectangle that lies wholly under the curve and are kept without evaluating it,
-so a sample costs a few numpy passes over float32 arrays and no sample is ever drawn outside
-the bounds (rejection of a plain normal at 2 sigma throws away 4.6 % of them, and far more at
-small bounds).
+and a point above the curve is replaced by a fresh draw, so a block of samples costs a few
+numpy passes over preallocated float32 arrays and no sample is ever drawn outside the bounds
+(rejection of a plain normal at 2 sigma throws away 4.6 % of them, and far more at small
+bounds).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,9 +34,10 @@ __all__ = [
     "truncated_normal_std",
 ]
 
-#: rectangles of the ziggurat (the low 8 bits of a 32-bit word choose one)
-LAYERS = 256
-_POSITION_STEPS = 2.0**24  # the word's top 24 bits give an odd position in (-2**24, 2**24)
+#: rectangles of the ziggurat (bits 1-7 of a 32-bit word choose one, bit 0 the sign)
+LAYERS = 128
+_POSITION_STEPS = 2.0**24  # the word's top 24 bits, made odd: a position in (0, 2**24)
+_MARGIN = 4  # positions kept off each core's edge: float32 rounding of the product
 
 
 def check_std(std: float, name: str = "std") -> float:
@@ -59,18 +62,25 @@ def check_truncate(truncate: float) -> float:
     return value
 
 
+class _Ziggurat(NamedTuple):
+    """The tables of one truncation bound, indexed by a word's low byte ``2 * layer + sign``."""
+
+    signed_scale: np.ndarray  # float32: +-widths[layer] / 2**24 (x = position * scale)
+    core: np.ndarray  # float32: positions below it lie under the curve at every height
+    heights: np.ndarray  # float64 edges of the layers, from 0 to 1
+    spans: np.ndarray  # float64 heights of the layers
+    widths: np.ndarray  # float64 widths of the layers (and a last 0)
+
+
 @functools.lru_cache(maxsize=16)
-def _ziggurat(truncate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _ziggurat(truncate: float) -> _Ziggurat:
     """The rectangles covering ``{(x, y): 0 <= x <= truncate, y < exp(-x**2 / 2)}``.
 
     Rectangle ``i`` is ``[0, widths[i]] x [heights[i], heights[i + 1]]`` (heights run from 0
     to 1); its width is the curve's extent at its lower edge, ``min(truncate,
     sqrt(-2 ln heights[i]))``, so it covers the region's slice at those heights, and every
     rectangle has the same area (found by bisection: it is the one that makes the top edge 1).
-
-    :return: ``(scale_and_core, widths, heights)``: per rectangle the float32 pair
-        (``widths[i] / 2**24``, the largest ``|x|`` that is under the curve at every height of
-        the rectangle, rounded down), then the float64 edges.
+    Its core, ``|x| < widths[i + 1]``, lies under the curve at every height of the rectangle.
     """
     floor_height = math.exp(-0.5 * truncate * truncate)
 
@@ -95,38 +105,100 @@ def _ziggurat(truncate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         heights.append(heights[-1] + area / width(heights[-1]))
     heights.append(1.0)
     widths = np.array([width(h) for h in heights[:-1]] + [0.0])
-    scale_and_core = np.empty((LAYERS, 2), dtype=np.float32)
-    scale_and_core[:, 0] = widths[:-1] / _POSITION_STEPS
-    core = widths[1:].astype(np.float32)
-    scale_and_core[:, 1] = np.where(core > widths[1:], np.nextafter(core, np.float32(0)), core)
-    return scale_and_core, widths, np.array(heights)
+    scale = (widths[:-1] / _POSITION_STEPS).astype(np.float32)
+    # a position k below core gives |x| = fl(k * scale) < widths[i + 1]: rounding moves the
+    # product by less than one scale step, the margin keeps it inside
+    core = np.maximum(np.floor(widths[1:] / scale.astype(np.float64)) - _MARGIN, 0)
+    signed_scale = np.empty(2 * LAYERS, dtype=np.float32)
+    signed_scale[0::2], signed_scale[1::2] = scale, -scale
+    heights_array = np.array(heights)
+    return _Ziggurat(
+        signed_scale,
+        np.repeat(core, 2).astype(np.float32),
+        heights_array,
+        np.diff(heights_array),
+        widths,
+    )
 
 
-def draw_unit_truncated_normal(rng: np.random.Generator, words: int, truncate: float) -> np.ndarray:
-    """Unit-normal samples truncated at ``+-truncate``, float32, from ``words`` 32-bit words
-    of ``rng``: about ``0.99 * words`` of them (the points that fell above the curve are
-    dropped, as rejection sampling does), independent and in a reproducible order.
+class _Scratch:
+    """Work arrays for draws of up to ``n`` samples, reused by every draw (fresh large arrays
+    cost more than the arithmetic on them)."""
+
+    def __init__(self, n: int) -> None:
+        size = n + _spares(n)
+        self.index = np.empty(size, dtype=np.intp)
+        self.sample = np.empty(size, dtype=np.float32)
+        self.position = np.empty(size, dtype=np.float32)
+        self.core = np.empty(size, dtype=np.float32)
+        self.edge = np.empty(size, dtype=bool)
+
+
+def _spares(n: int) -> int:
+    """Candidates drawn beyond ``n`` to replace the points above the curve (~1 % of them)."""
+    return n // 32 + 16
+
+
+def draw_unit_truncated_normal(
+    rng: np.random.Generator,
+    n: int,
+    truncate: float,
+    out: np.ndarray | None = None,
+    scratch: _Scratch | None = None,
+) -> np.ndarray:
+    """``n`` unit-normal samples truncated at ``+-truncate``, float32, independent and in a
+    reproducible order.
+
+    About ``1.03 * n`` candidates come from as many 32-bit words of ``rng``; the first ``n``
+    are the samples, and each of them that fell above the curve (~1 %) is replaced, in order,
+    by the next spare candidate that did not (as rejection sampling redraws).
 
     :param rng: the seeded generator; its bit generator supplies the words.
-    :param words: candidates to draw.
+    :param n: samples to draw.
     :param truncate: bound in sigmas (> 0).
+    :param out: a float32 array of ``n`` to fill (a new one if None); with room for
+        ``n + n // 32 + 16`` the spares are drawn in its tail, saving a copy.
+    :param scratch: work arrays for at least ``n`` samples (a stream keeps its own).
     """
-    scale_and_core, _, heights = _ziggurat(truncate)
-    raw = rng.bit_generator.random_raw((words + 1) // 2).view(np.uint32)[:words]
-    layer = raw.view(np.uint8)[0 if np.little_endian else 3 :: 4]  # each word's low byte
-    # the top 24 bits as a signed integer k, and x = (2k + 1) / 2**24 * width: symmetric about
-    # 0 and strictly inside (-width, width)
-    x = ((raw.view(np.int32) >> 7) | 1).astype(np.float32)
-    scale, core = np.take(scale_and_core, layer, axis=0).T
-    x *= scale
-    outside_core = np.flatnonzero(np.abs(x) >= core)
-    keep = np.ones(words, dtype=bool)
-    if len(outside_core):  # test the few against the curve at a uniform height in the layer
-        rect = layer[outside_core].astype(np.intp)
-        height = heights[rect] + rng.random(len(outside_core)) * (heights[rect + 1] - heights[rect])
-        edge = x[outside_core].astype(np.float64)
-        keep[outside_core] = height < np.exp(-0.5 * edge * edge)
-    return x[keep]
+    table = _ziggurat(truncate)
+    size = n + _spares(n)
+    in_place = out is not None and len(out) >= size  # room for the spares: no copy
+    x = out if out is not None else np.empty(n, dtype=np.float32)
+    if n == 0:
+        return x[:0]
+    work = scratch if scratch is not None and len(scratch.index) >= size else None
+    work = work or _Scratch(n)
+    index = work.index[:size]
+    candidate = x[:size] if in_place else work.sample[:size]
+    x = x[:n]
+    position, core, edge = work.position[:size], work.core[:size], work.edge[:size]
+    raw = rng.bit_generator.random_raw((size + 1) // 2).view(np.uint32)[:size]
+    np.bitwise_and(raw, 2 * LAYERS - 1, out=index, casting="unsafe")
+    np.take(table.signed_scale, index, out=candidate, mode="wrap")
+    np.take(table.core, index, out=core, mode="wrap")
+    # the top 24 bits, made odd: k in (0, 2**24), and |x| = k / 2**24 * width strictly inside
+    np.right_shift(raw, 8, out=raw)
+    np.bitwise_or(raw, 1, out=raw)
+    np.copyto(position, raw, casting="unsafe")
+    np.greater_equal(position, core, out=edge)
+    np.multiply(candidate, position, out=candidate)
+    if not in_place:
+        x[:] = candidate[:n]
+    tested = np.flatnonzero(edge)
+    if len(tested):  # test the few against the curve at a uniform height in the layer
+        layer = index[tested] >> 1
+        height = table.heights[layer] + rng.random(len(tested)) * table.spans[layer]
+        at = candidate[tested].astype(np.float64)
+        above = tested[height >= np.exp(-0.5 * at * at)]
+        cut = int(np.searchsorted(above, n))
+        if cut:  # replace those among the first n by the spares that are under the curve
+            spare = np.ones(size - n, dtype=bool)
+            spare[above[cut:] - n] = False
+            pool = candidate[n:][spare]
+            if len(pool) < cut:  # rare: more points above the curve than spares
+                pool = np.concatenate([pool, draw_unit_truncated_normal(rng, cut, truncate)])
+            x[above[:cut]] = pool[:cut]
+    return x
 
 
 def truncated_normal(
@@ -141,11 +213,7 @@ def truncated_normal(
     :return: float32 array of ``shape``; all zeros when ``std == 0``.
     """
     n = math.prod((shape,) if isinstance(shape, int) else shape)
-    parts, have = [], 0
-    while have < n:
-        parts.append(draw_unit_truncated_normal(rng, n - have + 16 + (n - have) // 64, truncate))
-        have += len(parts[-1])
-    z = np.concatenate(parts)[:n].reshape(shape)
+    z = draw_unit_truncated_normal(rng, n, truncate).reshape(shape)
     if std == 0:
         return np.zeros_like(z)
     return z * np.float32(std)
@@ -158,32 +226,38 @@ class TruncatedNormalStream:
 
     :param rng: the seeded generator that owns this stream.
     :param truncate: bound in sigmas; samples beyond it are redrawn.
-    :param block: candidates drawn per refill (about 99 % of them become samples).
+    :param block: samples drawn per refill.
     """
 
     def __init__(self, rng: np.random.Generator, truncate: float, block: int = 16_384) -> None:
         self.rng = rng
         self.truncate = truncate
         self.block = block
-        self._buffer = np.empty(0, dtype=np.float32)
+        self._scratch = _Scratch(block)
+        room = block + _spares(block)
+        self._blocks = (np.empty(room, dtype=np.float32), np.empty(room, dtype=np.float32))
+        self._spare = 0
+        self._buffer = self._blocks[0][:0]
         self._next = 0
 
     def take(self, n: int) -> np.ndarray:
         """The next ``n`` samples (float32; a view into the buffer: use it before the next
         call)."""
-        if self._next + n > len(self._buffer):
-            parts = [self._buffer[self._next :]]
-            have = len(parts[0])
-            while have < n:
-                parts.append(
-                    draw_unit_truncated_normal(self.rng, max(self.block, n), self.truncate)
-                )
-                have += len(parts[-1])
-            self._buffer = np.concatenate(parts)
-            self._next = 0
-        out = self._buffer[self._next : self._next + n]
-        self._next += n
-        return out
+        if self._next + n <= len(self._buffer):
+            out = self._buffer[self._next : self._next + n]
+            self._next += n
+            return out
+        left = self._buffer[self._next :]
+        if n - len(left) > self.block:  # more than a block at once
+            fresh = draw_unit_truncated_normal(self.rng, n - len(left), self.truncate)
+            self._buffer, self._next = fresh[:0], 0
+            return np.concatenate([left, fresh])
+        self._spare = 1 - self._spare  # never the block ``left`` views
+        self._buffer = draw_unit_truncated_normal(
+            self.rng, self.block, self.truncate, self._blocks[self._spare], self._scratch
+        )
+        self._next = n - len(left)
+        return np.concatenate([left, self._buffer[: self._next]]) if len(left) else self._buffer[:n]
 
 
 def truncated_normal_std(truncate: float) -> float:

@@ -50,10 +50,16 @@ class VecActionNoise(VecNoiseWrapper):
         if not self.active:
             self.venv.step_async(actions)
             return
-        if self._one_hot is not None:
-            vectors = np.take(self._one_hot, np.asarray(actions).reshape(self.num_envs), axis=0)
-        else:
-            vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
         rows = self._rows
-        vectors[self._all_rows] += self.sample((len(rows), vectors.shape[1]), rows)
+        width = self._one_hot.shape[1] if self._one_hot is not None else None
+        if self._one_hot is not None and self._range is None and len(rows) == self.num_envs:
+            # every sub-env at one level: the noise, then the executed one-hot added to it
+            vectors = self.sample((self.num_envs, width))
+            vectors += self._one_hot[np.asarray(actions).reshape(self.num_envs)]
+        else:
+            if self._one_hot is not None:
+                vectors = self._one_hot[np.asarray(actions).reshape(self.num_envs)]
+            else:
+                vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
+            vectors[self._all_rows] += self.sample((len(rows), vectors.shape[1]), rows)
         self.venv.step_async(vectors)

@@ -53,9 +53,21 @@ class VecObservationNoise(VecNoiseWrapper):
         # the noise of one step, laid out like the observations: zero wherever noise must not
         # reach, so that adding it is one pass that also copies
         self._noise = np.zeros(self.feature_mask.shape, dtype=np.float32)
+        # the common mask, every sub-env and one run of columns: the noise is one block
+        columns = np.flatnonzero(self.feature_mask[0])
+        contiguous = len(columns) > 0 and columns[-1] - columns[0] + 1 == len(columns)
+        self._block = (
+            self._noise[:, columns[0] : columns[-1] + 1]
+            if contiguous and (self.feature_mask == self.feature_mask[0]).all()
+            else None
+        )
 
     def _perturb(self, obs: np.ndarray) -> np.ndarray:
-        self._noise.reshape(-1)[self._flat] = self.sample((self._count,), self._where[0])
+        if self._block is not None and self._range is None:
+            unit = self._stream.take(self._count).reshape(self._block.shape)
+            np.multiply(unit, np.float32(self._std), out=self._block)
+        else:
+            self._noise.reshape(-1)[self._flat] = self.sample((self._count,), self._where[0])
         return obs + self._noise
 
     def _perturb_rows(self, rows: np.ndarray, obs: np.ndarray) -> np.ndarray:
