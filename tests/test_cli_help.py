@@ -70,10 +70,16 @@ def test_top_help_names_every_verb_without_markup_and_algo_help_says_which_have_
     assert "ppo and a2c entries" in text
 
 
-def test_importing_the_package_imports_neither_torch_nor_sb3_until_a_name_is_used():
+def run_python(code):
+    """Run ``code`` in a fresh interpreter (nothing imported yet); fail with its stderr."""
     import subprocess
     import sys
 
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def test_importing_the_package_imports_neither_torch_nor_sb3_until_a_name_is_used():
     code = (
         "import sys, sb3_robust_cl, sb3_robust_cl.envs, sb3_robust_cl.envs.games\n"
         "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
@@ -87,5 +93,36 @@ def test_importing_the_package_imports_neither_torch_nor_sb3_until_a_name_is_use
         "else:\n"
         "    raise SystemExit('no AttributeError')\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
+    run_python(code)
+
+
+@pytest.mark.parametrize("argv", [["--help"], *[[verb, "--help"] for verb in VERBS]])
+def test_help_imports_neither_torch_nor_sb3(argv):
+    code = (
+        "import sys\n"
+        "from sb3_robust_cl.cli import main\n"
+        "try:\n"
+        f"    main({argv!r})\n"
+        "except SystemExit as exit:\n"
+        "    assert exit.code == 0, exit.code\n"
+        "heavy = sorted({'torch', 'stable_baselines3', 'ray'} & set(sys.modules))\n"
+        "assert not heavy, heavy\n"
+    )
+    run_python(code)
+
+
+def test_each_command_declares_its_own_flags():
+    """The parser is the list of commands: each module's ``add_arguments`` fills its own."""
+    import importlib
+
+    from sb3_robust_cl.cli import COMMANDS
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for verb, module_name in COMMANDS.items():
+        module = importlib.import_module(f"sb3_robust_cl.commands.{module_name}")
+        alone = argparse.ArgumentParser()
+        module.add_arguments(alone)
+        flags = {a.dest for a in alone._actions} - {"help"}
+        assert flags == {a.dest for a in sub.choices[verb]._actions} - {"help"}
+        assert sub.choices[verb].description.startswith(module.SUMMARY)

@@ -69,7 +69,7 @@ def test_curriculum_drives_real_training_envs(tmp_path, capsys):
             "--curriculum",
             "obs",
             "action",
-            "--skip-ahead",
+            "--no-skip-ahead",  # raised step by step: every level is trained at
             "--seed",
             "0",
             "--eval-freq",

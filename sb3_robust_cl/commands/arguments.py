@@ -1,23 +1,37 @@
 """What the commands share about arguments: the user-error type (one line, exit code 2), the
-folder check, ``key:value`` and ``kind=level`` parsing, and the zoo config a run's flags name."""
+parser and help formatter every command's flags go into, the argument types and flag groups
+several commands take, the folder check, ``key:value`` and ``kind=level`` parsing, and the zoo
+config a run's flags name. Nothing here imports torch: ``--help`` stays fast."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 __all__ = [
     "PROG",
     "CliError",
+    "CommandParser",
+    "HelpFormatter",
+    "add_action_choice",
+    "add_model_choice",
+    "add_trust_flags",
+    "add_verbose",
     "check_folder",
+    "command_parser",
     "config_from_args",
+    "finite",
+    "integer",
     "key_values",
     "parse_noise_levels",
+    "positive_int",
     "refuse_training_only",
+    "seed",
 ]
 
 PROG = "sb3-robust-cl"
@@ -25,6 +39,148 @@ PROG = "sb3-robust-cl"
 
 class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
+
+
+class CommandParser(argparse.ArgumentParser):
+    """argparse's parser whose errors are one line and exit code 2 (a :class:`CliError`)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise CliError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Every flag's default in its help where it says something (not for required flags,
+    switches, or flags whose default is "none"); examples kept as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            action.required
+            or action.default in (None, argparse.SUPPRESS, [])
+            or isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+            or "%(default)" in text
+        ):
+            return text
+        return super()._get_help_string(action)
+
+
+def command_parser(add_arguments: Callable[[argparse.ArgumentParser], None]) -> CommandParser:
+    """A parser of one command's flags alone (its defaults tell a flag the user gave from one
+    left out)."""
+    parser = CommandParser(prog=PROG)
+    add_arguments(parser)
+    return parser
+
+
+def _whole_number(text: str, what: str, minimum: int | None = None) -> int:
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+    too_small = minimum is not None and number < minimum
+    if not math.isfinite(number) or number != int(number) or too_small:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+    return int(number)
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (``1e6`` is accepted for ``1000000``)."""
+    return _whole_number(text, "a positive integer", minimum=1)
+
+
+def seed(text: str) -> int:
+    """A seed: an integer in ``[0, 2**31 - 1]``."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**31 - 1], got {text!r}")
+    return value
+
+
+def integer(text: str) -> int:
+    """An integer (``1e5`` is accepted for ``100000``)."""
+    return _whole_number(text, "an integer")
+
+
+def finite(text: str) -> float:
+    """A finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def add_verbose(parser: argparse.ArgumentParser) -> None:
+    """``--verbose``, the same on every command."""
+    parser.add_argument(
+        "--verbose", type=int, default=1, help="0 quiet, 1 progress and events, 2 also tracebacks"
+    )
+
+
+def add_trust_flags(parser: argparse.ArgumentParser, *, pickle: bool = True) -> None:
+    """``--trust-pickle`` (with ``pickle``) and ``--trust-code``: what a command may do with
+    the files it reads; without them it unpickles nothing and resolves only known packages."""
+    if pickle:
+        parser.add_argument(
+            "--trust-pickle",
+            action="store_true",
+            help="load pickled files (models, VecNormalize statistics) the unsafe way: "
+            "unpickling can run any code, so only for files you trust",
+        )
+    parser.add_argument(
+        "--trust-code",
+        action="append",
+        default=[],
+        metavar="PACKAGE",
+        help="let the files read (zoo, run folder, sweep file) name wrapper and callback "
+        "classes of PACKAGE ('all': any package); without it only classes of "
+        "stable_baselines3, sb3_robust_cl, sb3_cl_callbacks, supersuit, gymnasium and rl_zoo3 "
+        "resolve (importing a module runs it); repeatable",
+    )
+
+
+def add_model_choice(parser: argparse.ArgumentParser, verb: str) -> None:
+    """rl-zoo's --load-best / --load-checkpoint N / --load-last-checkpoint: which model of a
+    run folder the command ``verb`` s (``run.layout.select_model``)."""
+    pick = parser.add_mutually_exclusive_group()
+    pick.add_argument(
+        "--load-best",
+        action="store_true",
+        help=f"{verb} the run folder's best_model.zip (best evaluation) instead of <env>.zip",
+    )
+    pick.add_argument(
+        "--load-checkpoint",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help=f"{verb} the run folder's numbered checkpoint rl_model_N_steps.zip (train "
+        "--save-freq)",
+    )
+    pick.add_argument(
+        "--load-last-checkpoint",
+        action="store_true",
+        help=f"{verb} the run folder's newest numbered checkpoint",
+    )
+
+
+def add_action_choice(parser: argparse.ArgumentParser, *, stochastic_help: str) -> None:
+    """``--deterministic`` (the default) or ``--stochastic``, into ``args.deterministic``."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="the policy's deterministic actions (the default)",
+    )
+    group.add_argument(
+        "--stochastic", dest="deterministic", action="store_false", help=stochastic_help
+    )
 
 
 def check_folder(path: str | Path, flag: str) -> Path:

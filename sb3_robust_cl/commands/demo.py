@@ -13,20 +13,32 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sb3_robust_cl.commands.arguments import check_folder
-from sb3_robust_cl.config.zoo import load_config
-from sb3_robust_cl.run.evaluation import evaluate_run
-from sb3_robust_cl.run.training import train
+from sb3_robust_cl.commands.arguments import PROG, add_verbose, check_folder, positive_int
 
-__all__ = ["DEMO_TIMESTEPS", "run_demo"]
+__all__ = ["DEMO_TIMESTEPS", "EXAMPLE", "SUMMARY", "add_arguments", "run", "run_demo"]
 
+SUMMARY = "a short curriculum on cooperative navigation"
+EXAMPLE = f"{PROG} demo"
 DEMO_TIMESTEPS = 1_500_000
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``demo``'s flags."""
+    parser.add_argument("-f", "--log-folder", default="logs", help="where the run goes")
+    parser.add_argument(
+        "-n", "--n-timesteps", type=positive_int, default=None, help="agent-steps; none: 1,500,000"
+    )
+    add_verbose(parser)
 
 
 def run_demo(
     log_folder: str | Path = "logs", *, n_timesteps: int | None = None, seed: int = 0
 ) -> None:
     """Train the demo curriculum into ``log_folder`` and evaluate the result."""
+    from sb3_robust_cl.config.zoo import load_config
+    from sb3_robust_cl.run.evaluation import evaluate_run
+    from sb3_robust_cl.run.training import train
+
     steps = int(n_timesteps or DEMO_TIMESTEPS)
     config = load_config(
         "ppo",

@@ -23,20 +23,33 @@ import argparse
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_robust_cl.commands.arguments import CliError, parse_noise_levels, refuse_training_only
+from sb3_robust_cl.commands.arguments import (
+    PROG,
+    CliError,
+    add_action_choice,
+    add_model_choice,
+    add_trust_flags,
+    add_verbose,
+    parse_noise_levels,
+    positive_int,
+    refuse_training_only,
+    seed,
+)
 from sb3_robust_cl.noise.levels import describe_levels
 from sb3_robust_cl.noise.registry import evaluable
-from sb3_robust_cl.run.layout import CURRICULUM_DIR, select_model
-from sb3_robust_cl.run.saved import SavedRun, open_run
+
+if TYPE_CHECKING:
+    from sb3_robust_cl.run.saved import SavedRun
 
 __all__ = [
+    "EXAMPLE",
+    "SUMMARY",
     "Episode",
-    "Policy",
+    "add_arguments",
     "load_policy",
     "method_label",
     "play",
@@ -44,14 +57,48 @@ __all__ = [
     "write_video",
 ]
 
+SUMMARY = "watch a trained policy play under noise (GIF/MP4, or per-episode success)"
+EXAMPLE = (
+    f"{PROG} enjoy logs/ppo/simple_spread_v3_1 --noise obs=0.3 --gif obs03.gif "
+    "--compare logs/ppo/simple_spread_v3_2"
+)
 
-#: A policy to watch: a saved run opened for use (kept under the name ``enjoy`` used).
-Policy = SavedRun
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``enjoy``'s flags (rl-zoo's ``enjoy`` names where it has the flag)."""
+    parser.add_argument("model", metavar="MODEL_OR_RUN", help="a run folder or a .zip inside one")
+    parser.add_argument("--noise", nargs="*", default=[], metavar="KIND=LEVEL", help="e.g. obs=0.3")
+    parser.add_argument("--n-episodes", type=positive_int, default=3, help="episodes to play")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of the layouts and the noise")
+    output = parser.add_mutually_exclusive_group()
+    output.add_argument("--gif", default=None, metavar="OUT.gif", help="write a GIF")
+    output.add_argument(
+        "--mp4", default=None, metavar="OUT.mp4", help="write an MP4 (imageio-ffmpeg)"
+    )
+    add_model_choice(parser, "play")
+    add_action_choice(
+        parser, stochastic_help="actions sampled from the policy (both policies, with --compare)"
+    )
+    parser.add_argument("--fps", type=positive_int, default=10, help="frames per second")
+    parser.add_argument(
+        "--every", type=positive_int, default=1, help="draw one step in EVERY (smaller files)"
+    )
+    parser.add_argument(
+        "--compare",
+        default=None,
+        metavar="OTHER",
+        help="a second policy (a run folder's <env>.zip, or a .zip), drawn side by side; the "
+        "--load-* flags pick MODEL_OR_RUN's model only",
+    )
+    add_trust_flags(parser)
+    add_verbose(parser)
 
 
 def load_policy(model: str | Path, *, trust_pickle: bool = False) -> SavedRun:
     """The policy of a run folder or a model ``.zip`` inside one, loaded without unpickling
     anything (:func:`sb3_robust_cl.run.models.load_model`) unless ``trust_pickle``."""
+    from sb3_robust_cl.run.saved import open_run
+
     return open_run(model, trust_pickle=trust_pickle)
 
 
@@ -67,6 +114,8 @@ class Episode:
 
 
 def _unnormalised(venv: Any, obs: np.ndarray) -> np.ndarray:
+    from stable_baselines3.common.vec_env import VecNormalize
+
     return venv.get_original_obs() if isinstance(venv, VecNormalize) else obs
 
 
@@ -82,7 +131,7 @@ def _beliefs(venv: Any, raw_obs: np.ndarray, state: Any) -> np.ndarray:
 
 
 def play(
-    policy: Policy,
+    policy: SavedRun,
     noise: Mapping[str, float],
     n_episodes: int,
     seed: int,
@@ -125,9 +174,11 @@ _GOAL, _LANDMARK = "#2ca02c", "#7f7f7f"
 _FONT = 10
 
 
-def method_label(policy: Policy) -> str:
+def method_label(policy: SavedRun) -> str:
     """How ``policy`` was trained, for its panel's title: a curriculum, fixed noise levels
     (a range for domain randomisation), or no noise."""
+    from sb3_robust_cl.run.layout import CURRICULUM_DIR
+
     if (policy.run_dir / CURRICULUM_DIR).is_dir():
         return "curriculum"
     levels = describe_levels(policy.config.noise)
@@ -284,6 +335,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{out!r} is a folder: name the file to write")
     noise = {k: v[0] for k, v in parse_noise_levels(args.noise, many=False).items()}
     refuse_training_only(noise, "enjoy")
+    from sb3_robust_cl.run.layout import select_model
+
     model = select_model(
         args.model,
         load_best=args.load_best,

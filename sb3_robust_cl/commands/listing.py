@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["run"]
+from sb3_robust_cl.commands.arguments import PROG
+
+__all__ = ["EXAMPLE", "SUMMARY", "add_arguments", "run"]
+
+SUMMARY = "the games, the noise kinds and the zoo entries"
+EXAMPLE = f"{PROG} list"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``list`` has no flags of its own."""
 
 
 def run(args: argparse.Namespace) -> int:

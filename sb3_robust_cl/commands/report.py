@@ -33,11 +33,24 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from sb3_robust_cl.commands.arguments import CliError, check_folder
-from sb3_robust_cl.report.tables import Report
-from sb3_robust_cl.run.storage import Storage, is_uri
+from sb3_robust_cl.commands.arguments import PROG, CliError, add_verbose, check_folder
 
-__all__ = ["run", "write_report"]
+__all__ = ["EXAMPLE", "SUMMARY", "add_arguments", "run", "write_report"]
+
+SUMMARY = "tables and plots from one sweep folder or several (one report)"
+EXAMPLE = f"{PROG} report sweeps/smoke -o sweeps/smoke/report"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``report``'s flags."""
+    parser.add_argument(
+        "folders",
+        metavar="DIR",
+        nargs="+",
+        help="sweep folders (sweep -f DIR) or storage URIs (sweep --storage URI), one or more",
+    )
+    parser.add_argument("-o", "--output", required=True, metavar="OUT", help="report folder")
+    add_verbose(parser)
 
 
 def write_report(roots: str | Path | Sequence[str | Path], out: str | Path) -> Path:
@@ -46,6 +59,8 @@ def write_report(roots: str | Path | Sequence[str | Path], out: str | Path) -> P
     :raises ValueError: when a folder is missing or holds no results, when two folders hold
         the same run, or when their thresholds differ.
     """
+    from sb3_robust_cl.report.tables import Report
+
     if isinstance(roots, (str, Path)):
         roots = [roots]
     if not roots:
@@ -63,6 +78,8 @@ def write_report(roots: str | Path | Sequence[str | Path], out: str | Path) -> P
 def _local_copies(roots: Sequence[str | Path]) -> Iterator[list[Path]]:
     """Each of ``roots`` as a local folder: a path as it is, a storage URI copied into a
     temporary folder (removed after), named as its URI's last part so the report names it."""
+    from sb3_robust_cl.run.storage import Storage, is_uri
+
     with tempfile.TemporaryDirectory(prefix="sb3-robust-cl-report-") as tmp:
         folders = []
         for k, root in enumerate(roots):
@@ -83,6 +100,7 @@ def _local_copies(roots: Sequence[str | Path]) -> Iterator[list[Path]]:
 def run(args: argparse.Namespace) -> int:
     """``report.md`` and its plots are made in a temporary folder inside OUT, then each file
     is fsynced and renamed into OUT: a reader never sees half a report file."""
+    from sb3_robust_cl.run.storage import Storage, is_uri
 
     for folder in args.folders:
         if is_uri(folder):

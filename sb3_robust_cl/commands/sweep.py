@@ -22,15 +22,52 @@ from __future__ import annotations
 
 import argparse
 
-from sb3_robust_cl.commands.arguments import check_folder
-from sb3_robust_cl.config.sweep_file import load_sweep
-from sb3_robust_cl.run.storage import Storage, is_uri
-from sb3_robust_cl.run.sweep_driver import check_configs, plan, run_sweep
+from sb3_robust_cl.commands.arguments import (
+    PROG,
+    add_trust_flags,
+    add_verbose,
+    check_folder,
+    positive_int,
+)
 
-__all__ = ["run"]
+__all__ = ["EXAMPLE", "SUMMARY", "add_arguments", "run"]
+
+SUMMARY = "run a grid of baseline, curriculum and domain-randomisation runs on Ray"
+EXAMPLE = f"{PROG} sweep zoo_configs/sweeps/smoke.yml -f sweeps/smoke --max-concurrent 2"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``sweep``'s flags."""
+    parser.add_argument("sweep_file", metavar="SWEEP.yml", help="e.g. zoo_configs/sweeps/smoke.yml")
+    parser.add_argument("-f", "--folder", required=True, metavar="DIR", help="results and runs")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        metavar="URI",
+        help="where rows, results.csv and run folders go: a folder or a URI fsspec opens "
+        "(s3://bucket/prefix, credentials from the environment); none: DIR",
+    )
+    parser.add_argument("--address", default=None, help="join this Ray cluster; none: local")
+    parser.add_argument(
+        "--max-concurrent",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="runs at once; none: CPUs",
+    )
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check every run (config, envs, model: built once, not trained) and list their state",
+    )
+    add_trust_flags(parser, pickle=False)
+    add_verbose(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    from sb3_robust_cl.config.sweep_file import load_sweep
+    from sb3_robust_cl.run.storage import Storage, is_uri
+    from sb3_robust_cl.run.sweep_driver import check_configs, plan, run_sweep
 
     check_folder(args.folder, "-f/--folder")
     storage = getattr(args, "storage", None)

@@ -1,5 +1,6 @@
 """``sb3-robust-cl train``: one run from a zoo entry, with fixed noise or a curriculum, or
-``--resume`` of a saved run with its own settings."""
+``--resume`` of a saved run with its own settings (``-optimize``: a hyperparameter search,
+:mod:`sb3_robust_cl.commands.optimize`)."""
 
 from __future__ import annotations
 
@@ -7,10 +8,24 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from sb3_robust_cl.commands.arguments import CliError, check_folder, config_from_args
+from sb3_robust_cl.commands.arguments import (
+    PROG,
+    CliError,
+    add_trust_flags,
+    add_verbose,
+    check_folder,
+    command_parser,
+    config_from_args,
+    finite,
+    integer,
+    positive_int,
+    seed,
+)
 
-__all__ = ["RESUME_MAY_CHANGE", "run"]
+__all__ = ["EXAMPLE", "RESUME_MAY_CHANGE", "SUMMARY", "add_arguments", "run"]
 
+SUMMARY = "train from a zoo YAML entry (fixed noise or curriculum)"
+EXAMPLE = f"{PROG} train --env simple_spread_v3 --curriculum obs --skip-ahead -tb logs/tb"
 
 #: ``train --resume`` flags that may differ from the saved run's; any other must match it.
 RESUME_MAY_CHANGE = (
@@ -27,10 +42,164 @@ RESUME_MAY_CHANGE = (
 KEPT_UNLESS_GIVEN = ("n_timesteps", "tensorboard_log")
 
 
-def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    """Train (or resume) the run ``args`` names; ``parser`` is ``train``'s own, whose defaults
-    tell a flag given now from one left out when resuming."""
-    from sb3_robust_cl.run.training import DEFAULT_SAVE_FREQ, train
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``train``'s flags: rl-zoo's names where rl-zoo has the flag."""
+    from sb3_robust_cl.config.checks import ALGOS
+    from sb3_robust_cl.noise.registry import NOISE_KINDS
+    from sb3_robust_cl.run.cadence import DEFAULT_EVAL_FREQ, DEFAULT_SAVE_FREQ, DEFAULT_SAVE_MINUTES
+
+    parser.add_argument(
+        "--algo",
+        default="ppo",
+        type=str.lower,
+        choices=ALGOS,
+        help="algorithm (zoo_configs/ has ppo and a2c entries; the others need your own -conf)",
+    )
+    parser.add_argument("--env", help="game id or paper alias, e.g. simple_spread_v3 or cn")
+    parser.add_argument(
+        "-n",
+        "--n-timesteps",
+        type=positive_int,
+        default=None,
+        help="agent-steps, a positive integer; none: the entry's",
+    )
+    parser.add_argument(
+        "-f", "--log-folder", default="logs", help="runs go to LOG_FOLDER/<algo>/<env>_<N>/"
+    )
+    parser.add_argument(
+        "-tb", "--tensorboard-log", default="", help="TensorBoard folder; empty: none"
+    )
+    parser.add_argument("--seed", type=seed, default=None, help="seed; none: a random one, saved")
+    parser.add_argument(
+        "-conf", "--conf-file", default=None, help="zoo YAML; none: zoo_configs/<algo>.yml"
+    )
+    parser.add_argument(
+        "-params",
+        "--hyperparams",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="override entry keys, e.g. n_envs:32 learning_rate:lin_3e-4",
+    )
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="override game options, e.g. N:2 max_cycles:50 backend:pettingzoo",
+    )
+    parser.add_argument(
+        "--eval-env-kwargs",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="game options of the evaluation env only, over --env-kwargs (e.g. "
+        "success_rule:final max_cycles:50); they must keep the spaces",
+    )
+    parser.add_argument(
+        "-i",
+        "--trained-agent",
+        default="",
+        metavar="MODEL.zip",
+        help="start from this model's weights (a .zip of a run of this project, read without "
+        "unpickling; its run's VecNormalize statistics come with it); a new run with this "
+        "command's settings and budget",
+    )
+    parser.add_argument(
+        "--eval-freq",
+        type=int,
+        default=None,
+        help=f"agent-steps between evaluations, the plain ones and the curriculum's; none: "
+        f"{DEFAULT_EVAL_FREQ}, and the curriculum block's eval_freq for the curriculum; -1 "
+        "turns the plain evaluations off",
+    )
+    parser.add_argument(
+        "--eval-episodes", type=positive_int, default=100, help="game episodes per evaluation"
+    )
+    parser.add_argument(
+        "--save-freq",
+        type=integer,
+        default=-1,
+        help="keep a numbered checkpoint rl_model_<steps>_steps.zip every SAVE_FREQ "
+        "agent-steps (rl-zoo's; 0 or less: none). <env>.zip, its statistics and the "
+        "curriculum state are saved at the same cadence (every "
+        f"{DEFAULT_SAVE_FREQ} agent-steps without this flag) or every --save-minutes, "
+        "whichever comes first",
+    )
+    parser.add_argument(
+        "--save-minutes",
+        type=finite,
+        default=DEFAULT_SAVE_MINUTES,
+        help="minutes between the same saves, whichever comes first; 0: only by steps",
+    )
+    parser.add_argument(
+        "--monitor-csv",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="write the training episodes to RUN/monitor.csv in SB3's Monitor format, as "
+        "rl-zoo runs have it (rl_zoo3.plots.plot_train and SB3's load_results read it); "
+        "on unless --no-monitor-csv",
+    )
+    parser.add_argument("--progress", action="store_true", help="show a progress bar")
+    parser.add_argument(
+        "--noise",
+        nargs="+",
+        default=[],
+        metavar="KIND=LEVEL",
+        help="fixed levels: obs=0.5 action=0.2 reward=10",
+    )
+    parser.add_argument(
+        "--curriculum",
+        nargs="+",
+        default=None,
+        metavar="KIND",
+        help=f"run the lookahead curriculum over these kinds ({', '.join(NOISE_KINDS)})",
+    )
+    parser.add_argument(
+        "--skip-ahead",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="SkipAhead after each mastered level; none: the entry's curriculum.skip_ahead",
+    )
+    parser.add_argument(
+        "--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run"
+    )
+    add_trust_flags(parser)
+    add_verbose(parser)
+    search = parser.add_argument_group("hyperparameter search (rl-zoo's -optimize, with Optuna)")
+    search.add_argument(
+        "-optimize",
+        "--optimize-hyperparameters",
+        dest="optimize",
+        action="store_true",
+        help="search PPO's hyperparameters instead of training once; -n is each trial's budget",
+    )
+    search.add_argument("--n-trials", type=int, default=10, help="trials to run now")
+    search.add_argument("--n-jobs", type=int, default=1, help="trials in parallel")
+    search.add_argument(
+        "--sampler", default="tpe", choices=["tpe", "random"], help="Optuna sampler"
+    )
+    search.add_argument(
+        "--pruner", default="median", choices=["median", "none"], help="Optuna pruner"
+    )
+    search.add_argument(
+        "--storage", default=None, help="Optuna storage, e.g. sqlite:///study.db (resumable)"
+    )
+    search.add_argument("--study-name", default=None, help="none: <env>_<algo>")
+    search.add_argument(
+        "--n-startup-trials", type=int, default=5, help="random trials before TPE and pruning"
+    )
+    search.add_argument(
+        "--n-evaluations", type=int, default=4, help="intermediate evaluations per trial"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train (or resume) the run ``args`` names, or (``-optimize``) search hyperparameters."""
+    if args.optimize:
+        return _optimize(args)
+    from sb3_robust_cl.run.cadence import DEFAULT_SAVE_FREQ
+    from sb3_robust_cl.run.training import train
 
     if args.resume and args.trained_agent:
         raise CliError(
@@ -38,7 +207,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             "new run from another's: drop one"
         )
     if args.resume:
-        args = _resume_args(args, parser)
+        args = _resume_args(args)
     if not args.env:
         raise CliError("train: --env is required (e.g. --env simple_spread_v3)")
     if args.skip_ahead and not args.curriculum:
@@ -107,7 +276,30 @@ def _same(key: str, given: Any, saved: Any) -> bool:
     return given == saved
 
 
-def _resume_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
+def _optimize(args: argparse.Namespace) -> int:
+    """``train -optimize``: refuse the flags that only mean something for one run, then
+    search."""
+    given = [
+        flag
+        for flag, value in (
+            ("-i/--trained-agent", args.trained_agent),
+            ("--eval-env-kwargs", args.eval_env_kwargs),
+            ("--save-freq", args.save_freq > 0),
+            ("--monitor-csv", args.monitor_csv),
+        )
+        if value
+    ]
+    if given:
+        raise CliError(
+            f"train -optimize: {', '.join(given)} apply to one training run, not to a "
+            "search's trials: drop them (use them when training the best entry)"
+        )
+    from sb3_robust_cl.commands import optimize
+
+    return optimize.run(args)
+
+
+def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
     """The saved run's arguments; a flag given now must agree with them (except
     :data:`RESUME_MAY_CHANGE`, e.g. ``-n`` to extend the budget)."""
     from sb3_robust_cl.config.yaml_files import load_yaml_file
@@ -124,6 +316,7 @@ def _resume_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> a
         raise CliError(f"--resume {str(run_dir)!r}: {error}") from None
     if not isinstance(saved, dict):
         raise CliError(f"--resume {str(run_dir)!r}: {str(files[0])!r} is not a run's arguments")
+    parser = command_parser(add_arguments)
     defaults = vars(parser.parse_args([]))
     flags = {a.dest: a.option_strings[-1] for a in parser._actions if a.option_strings}
     clashes = []

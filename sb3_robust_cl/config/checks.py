@@ -8,6 +8,7 @@ import math
 from typing import Any
 
 __all__ = [
+    "ALGOS",
     "MAX_AGENTS",
     "MAX_BUFFER",
     "MAX_COPIES",
@@ -21,6 +22,9 @@ __all__ = [
     "suggest",
     "why",
 ]
+
+#: The SB3 algorithms a zoo entry may name (rl-zoo's keys).
+ALGOS = ("a2c", "ppo", "dqn", "sac", "td3", "ddpg")
 
 # ---------------------------------------------------------------- bounds (one place, with why)
 #: Game copies one run may step *(code)*.

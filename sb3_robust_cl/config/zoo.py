@@ -26,6 +26,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_robust_cl.config.checks import (
+    ALGOS,
     MAX_AGENTS,
     MAX_BUFFER,
     MAX_COPIES,
@@ -116,9 +117,6 @@ def _algos() -> dict[str, type]:
         "td3": sb3.TD3,
         "ddpg": sb3.DDPG,
     }
-
-
-ALGOS = ("a2c", "ppo", "dqn", "sac", "td3", "ddpg")
 
 
 class LinearSchedule:

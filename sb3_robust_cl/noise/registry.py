@@ -11,13 +11,10 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sb3_robust_cl.noise.wrappers.action import VecActionNoise
-from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper
-from sb3_robust_cl.noise.wrappers.dynamics import VecDynamicsNoise
-from sb3_robust_cl.noise.wrappers.observation import VecObservationNoise
-from sb3_robust_cl.noise.wrappers.reward import VecRewardNoise
+if TYPE_CHECKING:
+    from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper
 
 __all__ = [
     "KINDS",
@@ -34,8 +31,9 @@ class NoiseKind:
     """What one kind of uncertainty is and how the package treats it.
 
     :param name: the key users write (``--noise obs=0.3``, ``noise: {obs: 0.3}``).
-    :param wrapper: the ``VecEnvWrapper`` that holds the kind's level (its ``std``) and
-        applies it; the curriculum finds it by its ``noise_kind``.
+    :param wrapper_name: the class in :mod:`sb3_robust_cl.noise.wrappers` that holds the
+        kind's level (its ``std``) and applies it (:attr:`wrapper`; named, so that reading
+        the registry imports no SB3); the curriculum finds it by its ``noise_kind``.
     :param stack_position: place in the wrapper stack, innermost (nearest the game) first.
     :param step: the default curriculum step (the paper's, where it has one).
     :param limit: the default curriculum limit; ``None``: the kind saturates only when
@@ -50,7 +48,7 @@ class NoiseKind:
     """
 
     name: str
-    wrapper: type[VecNoiseWrapper]
+    wrapper_name: str
     stack_position: int
     step: float
     limit: float | None
@@ -60,6 +58,13 @@ class NoiseKind:
     may_probe: bool
     label: str
     backends: tuple[str, ...] | None = None
+
+    @property
+    def wrapper(self) -> type[VecNoiseWrapper]:
+        """The ``VecEnvWrapper`` class of the kind (imported on first use)."""
+        from sb3_robust_cl.noise import wrappers
+
+        return getattr(wrappers, self.wrapper_name)
 
     def curriculum_spec(self) -> dict[str, Any]:
         """The kind's default curriculum settings (``step``, ``limit``, ``skip_ahead``)."""
@@ -74,7 +79,7 @@ KINDS: dict[str, NoiseKind] = {
     for kind in (
         NoiseKind(
             name="obs",
-            wrapper=VecObservationNoise,
+            wrapper_name="VecObservationNoise",
             stack_position=2,
             step=0.05,
             limit=None,
@@ -86,7 +91,7 @@ KINDS: dict[str, NoiseKind] = {
         ),
         NoiseKind(
             name="action",
-            wrapper=VecActionNoise,
+            wrapper_name="VecActionNoise",
             stack_position=1,
             step=0.1,
             limit=None,
@@ -98,7 +103,7 @@ KINDS: dict[str, NoiseKind] = {
         ),
         NoiseKind(
             name="reward",
-            wrapper=VecRewardNoise,
+            wrapper_name="VecRewardNoise",
             stack_position=3,
             step=1.0,
             limit=None,
@@ -110,7 +115,7 @@ KINDS: dict[str, NoiseKind] = {
         ),
         NoiseKind(
             name="dynamics",
-            wrapper=VecDynamicsNoise,
+            wrapper_name="VecDynamicsNoise",
             stack_position=0,
             step=0.05,
             limit=0.5,

@@ -21,7 +21,6 @@ from sb3_robust_cl.run.results import atomic_write_text
 __all__ = [
     "RAY_SESSION_FILE",
     "cleanup_local_ray",
-    "interrupt_on_sigterm",
     "local_ray_processes",
     "record_local_ray",
     "register_shutdown_at_exit",
@@ -43,19 +42,6 @@ def register_shutdown_at_exit(ray: Any) -> None:
     if not _AT_EXIT:
         atexit.register(ray.shutdown)
         _AT_EXIT.append(True)
-
-
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
-def interrupt_on_sigterm() -> Any:
-    """SIGTERM raises KeyboardInterrupt (as Ctrl-C), so the driver's ``finally`` shuts Ray down."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_interrupt)
 
 
 def record_local_ray(root: Path) -> None:

@@ -26,11 +26,11 @@ from typing import Any
 from sb3_cl_callbacks.persist import remove_stale_temp_files
 from sb3_robust_cl.config.code import trusted_packages
 from sb3_robust_cl.config.sweep_file import RunSpec, Sweep
+from sb3_robust_cl.run.interrupts import interrupt_on_sigterm
 from sb3_robust_cl.run.ladders import SKIPPED, Ladders
 from sb3_robust_cl.run.local_ray import (
     RAY_SESSION_FILE,
     cleanup_local_ray,
-    interrupt_on_sigterm,
     record_local_ray,
     register_shutdown_at_exit,
 )

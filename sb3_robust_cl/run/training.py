@@ -67,6 +67,7 @@ from sb3_robust_cl.config.zoo import (
     RunConfig,
 )
 from sb3_robust_cl.noise.levels import describe_levels
+from sb3_robust_cl.run.cadence import DEFAULT_EVAL_FREQ, DEFAULT_SAVE_FREQ, DEFAULT_SAVE_MINUTES
 from sb3_robust_cl.run.callbacks import (
     BudgetProgressBar,
     GameEvalCallback,
@@ -98,13 +99,6 @@ __all__ = [
     "check_run",
     "train",
 ]
-
-#: Agent-steps between evaluations when neither ``--eval-freq`` nor the curriculum block says.
-DEFAULT_EVAL_FREQ = 25_000
-#: Agent-steps between saves of the model (and its statistics and curriculum state).
-DEFAULT_SAVE_FREQ = 500_000
-#: Minutes between saves: whichever of the two comes first.
-DEFAULT_SAVE_MINUTES = 5.0
 
 
 @dataclass
