@@ -1,7 +1,7 @@
 # The paper's comparison on keep-away, like for like (issue 22's protocol, docs/results.md):
 # the fixed-level baseline and domain randomisation raised until failure on the curriculum's
 # own step grid, the lookahead curriculum over each kind, each pair and all three at once,
-# every method returning its final model (`selection: final`), 5 seeds. Noise acts on the
+# every method returning its final model (`selection: final`). Noise acts on the
 # good agent only (the zoo entry's `agents: default`), as in the paper.
 # - every run of a seed continues from one shared noise-free model of that seed (`pretrain`,
 #   1M agent-steps: keep-away is mastered at 250k, docs/learning.md), each with 1M more per
@@ -10,6 +10,10 @@
 #   either success rule (`skip_after_failed_levels: 2`); `stop` is only a cap: obs and action
 #   fail on every seed well below it (the earlier sweep: obs 0.1, action 0.5), reward's cap
 #   20 is above the highest reward level any curriculum reached there (19);
+# - the ladders run on seeds 0-2, the curricula on 0-4: under the any-step rule keep-away's
+#   good agent reaches its goal at some step up to every cap, so the ladders run to their caps
+#   (~91 levels x 5 seeds x ~190 s on the 2 cores: ~12 h before the curricula, measured on the
+#   first 37 runs); the issue's rule is to cut seeds, not levels;
 # - a from-scratch baseline at obs 0.1 keeps the paper's own protocol visible.
 name: paper_ka
 algo: ppo
@@ -25,6 +29,7 @@ selection: final
 skip_after_failed_levels: 2
 methods:
   baseline:
+    seeds: [0, 1, 2]
     levels:
       obs: {step: 0.05, stop: 0.5}
       action: {step: 0.1, stop: 1.5}
@@ -47,6 +52,7 @@ methods:
     level_budget: 250000
     # evaluated at every level of the baseline's ladders (a pair with obs and action: their grid)
   randomisation:            # each top L of the ladder: levels drawn from [0, L]
+    seeds: [0, 1, 2]
     levels:
       obs: {start: 0.05, step: 0.05, stop: 0.5}
       action: {start: 0.1, step: 0.1, stop: 1.5}
