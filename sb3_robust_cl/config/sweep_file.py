@@ -499,47 +499,123 @@ METHOD_TABLE: dict[str, _Method] = {
 }
 
 
-def parse_sweep(
-    data: Mapping[str, Any], *, base_dir: str | Path = ".", default_name: str = "sweep"
-) -> Sweep:
-    """Validate the sweep mapping ``data`` and expand its grid into runs."""
-    _check_keys(data, SWEEP_KEYS, "the sweep file")
-    algo = str(data.get("algo", "ppo")).lower()
-    conf_file = data.get("conf_file")
-    if conf_file is not None:
-        conf_path = Path(conf_file)
-        conf_file = str(conf_path if conf_path.is_absolute() else Path(base_dir) / conf_path)
-    threshold = SETTINGS["threshold"].check(  # the callback's own rule: in (0, 1)
-        data.get("threshold", SETTINGS["threshold"].default), "threshold"
-    )
-    eval_episodes = _count(data.get("eval_episodes", 100), "eval_episodes")
-    grid_episodes = _count(data.get("grid_episodes", eval_episodes), "grid_episodes")
-    hyperparams = _mapping(data.get("hyperparams"), "hyperparams")
-    env_kwargs = _mapping(data.get("env_kwargs"), "env_kwargs")
-    _check_reserved(hyperparams, "hyperparams")
-    selection = _selection(data.get("selection", "final"))
+@dataclass(frozen=True)
+class _SweepSettings:
+    """The sweep file's top level, validated: what every run of the grid shares."""
 
-    games = _games(data.get("games"))
-    seeds_value = data.get("seeds")
-    if not isinstance(seeds_value, list) or not seeds_value:
-        raise ValueError(f"`seeds` must be a non-empty list of integers, got {seeds_value!r}")
-    if len(seeds_value) > MAX_SEEDS:
-        raise ValueError(
-            f"`seeds` lists {len(seeds_value)} seeds, more than {MAX_SEEDS}: split the sweep"
+    name: str
+    algo: str
+    conf_file: str | None
+    threshold: float
+    eval_episodes: int
+    grid_episodes: int
+    selection: str
+    hyperparams: dict[str, Any]
+    env_kwargs: dict[str, Any]
+    games: dict[str, dict[str, Any]]
+    seeds: list[int]
+    budget: Any
+    pretrain_budget: int | None
+    skip_after_failed_levels: int | None
+
+    @classmethod
+    def read(
+        cls, data: Mapping[str, Any], base_dir: str | Path, default_name: str
+    ) -> _SweepSettings:
+        _check_keys(data, SWEEP_KEYS, "the sweep file")
+        conf_file = data.get("conf_file")
+        if conf_file is not None:
+            conf_path = Path(conf_file)
+            conf_file = str(conf_path if conf_path.is_absolute() else Path(base_dir) / conf_path)
+        threshold = SETTINGS["threshold"].check(  # the callback's own rule: in (0, 1)
+            data.get("threshold", SETTINGS["threshold"].default), "threshold"
         )
-    for seed in seeds_value:
+        eval_episodes = _count(data.get("eval_episodes", 100), "eval_episodes")
+        hyperparams = _mapping(data.get("hyperparams"), "hyperparams")
+        _check_reserved(hyperparams, "hyperparams")
+        settings = dict(
+            algo=str(data.get("algo", "ppo")).lower(),
+            conf_file=conf_file,
+            threshold=threshold,
+            eval_episodes=eval_episodes,
+            grid_episodes=_count(data.get("grid_episodes", eval_episodes), "grid_episodes"),
+            hyperparams=hyperparams,
+            env_kwargs=_mapping(data.get("env_kwargs"), "env_kwargs"),
+            selection=_selection(data.get("selection", "final")),
+            games=_games(data.get("games")),
+            seeds=_seeds(data.get("seeds")),
+            budget=data.get("budget"),
+        )
+        pretrain = _mapping(data.get("pretrain"), "pretrain")
+        _check_keys(pretrain, PRETRAIN_KEYS, "pretrain")
+        if data.get("pretrain") is not None and "budget" not in pretrain:
+            raise ValueError(
+                "`pretrain` needs a budget: agent-steps of the shared noise-free model"
+            )
+        skip_after = data.get("skip_after_failed_levels")
+        name = str(data.get("name") or default_name)
+        if not RUN_ID.fullmatch(name) or ".." in name:
+            raise ValueError(
+                f"`name` {name!r} must be a plain name (letters, digits, '_.+-', at most 200)"
+            )
+        return cls(
+            name=name,
+            pretrain_budget=_count(pretrain["budget"], "pretrain.budget") if pretrain else None,
+            skip_after_failed_levels=(
+                None if skip_after is None else _count(skip_after, "skip_after_failed_levels")
+            ),
+            **settings,
+        )
+
+    def cell(self, game: str, seed: int) -> _Cell:
+        """What the runs of ``game`` and ``seed`` share."""
+        game_block = self.games[game]
+        return _Cell(
+            game=game,
+            seed=seed,
+            hyperparams={**self.hyperparams, **game_block["hyperparams"]},
+            env_kwargs={**self.env_kwargs, **game_block["env_kwargs"]},
+            common=dict(
+                algo=self.algo,
+                conf_file=self.conf_file,
+                threshold=self.threshold,
+                eval_episodes=self.eval_episodes,
+                grid_episodes=self.grid_episodes,
+                selection=self.selection,
+            ),
+            budgets=(game_block.get("budget"), self.budget),
+        )
+
+
+def _seeds(value: Any) -> list[int]:
+    """The sweep's seeds: a non-empty list of distinct integers in ``[0, 2**31)``."""
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"`seeds` must be a non-empty list of integers, got {value!r}")
+    if len(value) > MAX_SEEDS:
+        raise ValueError(
+            f"`seeds` lists {len(value)} seeds, more than {MAX_SEEDS}: split the sweep"
+        )
+    for seed in value:
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
             raise ValueError(f"`seeds` must be integers in [0, 2**31), got {seed!r}")
-    if len(set(seeds_value)) != len(seeds_value):
-        twice = sorted({s for s in seeds_value if seeds_value.count(s) > 1})
+    if len(set(value)) != len(value):
+        twice = sorted({s for s in value if value.count(s) > 1})
         raise ValueError(f"`seeds` lists {twice} more than once: give each seed once")
-    seeds = list(seeds_value)
-    method_seeds = {
-        name: _method_seeds(_mapping(block, f"methods.{name}").get("seeds"), seeds, name)
-        for name, block in (data.get("methods") or {}).items()
-        if isinstance(block, Mapping) and name in ("baseline", "baseline_scratch", "randomisation")
-    }
-    methods = data.get("methods")
+    return list(value)
+
+
+#: The keys each method's block may have.
+METHOD_KEYS = {
+    "baseline": BASELINE_KEYS,
+    "baseline_scratch": BASELINE_KEYS,
+    "randomisation": RANDOMISATION_KEYS,
+    "curriculum": SWEEP_CURRICULUM_KEYS,
+}
+
+
+def _method_blocks(methods: Any) -> dict[str, dict[str, Any]]:
+    """The blocks of the methods the file names, each checked for its keys and its content
+    (every method of :data:`METHOD_TABLE` has a block: an empty one when not named)."""
     if not isinstance(methods, Mapping) or not methods:
         raise ValueError(
             "`methods` is empty: give `baseline: {levels: {obs: [...]}}` and/or "
@@ -550,26 +626,18 @@ def parse_sweep(
             raise ValueError(
                 f"unknown method {method!r}: {suggest(method, METHODS)}use {' or '.join(METHODS)}"
             )
-    baseline = _mapping(methods.get("baseline"), "methods.baseline")
-    scratch = _mapping(methods.get("baseline_scratch"), "methods.baseline_scratch")
-    curriculum = _mapping(methods.get("curriculum"), "methods.curriculum")
-    randomisation = _mapping(methods.get("randomisation"), "methods.randomisation")
-    _check_keys(baseline, BASELINE_KEYS, "methods.baseline")
-    _check_keys(scratch, BASELINE_KEYS, "methods.baseline_scratch")
-    _check_keys(curriculum, SWEEP_CURRICULUM_KEYS, "methods.curriculum")
-    _check_keys(randomisation, RANDOMISATION_KEYS, "methods.randomisation")
-    for name, block in (("baseline", baseline), ("baseline_scratch", scratch)):
-        if name in methods and not (block.get("levels") or block.get("pairs")):
+    blocks = {name: _mapping(methods.get(name), f"methods.{name}") for name in METHOD_KEYS}
+    for name, keys in METHOD_KEYS.items():
+        _check_keys(blocks[name], keys, f"methods.{name}")
+    for name in ("baseline", "baseline_scratch"):
+        if name in methods and not (blocks[name].get("levels") or blocks[name].get("pairs")):
             raise ValueError(f"`methods.{name}` has no levels: give levels: {{obs: [0.0, 0.1]}}")
-    if "randomisation" in methods and not randomisation.get("levels"):
+    if "randomisation" in methods and not blocks["randomisation"].get("levels"):
         raise ValueError(
             "`methods.randomisation` has no levels: give levels: {obs: [0.5]} "
             "(each run trains with levels drawn from [0, L])"
         )
-    pretrain = _mapping(data.get("pretrain"), "pretrain")
-    _check_keys(pretrain, PRETRAIN_KEYS, "pretrain")
-    if data.get("pretrain") is not None and "budget" not in pretrain:
-        raise ValueError("`pretrain` needs a budget: agent-steps of the shared noise-free model")
+    curriculum = blocks["curriculum"]
     if "curriculum" in methods and not curriculum.get("kinds"):
         raise ValueError("`methods.curriculum` has no kinds: give kinds: [obs, [obs, action]]")
     if "budget" in curriculum and "budget_per_kind" in curriculum:
@@ -577,67 +645,58 @@ def parse_sweep(
             "give `methods.curriculum.budget` or `budget_per_kind`, not both (budget_per_kind: "
             "a run over n kinds at once gets n times it)"
         )
-    skip_after = data.get("skip_after_failed_levels")
-    if skip_after is not None:
-        skip_after = _count(skip_after, "skip_after_failed_levels")
+    return blocks
 
-    base_levels = _levels_by_kind(baseline.get("levels"), "methods.baseline.levels")
-    blocks = {
-        "baseline": baseline,
-        "baseline_scratch": scratch,
-        "randomisation": randomisation,
-        "curriculum": curriculum,
+
+def parse_sweep(
+    data: Mapping[str, Any], *, base_dir: str | Path = ".", default_name: str = "sweep"
+) -> Sweep:
+    """Validate the sweep mapping ``data`` and expand its grid into runs: for each seed and
+    game, the shared model (with ``pretrain``), then each method's runs in the table's order."""
+    settings = _SweepSettings.read(data, base_dir, default_name)
+    methods = data.get("methods")
+    blocks = _method_blocks(methods)
+    method_seeds = {
+        name: _method_seeds(blocks[name].get("seeds"), settings.seeds, name)
+        for name in ("baseline", "baseline_scratch", "randomisation")
+        if name in methods
     }
+    base_levels = _levels_by_kind(blocks["baseline"].get("levels"), "methods.baseline.levels")
     parsed = {
         name: method.parse(blocks[name], name, base_levels)
         for name, method in METHOD_TABLE.items()
         if name in methods
     }
-    common = dict(
-        algo=algo,
-        conf_file=conf_file,
-        threshold=threshold,
-        eval_episodes=eval_episodes,
-        grid_episodes=grid_episodes,
-        selection=selection,
-    )
     runs: list[RunSpec] = []
-    for seed in seeds:
-        for game, game_block in games.items():
-            cell = _Cell(
-                game=game,
-                seed=seed,
-                hyperparams={**hyperparams, **game_block["hyperparams"]},
-                env_kwargs={**env_kwargs, **game_block["env_kwargs"]},
-                common=common,
-                budgets=(game_block.get("budget"), data.get("budget")),
-            )
-            if pretrain:
+    for seed in settings.seeds:
+        for game in settings.games:
+            cell = settings.cell(game, seed)
+            if settings.pretrain_budget is not None:
                 cell.init_run = f"{game}-pretrain-seed{seed}"
                 runs.append(
                     cell.run(
                         run_id=cell.init_run,
                         method="pretrain",
                         kinds=(),
-                        budget=_count(pretrain["budget"], "pretrain.budget"),
+                        budget=settings.pretrain_budget,
                         init_run=None,
                     )
                 )
-            for name, settings in parsed.items():  # in the table's order
-                if seed in method_seeds.get(name, seeds):
-                    runs += METHOD_TABLE[name].expand(settings, cell)
+            for name, method_settings in parsed.items():  # in the table's order
+                if seed in method_seeds.get(name, settings.seeds):
+                    runs += METHOD_TABLE[name].expand(method_settings, cell)
     if not runs:
         raise ValueError("the grid is empty: no runs to make")
     if len(runs) > MAX_RUNS:
         raise ValueError(f"the grid has {len(runs)} runs, more than {MAX_RUNS}: split the sweep")
     # the long from-scratch baselines last: the side-by-side methods of each seed finish first
     runs.sort(key=lambda run: run.method == "baseline_scratch")
-    name = str(data.get("name") or default_name)
-    if not RUN_ID.fullmatch(name) or ".." in name:
-        raise ValueError(
-            f"`name` {name!r} must be a plain name (letters, digits, '_.+-', at most 200)"
-        )
-    return Sweep(name=name, path=None, runs=runs, skip_after_failed_levels=skip_after)
+    return Sweep(
+        name=settings.name,
+        path=None,
+        runs=runs,
+        skip_after_failed_levels=settings.skip_after_failed_levels,
+    )
 
 
 def _method_seeds(value: Any, seeds: Sequence[int], method: str) -> list[int]:
