@@ -19,6 +19,7 @@ from sb3_cl_callbacks import (
     CurriculumSchedule,
     LinearRampSchedule,
     evaluate_success_rate,
+    run_episodes,
     find_level_holders,
     load_vecnormalize,
     vecnormalize_path,
@@ -393,6 +394,27 @@ def test_evaluate_success_rate_mixes_and_requires_is_success():
     assert evaluate_success_rate(model, eval_env, 5, True) == 0.0
     with pytest.raises(ValueError, match=r"without info\['is_success'\]"):
         evaluate_success_rate(model, make_venv("obs"), 3, True)
+
+
+def test_the_default_evaluation_counts_a_game_episode_once_not_once_per_agent():
+    """Sub-envs that are the agents of game copies (``copy_index``) are one group each copy:
+    4 episodes of 2 copies of 3 agents are 2 game episodes per copy, 16 steps of 8."""
+    import sb3_robust_cl
+
+    class StandStill:
+        steps = 0
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            StandStill.steps += 1
+            return np.zeros(len(obs), dtype=int), None
+
+    venv = sb3_robust_cl.make_vec_env("simple_spread_v3", 2, seed=0, max_cycles=8)
+    assert venv.num_envs == 6
+    rate = evaluate_success_rate(StandStill(), venv, 4, True)
+    assert StandStill.steps == 16 and 0.0 <= rate <= 1.0
+    seen = []
+    run_episodes(StandStill(), venv, 5, lambda *episode: seen.append(episode[:2]))
+    assert sorted(seen) == [(0, 0), (0, 0), (1, 3), (1, 3), (1, 3)]  # copy, its first agent
 
 
 @ALGOS

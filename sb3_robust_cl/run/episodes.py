@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
+from sb3_cl_callbacks.evaluation import run_episodes
 from sb3_cl_callbacks.vec_chain import nearest_attr
 from sb3_robust_cl.envs.games.specs import is_adversary
 
@@ -87,15 +88,16 @@ def evaluate_games(
     deterministic: bool = True,
     train_env: VecEnv | None = None,
 ) -> EpisodeStats:
-    """Run ``model`` on ``venv`` until ``n_episodes`` game episodes have ended.
+    """Run ``model`` on ``venv`` until ``n_episodes`` game episodes have ended (the callbacks'
+    one loop, ``sb3_cl_callbacks.evaluation.run_episodes``, a group per game copy).
 
-    Each copy contributes about ``n_episodes / n_copies`` episodes (fixed targets, as in SB3's
-    ``evaluate_policy``, so short episodes are not over-represented). A copy's verdict is read
+    Each copy contributes about ``n_episodes / n_copies`` episodes. A copy's verdict is read
     from its first good agent's ``info["is_success"]`` (and each rule of
     :data:`RECORDED_RULES` from ``info["success_<rule>"]``, when the game's info has it); its
     return is the mean ``VecMonitor`` return of its good agents.
 
-    :param train_env: with ``VecNormalize``, its statistics are copied to ``venv`` first.
+    :param train_env: with ``VecNormalize``, its statistics are copied to ``venv`` first
+        (SB3's ``sync_envs_normalization``).
     """
     if n_episodes < 1:
         raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes}")
@@ -103,32 +105,21 @@ def evaluate_games(
         sync_envs_normalization(train_env, venv)
     copy_index = np.asarray(nearest_attr(venv, "copy_index", np.arange(venv.num_envs)))
     good = good_agent_rows(venv)
-    n_copies = int(copy_index.max()) + 1
-    reporters = np.array([np.flatnonzero((copy_index == c) & good)[0] for c in range(n_copies)])
-    targets = np.array([(n_episodes + c) // n_copies for c in range(n_copies)])
-    counts = np.zeros(n_copies, dtype=int)
+    players = [np.flatnonzero((copy_index == c) & good) for c in range(copy_index.max() + 1)]
     success, returns, lengths = [], [], []
     by_rule: dict[str, list[bool]] = {rule: [] for rule in RECORDED_RULES}
-    obs = venv.reset()
-    states, starts = None, np.ones(venv.num_envs, dtype=bool)
-    while (counts < targets).any():
-        actions, states = model.predict(
-            obs, state=states, episode_start=starts, deterministic=deterministic
-        )
-        obs, _, dones, infos = venv.step(actions)
-        starts = dones
-        for c in np.flatnonzero(dones[reporters]):
-            if counts[c] >= targets[c]:
-                continue
-            info = infos[reporters[c]]
-            rows = np.flatnonzero((copy_index == c) & good)
-            success.append(bool(info.get("is_success", False)))
-            for rule, verdicts in by_rule.items():
-                verdicts.append(info.get(f"success_{rule}"))
-            episode_returns = [infos[r]["episode"]["r"] for r in rows if "episode" in infos[r]]
-            returns.append(float(np.mean(episode_returns)) if episode_returns else float("nan"))
-            lengths.append(int(info["episode"]["l"]) if "episode" in info else -1)
-            counts[c] += 1
+
+    def record(copy: int, reporter: int, infos: Any) -> None:
+        info = infos[reporter]
+        success.append(bool(info.get("is_success", False)))
+        for rule, verdicts in by_rule.items():
+            verdicts.append(info.get(f"success_{rule}"))
+        episode_returns = [infos[r]["episode"]["r"] for r in players[copy] if "episode" in infos[r]]
+        returns.append(float(np.mean(episode_returns)) if episode_returns else float("nan"))
+        lengths.append(int(info["episode"]["l"]) if "episode" in info else -1)
+
+    reporters = np.array([rows[0] for rows in players])
+    run_episodes(model, venv, n_episodes, record, deterministic=deterministic, reporters=reporters)
     recorded = {  # a rule counts only when every episode's info carried it
         rule: np.array(verdicts, dtype=bool)
         for rule, verdicts in by_rule.items()
