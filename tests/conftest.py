@@ -77,3 +77,47 @@ def edit_zip_data(path, **fields):
         for name, blob in members.items():
             archive.writestr(name, blob)
     return before
+
+
+#: A PPO that trains in seconds (nothing is learnt): the sweep tests' hyperparameters.
+TINY_PPO = {
+    "n_envs": 2,
+    "policy_kwargs": "dict(net_arch=[8])",
+    "n_steps": 16,
+    "batch_size": 32,
+    "n_epochs": 1,
+}
+
+
+def tiny_sweep(name, methods, **top):
+    """A sweep file's mapping whose runs take seconds: one seed of one-agent navigation in
+    10-step episodes under the any-step rule, :data:`TINY_PPO`, threshold 0.02 (an untrained
+    policy passes it); ``top`` sets or adds top-level keys."""
+    return {
+        "name": name,
+        "games": ["simple_spread_v3"],
+        "seeds": [0],
+        "budget": 200,
+        "threshold": 0.02,
+        "eval_episodes": 10,
+        "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
+        "hyperparams": TINY_PPO,
+        **top,
+        "methods": methods,
+    }
+
+
+def tiny_curriculum(**settings):
+    """The tiny sweeps' curriculum block: obs up to 0.1 in one step, patience 1, evaluations
+    every 64 agent-steps; ``settings`` set or add keys."""
+    return {
+        "kinds": ["obs"],
+        "limits": {"obs": 0.1},
+        "steps": {"obs": 0.1},
+        "eval_freq": 64,
+        "n_eval_episodes": 10,
+        "patience": 1,
+        "deterministic": False,
+        "skip_ahead": False,
+        **settings,
+    }

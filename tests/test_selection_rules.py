@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from conftest import TINY_PPO, tiny_curriculum, tiny_sweep
 
 from sb3_cl_callbacks import STATE_FILE
 from sb3_cl_callbacks.persist import load_weights
@@ -17,40 +18,16 @@ from sb3_robust_cl.run.episodes import evaluate_games
 from sb3_robust_cl.run.results import ResultsStore, check_row, load_results
 from sb3_robust_cl.run.sweep_run import CONFIRMED_ROLE, execute_run
 
-TINY_PPO = {
-    "n_envs": 2,
-    "policy_kwargs": "dict(net_arch=[8])",
-    "n_steps": 16,
-    "batch_size": 32,
-    "n_epochs": 1,
-}
-
 #: a curriculum that masters obs 0 and 0.1 at once (threshold 0.02 under the any-step rule:
 #: untrained policies pass it) and then trains on for most of its budget; a constant learning
 #: rate, so the update after its last confirmation (the run's last step) moves the weights
-SELECTION = {
-    "name": "selection",
-    "games": ["simple_spread_v3"],
-    "seeds": [0],
-    "budget": 640,
-    "threshold": 0.02,
-    "eval_episodes": 40,
-    "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
-    "hyperparams": {**TINY_PPO, "learning_rate": 1e-3},
-    "methods": {
-        "baseline": {"levels": {"obs": [0.1]}},
-        "curriculum": {
-            "kinds": ["obs"],
-            "limits": {"obs": 0.1},
-            "steps": {"obs": 0.1},
-            "eval_freq": 64,
-            "n_eval_episodes": 40,
-            "patience": 1,
-            "deterministic": False,
-            "skip_ahead": False,
-        },
-    },
-}
+SELECTION = tiny_sweep(
+    "selection",
+    {"baseline": {"levels": {"obs": [0.1]}}, "curriculum": tiny_curriculum(n_eval_episodes=40)},
+    budget=640,
+    eval_episodes=40,
+    hyperparams={**TINY_PPO, "learning_rate": 1e-3},
+)
 
 
 @pytest.fixture(scope="module")

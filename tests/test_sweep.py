@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import tiny_curriculum, tiny_sweep
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.sweep_file import load_sweep, parse_sweep
@@ -288,41 +289,19 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
 
 
 #: A PPO that trains in seconds (nothing is learnt): the sweep tests' hyperparameters.
-TINY_PPO = {
-    "n_envs": 2,
-    "policy_kwargs": "dict(net_arch=[8])",
-    "n_steps": 16,
-    "batch_size": 32,
-    "n_epochs": 1,
-}
 
-SHARED_START = {
-    "name": "shared_start",
-    "games": ["simple_spread_v3"],
-    "seeds": [0],
-    "budget": 200,
-    "threshold": 0.02,
-    "eval_episodes": 20,
-    "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
-    "hyperparams": TINY_PPO,
-    "pretrain": {"budget": 300},
-    "methods": {
+
+SHARED_START = tiny_sweep(
+    "shared_start",
+    {
         "baseline": {"levels": {"obs": [0.2]}},
         "baseline_scratch": {"levels": {"obs": [0.2]}},
         "randomisation": {"levels": {"obs": [0.3]}},
-        "curriculum": {
-            "kinds": ["obs"],
-            "limits": {"obs": 0.1},
-            "steps": {"obs": 0.1},
-            "eval_freq": 64,
-            "n_eval_episodes": 10,
-            "confirm_episodes": 20,
-            "patience": 1,
-            "deterministic": False,
-            "skip_ahead": False,
-        },
+        "curriculum": tiny_curriculum(confirm_episodes=20),
     },
-}
+    eval_episodes=20,
+    pretrain={"budget": 300},
+)
 
 
 def test_runs_of_a_seed_start_from_its_shared_noise_free_model(ray_address, tmp_path):
@@ -432,17 +411,9 @@ def test_finished_runs_with_other_settings_are_kept_with_a_warning(tmp_path):
     assert not [line for line in console.lines if line.startswith("warning:")]
 
 
-RAMP_SWEEP = {
-    "name": "ramp",
-    "games": ["simple_spread_v3"],
-    "seeds": [0],
-    "budget": 400,
-    "threshold": 0.02,
-    "eval_episodes": 10,
-    "grid_episodes": 10,
-    "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
-    "hyperparams": TINY_PPO,
-    "methods": {
+RAMP_SWEEP = tiny_sweep(
+    "ramp",
+    {
         "curriculum": {
             "algorithm": "ramp",
             "kinds": ["obs"],
@@ -453,7 +424,9 @@ RAMP_SWEEP = {
             "eval_levels": {"obs": [0.0, 0.2]},
         }
     },
-}
+    budget=400,
+    grid_episodes=10,
+)
 
 
 def test_the_linear_ramp_runs_from_a_sweep_file(ray_address, tmp_path):

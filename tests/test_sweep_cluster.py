@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import TINY_PPO, tiny_curriculum, tiny_sweep
 
 from sb3_robust_cl.config.sweep_file import parse_sweep
 from sb3_robust_cl.run.local_ray import local_ray_processes
@@ -31,40 +32,19 @@ ray = pytest.importorskip("ray")
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "simple_spread_v3"
-TINY_PPO = {
-    "n_envs": 2,
-    "policy_kwargs": "dict(net_arch=[8])",
-    "n_steps": 16,
-    "batch_size": 32,
-    "n_epochs": 1,
-    "normalize": True,  # statistics must travel with the shared model and the saves
-}
+CLUSTER_PPO = {**TINY_PPO, "normalize": True}  # statistics travel with the models and saves
+
 #: a seed's shared model, a baseline and a curriculum continuing it
-SHARED = {
-    "name": "cluster",
-    "games": [ENV],
-    "seeds": [0],
-    "budget": 200,
-    "threshold": 0.02,
-    "eval_episodes": 10,
-    "env_kwargs": {"max_cycles": 10, "N": 1, "success_rule": "any"},
-    "hyperparams": TINY_PPO,
-    "pretrain": {"budget": 200},
-    "methods": {
+SHARED = tiny_sweep(
+    "cluster",
+    {
         "baseline": {"levels": {"obs": [0.2]}},
-        "curriculum": {
-            "kinds": ["obs"],
-            "limits": {"obs": 0.1},
-            "steps": {"obs": 0.1},
-            "eval_freq": 64,
-            "n_eval_episodes": 10,
-            "confirm_episodes": 10,
-            "patience": 1,
-            "deterministic": False,
-            "skip_ahead": False,
-        },
+        "curriculum": tiny_curriculum(confirm_episodes=10),
     },
-}
+    hyperparams=CLUSTER_PPO,
+    pretrain={"budget": 200},
+)
+
 #: two baselines long enough to be killed mid-run, saving every 160 agent-steps
 LONG = {
     "name": "long",
@@ -73,7 +53,7 @@ LONG = {
     "budget": 6000,
     "eval_episodes": 4,
     "env_kwargs": {"max_cycles": 10, "N": 1},
-    "hyperparams": TINY_PPO,
+    "hyperparams": CLUSTER_PPO,
     "methods": {"baseline": {"levels": {"obs": [0.0, 0.1]}}},
 }
 SAVE_FREQ = 160
