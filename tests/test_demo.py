@@ -4,7 +4,6 @@ import json
 
 import pytest
 
-import sb3_robust_cl.commands.demo as demo
 from sb3_cl_callbacks import CurriculumSchedule
 from sb3_robust_cl.cli import main
 
@@ -40,7 +39,9 @@ def test_demo_evaluates_the_checkpoint_that_mastered_the_printed_level(
 ):
     """The demo's settings made easy to master (one landmark, the any rule, a low threshold,
     an evaluation every rollout), so that a tiny budget masters levels."""
-    load_config = demo.load_config
+    from sb3_robust_cl.config import zoo
+
+    load_config = zoo.load_config  # the demo imports it when it runs
 
     def easy(*args, hyperparams, env_kwargs, **kwargs):
         curriculum = {
@@ -57,7 +58,7 @@ def test_demo_evaluates_the_checkpoint_that_mastered_the_printed_level(
             **kwargs,
         )
 
-    monkeypatch.setattr(demo, "load_config", easy)
+    monkeypatch.setattr(zoo, "load_config", easy)
     assert main(["demo", "-f", str(tmp_path), "-n", "8192"]) == 0
     out = capsys.readouterr().out
     run, state, evaluation = demo_results(tmp_path)
