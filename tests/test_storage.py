@@ -108,7 +108,7 @@ def test_rows_and_the_results_table_live_in_the_storage(location):
         store.write_row({**row, "threshold": 0.8, "evaluations": [], "success_mean": success})
     assert [row["run_id"] for row in store.rows()] == ["a", "b"]
     assert store.read_row("a")["success_mean"] == 1.0 and store.read_row("zz") is None
-    assert store.finished() == {"a", "b"}
+    assert {row["run_id"] for row in store.rows() if row["status"] == "ok"} == {"a", "b"}
     store.rebuild_csv()
     assert Storage(location).read_bytes("results.csv").startswith(b"run_id,game,")
     frame = load_results(location)

@@ -266,10 +266,6 @@ class ResultsStore:
             out.append(check_row(row, self.root, self.row_path(name[: -len(".json")])))
         return out
 
-    def finished(self) -> set[str]:
-        """Run ids with a row of status ``ok`` (the ones a re-run skips)."""
-        return {row["run_id"] for row in self.rows() if row.get("status") == "ok"}
-
     def rebuild_csv(self, rows: Iterable[Mapping[str, Any]] | None = None) -> Any:
         """Rewrite ``results.csv`` from the rows (atomically). Call from one process only."""
         rows = self.rows() if rows is None else list(rows)

@@ -12,6 +12,7 @@ Example::
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import shutil
@@ -252,10 +253,11 @@ def _next_ready(
     queued; the caller records them when nothing else runs). A ladder level waits for the
     levels below it while ``can_wait`` (runs are in flight), else runs."""
     waiting = None
+    read_row = functools.cache(store.read_row)  # rows do not change during one pick
     for run in list(queue):
-        row = None if run.init_run is None else store.read_row(run.init_run)
+        row = None if run.init_run is None else read_row(run.init_run)
         if run.init_run is None or (row is not None and row.get("status") == "ok"):
-            verdict = ladders.verdict(run, store.read_row)
+            verdict = ladders.verdict(run, read_row)
             if verdict == "wait":
                 waiting = waiting or run
                 continue
