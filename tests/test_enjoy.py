@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.commands.enjoy import load_policy, play
+from sb3_robust_cl.run.playback import load_policy, play
 
 MAX_CYCLES = 6
 
@@ -99,7 +99,8 @@ def test_a_missing_model_is_one_line(tmp_path, capsys):
 
 
 def test_panels_name_the_method_and_the_last_frame_the_outcome(run):
-    from sb3_robust_cl.commands.enjoy import Episode, frame_caption, method_label
+    from sb3_robust_cl.report.frames import frame_caption
+    from sb3_robust_cl.run.playback import Episode, method_label
 
     assert method_label(load_policy(run)) == "trained without noise"
     episode = Episode(states=[None] * 4, met=[True, True, False, False], success=True)
@@ -117,7 +118,7 @@ def test_an_unperturbed_agent_draws_no_belief_and_the_legend_names_the_roles():
     import matplotlib.pyplot as plt
 
     from sb3_robust_cl import make_vec_env
-    from sb3_robust_cl.commands.enjoy import _draw, _legend
+    from sb3_robust_cl.report.frames import _draw, _legend
 
     venv = make_vec_env("pd", 1, seed=0)
     venv.reset()

@@ -4,8 +4,8 @@ times ``budget_per_kind``. Real rows in a real store; one real sweep on a local 
 
 import pytest
 
-from sb3_robust_cl.commands.report import write_report
 from sb3_robust_cl.config.sweep_file import parse_sweep
+from sb3_robust_cl.report.writer import write_report
 from sb3_robust_cl.run.ladders import Ladders, level_failed
 from sb3_robust_cl.run.results import ResultsStore, load_results
 from sb3_robust_cl.run.sweep_driver import plan, run_sweep

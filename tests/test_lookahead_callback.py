@@ -19,9 +19,9 @@ from sb3_cl_callbacks import (
     CurriculumSchedule,
     LinearRampSchedule,
     evaluate_success_rate,
-    run_episodes,
     find_level_holders,
     load_vecnormalize,
+    run_episodes,
     vecnormalize_path,
 )
 

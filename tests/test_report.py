@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.commands.report import write_report
 from sb3_robust_cl.config.sweep_file import load_sweep
 from sb3_robust_cl.report.statistics import bootstrap_ci, iqm, point_estimate, pooled
+from sb3_robust_cl.report.writer import write_report
 from sb3_robust_cl.run.results import ResultsStore, load_results
 from sb3_robust_cl.run.sweep_run import execute_run
 

@@ -12,8 +12,8 @@ from conftest import TINY_PPO, tiny_curriculum, tiny_sweep
 
 from sb3_cl_callbacks import STATE_FILE
 from sb3_cl_callbacks.persist import load_weights
-from sb3_robust_cl.commands.report import write_report
 from sb3_robust_cl.config.sweep_file import MAX_RUNGS, ladder, parse_sweep
+from sb3_robust_cl.report.writer import write_report
 from sb3_robust_cl.run.episodes import evaluate_games
 from sb3_robust_cl.run.results import ResultsStore, check_row, load_results
 from sb3_robust_cl.run.sweep_run import CONFIRMED_ROLE, execute_run

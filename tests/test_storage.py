@@ -224,8 +224,8 @@ def test_the_save_watcher_ships_each_save_once(tmp_path):
 # --------------------------------------------------------------------------- a sweep on S3
 def test_a_sweep_writes_to_s3_resumes_from_it_and_report_reads_it(s3_server, tmp_path):
     ray = pytest.importorskip("ray")
-    from sb3_robust_cl.commands.report import write_report
     from sb3_robust_cl.config.sweep_file import parse_sweep
+    from sb3_robust_cl.report.writer import write_report
     from sb3_robust_cl.run.sweep_driver import run_sweep
 
     sweep = parse_sweep(

@@ -331,7 +331,7 @@ def test_shared_models_and_results_travel_through_ray_to_a_memory_storage(cluste
     summary = run_sweep(parse_sweep(SHARED), tmp_path / "driver", storage=uri, console=Quiet())
     assert summary.skipped == 3 and summary.ok == 0
     # and `report` reads the storage URI
-    from sb3_robust_cl.commands.report import write_report
+    from sb3_robust_cl.report.writer import write_report
 
     report = write_report([uri], tmp_path / "report")
     assert "baseline" in report.read_text()

@@ -10,8 +10,8 @@ from conftest import write_tiny_zoo
 
 from sb3_cl_callbacks.persist import load_weights, read_vecnormalize
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.commands.enjoy import load_policy, play
 from sb3_robust_cl.run.models import saved_timesteps
+from sb3_robust_cl.run.playback import load_policy, play
 
 ENV = "simple_spread_v3"
 #: the tiny entry steps 2 copies x 3 agents x n_steps 16 = 96 agent-steps per rollout

@@ -16,8 +16,8 @@ Writes ``OUT/report.md`` and PNG plots beside it (contents in ``docs/sweeps.md``
 - success against noise level per method; curriculum level against timesteps (from
   ``curriculum_state.json``); training curves read back from TensorBoard logs (tbparse).
 
-A storage URI (``sweep --storage s3://bucket/prefix``) stands for a folder too: its files are
-copied into a temporary local folder first (credentials from the environment, as ``sweep``).
+A storage URI (``sweep --storage s3://bucket/prefix``) stands for a folder too
+(:mod:`sb3_robust_cl.report.writer`, which writes the report atomically).
 
 Success mean +- std pools the evaluation episodes of every seed (the paper's "0.94 +- 0.2" is
 over episodes); the confidence intervals are over seeds. matplotlib is imported only here.
@@ -26,16 +26,11 @@ over episodes); the confidence intervals are over seeds. matplotlib is imported 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from sb3_robust_cl.commands.arguments import PROG, CliError, add_verbose, check_folder
 
-__all__ = ["EXAMPLE", "SUMMARY", "add_arguments", "run", "write_report"]
+__all__ = ["EXAMPLE", "SUMMARY", "add_arguments", "run"]
 
 SUMMARY = "tables and plots from one sweep folder or several (one report)"
 EXAMPLE = f"{PROG} report sweeps/smoke -o sweeps/smoke/report"
@@ -53,53 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_verbose(parser)
 
 
-def write_report(roots: str | Path | Sequence[str | Path], out: str | Path) -> Path:
-    """Write ``out/report.md`` and its PNG plots from one sweep folder or several.
-
-    :raises ValueError: when a folder is missing or holds no results, when two folders hold
-        the same run, or when their thresholds differ.
-    """
-    from sb3_robust_cl.report.tables import Report
-
-    if isinstance(roots, (str, Path)):
-        roots = [roots]
-    if not roots:
-        raise ValueError("no sweep folder given: pass at least one (sweep -f DIR)")
-    with _local_copies(roots) as folders:
-        for folder in folders:
-            if not folder.is_dir():
-                raise ValueError(f"sweep folder {str(folder)!r} not found")
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        return Report(folders, out).write()
-
-
-@contextlib.contextmanager
-def _local_copies(roots: Sequence[str | Path]) -> Iterator[list[Path]]:
-    """Each of ``roots`` as a local folder: a path as it is, a storage URI copied into a
-    temporary folder (removed after), named as its URI's last part so the report names it."""
-    from sb3_robust_cl.run.storage import Storage, is_uri
-
-    with tempfile.TemporaryDirectory(prefix="sb3-robust-cl-report-") as tmp:
-        folders = []
-        for k, root in enumerate(roots):
-            if isinstance(root, str) and is_uri(root) and not root.startswith("file://"):
-                storage = Storage(root)
-                name = root.rstrip("/").rsplit("/", 1)[-1] or "storage"
-                folder = storage.download(Path(tmp) / str(k) / name)
-                if not any(folder.iterdir()):
-                    raise ValueError(f"no results in {root!r}: nothing stored there")
-                folders.append(folder)
-            else:
-                folders.append(
-                    Path(str(root)[len("file://") :] if str(root).startswith("file://") else root)
-                )
-        yield folders
-
-
 def run(args: argparse.Namespace) -> int:
-    """``report.md`` and its plots are made in a temporary folder inside OUT, then each file
-    is fsynced and renamed into OUT: a reader never sees half a report file."""
+    """Check the folders and OUT, then write the report (atomically: ``write_report``)."""
+    from sb3_robust_cl.report.writer import write_report
     from sb3_robust_cl.run.storage import Storage, is_uri
 
     for folder in args.folders:
@@ -108,26 +59,6 @@ def run(args: argparse.Namespace) -> int:
         elif not Path(folder).is_dir():
             raise CliError(f"report: sweep folder {folder!r} not found")
     out = check_folder(args.output, "-o/--output")
-    made = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
-    try:
-        write_report(args.folders, staging)
-        for path in sorted(staging.iterdir()):
-            if path.is_file():
-                with open(path, "rb") as handle:
-                    os.fsync(handle.fileno())
-                os.replace(path, out / path.name)
-        dir_fd = os.open(out, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        if made and not any(out.iterdir()):
-            out.rmdir()
-        raise
-    shutil.rmtree(staging, ignore_errors=True)
+    write_report(args.folders, out)
     print(f"written: {out / 'report.md'}")
     return 0
