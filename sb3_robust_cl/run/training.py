@@ -144,6 +144,17 @@ def _dump_yaml(path: Path, data: Any) -> None:
     atomic_write_text(path, yaml.safe_dump(_plain(data), sort_keys=False, default_flow_style=None))
 
 
+#: settings this run sets from its own flags (the cadence, --eval-episodes), not the block's alone
+_RUN_SET = ("eval_freq", "n_eval_episodes", "probe_episodes")
+#: the block's settings every curriculum callback takes, and the lookahead schedule's own
+_CALLBACK_KEYS = tuple(
+    k for k, s in SETTINGS.items() if not (s.schedule or s.lookahead_only) and k not in _RUN_SET
+)
+_LOOKAHEAD_KEYS = tuple(
+    k for k, s in SETTINGS.items() if (s.schedule or s.lookahead_only) and k not in _RUN_SET
+)
+
+
 def _curriculum_callback(
     curriculum: Mapping[str, Any],
     eval_env: VecEnv,
@@ -162,11 +173,7 @@ def _curriculum_callback(
     # table), but for the episode counts: this run's --eval-episodes
     given = {k: curriculum[k] for k in SETTINGS if curriculum.get(k) is not None}
     common: dict[str, Any] = dict(
-        {
-            k: given[k]
-            for k in ("train_on", "restore_at_end", "video_steps", "deterministic")
-            if k in given
-        },
+        {k: given[k] for k in _CALLBACK_KEYS if k in given},
         eval_freq=max(eval_freq // n_sub_envs, 1),
         n_eval_episodes=int(given.get("n_eval_episodes", eval_episodes)),
         save_path=save_path,
@@ -189,12 +196,7 @@ def _curriculum_callback(
         eval_env,
         curriculum["kinds"],  # each kind's skip_ahead comes from the registry
         probe_episodes=int(given.get("probe_episodes", eval_episodes)),
-        **{
-            k: given[k]
-            for k in ("threshold", "skip_ahead", "patience", "stage0_patience")
-            + ("confirm_episodes", "confirm_z")
-            if k in given
-        },
+        **{k: given[k] for k in _LOOKAHEAD_KEYS if k in given},
         **common,
     )
 
