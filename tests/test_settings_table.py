@@ -64,3 +64,13 @@ def test_bounds_come_from_the_table_in_the_zoo_block(tmp_path):
         zoo_block(tmp_path, confirm_z=0, confirm_episodes=10)
     block = zoo_block(tmp_path, patience=3, stage0_patience="null")
     assert block["patience"] == 3 and block["stage0_patience"] is None
+
+
+def test_every_schedule_of_the_registry_has_a_block_reader_in_config_and_sweep_files():
+    """Adding an algorithm is a row in SCHEDULES and one in each reader table: a missing row
+    is caught here, not by a KeyError when a user names the algorithm."""
+    from sb3_cl_callbacks.registry import SCHEDULES
+    from sb3_robust_cl.config.curriculum import _ALGORITHM_BLOCKS
+    from sb3_robust_cl.config.sweep_file import _SWEEP_ALGORITHM_BLOCKS
+
+    assert set(_ALGORITHM_BLOCKS) == set(SCHEDULES) == set(_SWEEP_ALGORITHM_BLOCKS)

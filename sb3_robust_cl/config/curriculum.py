@@ -28,6 +28,30 @@ _RAMP_KIND_KEYS = ("target", "start", "staircase", "warmup_steps", "ramp_steps")
 _LOOKAHEAD_ONLY = tuple(name for name, setting in SETTINGS.items() if setting.lookahead_only)
 
 
+def _lookahead_block(block: dict[str, Any], spec: Mapping[str, Any], chosen: list[str]) -> None:
+    """The lookahead's block: each chosen kind's step and limit; no ramp keys."""
+    for key in ("ramp_steps", "warmup_steps"):
+        if key in block:
+            raise ValueError(f"`curriculum.{key}` belongs to `algorithm: ramp`: remove it")
+    block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
+
+
+def _ramp_block(block: dict[str, Any], spec: Mapping[str, Any], chosen: list[str]) -> None:
+    """The linear ramp's block: its steps and each chosen kind's start and target; the
+    lookahead's own settings dropped."""
+    for key in _LOOKAHEAD_ONLY:
+        block.pop(key, None)
+    if block.get("ramp_steps") is None:
+        raise ValueError(
+            "`curriculum.ramp_steps` is needed by `algorithm: ramp`: the agent-steps from "
+            "each kind's start to its target, e.g. 1000000"
+        )
+    for key in ("ramp_steps", "warmup_steps"):
+        if block.get(key) is not None:
+            block[key] = check_count(block[key], f"curriculum.{key}", low=0)
+    block["kinds"] = {k: _check_ramp_kind(k, spec.get(k)) for k in chosen}
+
+
 def _check_kind_spec(kind: str, spec: Any) -> dict[str, Any]:
     where = f"curriculum.kinds.{kind}"
     defaults = get_kind(kind).curriculum_spec()
@@ -129,23 +153,7 @@ def curriculum_settings(
         raise ValueError(f"`curriculum.kinds` must be a mapping of kinds, got {spec!r}")
     algorithm = block.setdefault("algorithm", DEFAULT_ALGORITHM)
     schedule_class(algorithm)  # an unknown name: "did you mean ...?"
-    if algorithm == "ramp":
-        for key in _LOOKAHEAD_ONLY:
-            block.pop(key, None)
-        if block.get("ramp_steps") is None:
-            raise ValueError(
-                "`curriculum.ramp_steps` is needed by `algorithm: ramp`: the agent-steps from "
-                "each kind's start to its target, e.g. 1000000"
-            )
-        for key in ("ramp_steps", "warmup_steps"):
-            if block.get(key) is not None:
-                block[key] = check_count(block[key], f"curriculum.{key}", low=0)
-        block["kinds"] = {k: _check_ramp_kind(k, spec.get(k)) for k in chosen}
-    else:
-        for key in ("ramp_steps", "warmup_steps"):
-            if key in block:
-                raise ValueError(f"`curriculum.{key}` belongs to `algorithm: ramp`: remove it")
-        block["kinds"] = {k: _check_kind_spec(k, spec.get(k)) for k in chosen}
+    _ALGORITHM_BLOCKS[algorithm](block, spec, chosen)
     for key, setting in SETTINGS.items():
         if key not in block or (block[key] is None and setting.type is not bool):
             continue
@@ -161,3 +169,7 @@ def curriculum_settings(
     if skip_ahead is not None and can_probe(algorithm):
         block["skip_ahead"] = skip_ahead
     return block
+
+
+#: How each algorithm of ``sb3_cl_callbacks.SCHEDULES`` reads its block (one row per entry).
+_ALGORITHM_BLOCKS = {DEFAULT_ALGORITHM: _lookahead_block, "ramp": _ramp_block}

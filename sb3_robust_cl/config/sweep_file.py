@@ -785,6 +785,44 @@ def kinds_named(kind_sets: Sequence[Sequence[str]]) -> list[str]:
     return list(dict.fromkeys(k for kinds in kind_sets for k in kinds))
 
 
+def _sweep_lookahead_keys(
+    block: Mapping[str, Any], kinds: Sequence[Sequence[str]], kind_specs: dict[str, dict]
+) -> dict[str, Any]:
+    """The lookahead's own keys of a sweep's curriculum block: none beyond the common ones."""
+    if block.get("targets") or "ramp_steps" in block or "warmup_steps" in block:
+        raise ValueError(
+            "`methods.curriculum.targets`, `ramp_steps` and `warmup_steps` belong to "
+            "`algorithm: ramp`: remove them or set the algorithm"
+        )
+    return {}
+
+
+def _sweep_ramp_keys(
+    block: Mapping[str, Any], kinds: Sequence[Sequence[str]], kind_specs: dict[str, dict]
+) -> dict[str, Any]:
+    """The linear ramp's keys of a sweep's curriculum block: its steps, and each kind's
+    target (into ``kind_specs``)."""
+    targets = _mapping(block.get("targets"), "methods.curriculum.targets")
+    out: dict[str, Any] = {"algorithm": "ramp"}
+    out["ramp_steps"] = _count(block.get("ramp_steps"), "methods.curriculum.ramp_steps")
+    if "warmup_steps" in block:
+        out["warmup_steps"] = _count(block["warmup_steps"], "methods.curriculum.warmup_steps")
+    for k in kinds_named(kinds):
+        if k not in targets:
+            raise ValueError(
+                f"`methods.curriculum.targets.{k}` is needed by `algorithm: ramp`: the "
+                "level the ramp ends at"
+            )
+    for k, target in targets.items():
+        _kind(k, "methods.curriculum.targets")
+        kind_specs[k]["target"] = _number(target, f"methods.curriculum.targets.{k}")
+    return out
+
+
+#: How each algorithm of ``sb3_cl_callbacks.SCHEDULES`` reads its keys of a sweep's block.
+_SWEEP_ALGORITHM_BLOCKS = {DEFAULT_ALGORITHM: _sweep_lookahead_keys, "ramp": _sweep_ramp_keys}
+
+
 def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[float]]) -> dict:
     kinds = _curriculum_kinds(block.get("kinds"))
     steps = _mapping(block.get("steps"), "methods.curriculum.steps")
@@ -803,26 +841,7 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
     out: dict[str, Any] = {}
     algorithm = block.get("algorithm", DEFAULT_ALGORITHM)
     schedule_class(algorithm)  # an unknown name: "did you mean ...?"
-    targets = _mapping(block.get("targets"), "methods.curriculum.targets")
-    if algorithm == "ramp":
-        out["algorithm"] = "ramp"
-        out["ramp_steps"] = _count(block.get("ramp_steps"), "methods.curriculum.ramp_steps")
-        if "warmup_steps" in block:
-            out["warmup_steps"] = _count(block["warmup_steps"], "methods.curriculum.warmup_steps")
-        for k in kinds_named(kinds):
-            if k not in targets:
-                raise ValueError(
-                    f"`methods.curriculum.targets.{k}` is needed by `algorithm: ramp`: the "
-                    "level the ramp ends at"
-                )
-        for k, target in targets.items():
-            _kind(k, "methods.curriculum.targets")
-            kind_specs[k]["target"] = _number(target, f"methods.curriculum.targets.{k}")
-    elif targets or "ramp_steps" in block or "warmup_steps" in block:
-        raise ValueError(
-            "`methods.curriculum.targets`, `ramp_steps` and `warmup_steps` belong to "
-            "`algorithm: ramp`: remove them or set the algorithm"
-        )
+    out.update(_SWEEP_ALGORITHM_BLOCKS[algorithm](block, kinds, kind_specs))
     for key in ("eval_freq", "n_eval_episodes", "probe_episodes", "patience"):
         if key in block:
             out[key] = _count(block[key], f"methods.curriculum.{key}")
