@@ -14,6 +14,7 @@ import signal
 import sys
 import traceback
 from collections.abc import Sequence
+from types import ModuleType
 
 from sb3_robust_cl.commands.arguments import PROG, CliError, CommandParser, HelpFormatter
 from sb3_robust_cl.config.code import trusted_code
@@ -35,7 +36,8 @@ COMMANDS = {
 }
 
 
-def _command(name: str) -> object:
+def _command(name: str) -> ModuleType:
+    """The module of command ``name`` (imported on first use)."""
     return importlib.import_module(f"sb3_robust_cl.commands.{COMMANDS[name]}")
 
 
