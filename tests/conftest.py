@@ -121,3 +121,24 @@ def tiny_curriculum(**settings):
         "skip_ahead": False,
         **settings,
     }
+
+
+@pytest.fixture(scope="session")
+def smoke_results(tmp_path_factory):
+    """The smoke sweep's runs (zoo_configs/sweeps/smoke.yml), executed in this process once
+    for the session (Ray's part is tested in test_sweep): what the report tests read."""
+    import shutil
+    from pathlib import Path
+
+    from sb3_robust_cl.config.sweep_file import load_sweep
+    from sb3_robust_cl.run.results import ResultsStore
+    from sb3_robust_cl.run.sweep_run import execute_run
+
+    smoke = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps" / "smoke.yml"
+    root = tmp_path_factory.mktemp("smoke")
+    for run in load_sweep(smoke).runs:
+        row = execute_run(run, root)
+        assert row["status"] == "ok", row["error"]
+    ResultsStore(root).rebuild_csv()
+    shutil.copy(smoke, root / "sweep.yml")
+    return root

@@ -8,26 +8,12 @@ import numpy as np
 import pytest
 
 from sb3_robust_cl.cli import main
-from sb3_robust_cl.config.sweep_file import load_sweep
 from sb3_robust_cl.report.statistics import bootstrap_ci, iqm, point_estimate, pooled
 from sb3_robust_cl.report.writer import write_report
 from sb3_robust_cl.run.results import ResultsStore, load_results
-from sb3_robust_cl.run.sweep_run import execute_run
 
 SMOKE = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps" / "smoke.yml"
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-@pytest.fixture(scope="module")
-def smoke_results(tmp_path_factory):
-    """The smoke sweep's runs, executed in this process (Ray's part is tested in test_sweep)."""
-    root = tmp_path_factory.mktemp("smoke")
-    for run in load_sweep(SMOKE).runs:
-        row = execute_run(run, root)
-        assert row["status"] == "ok", row["error"]
-    ResultsStore(root).rebuild_csv()
-    shutil.copy(SMOKE, root / "sweep.yml")
-    return root
 
 
 def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):

@@ -16,6 +16,9 @@ Writes ``OUT/report.md`` and PNG plots beside it (contents in ``docs/sweeps.md``
 - success against noise level per method; curriculum level against timesteps (from
   ``curriculum_state.json``); training curves read back from TensorBoard logs (tbparse).
 
+It also writes ``OUT/figures.json``, every number the report states by name; ``--check-page
+PAGE`` then checks the numbers a page quotes from it (:mod:`sb3_robust_cl.report.figures`).
+
 A storage URI (``sweep --storage s3://bucket/prefix``) stands for a folder too
 (:mod:`sb3_robust_cl.report.writer`, which writes the report atomically).
 
@@ -45,11 +48,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="sweep folders (sweep -f DIR) or storage URIs (sweep --storage URI), one or more",
     )
     parser.add_argument("-o", "--output", required=True, metavar="OUT", help="report folder")
+    parser.add_argument(
+        "--check-page",
+        action="append",
+        default=[],
+        metavar="PAGE",
+        help="then check the numbers a Markdown PAGE quotes from reports (its <!--fig ...--> "
+        "marks) against their figures.json; exit code 2 if one differs (repeatable)",
+    )
     add_verbose(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Check the folders and OUT, then write the report (atomically: ``write_report``)."""
+    from sb3_robust_cl.report.figures import check_page
     from sb3_robust_cl.report.writer import write_report
     from sb3_robust_cl.run.storage import Storage, is_uri
 
@@ -59,6 +71,17 @@ def run(args: argparse.Namespace) -> int:
         elif not Path(folder).is_dir():
             raise CliError(f"report: sweep folder {folder!r} not found")
     out = check_folder(args.output, "-o/--output")
+    for page in args.check_page:
+        if not Path(page).is_file():
+            raise CliError(f"report: --check-page {page!r} not found")
     write_report(args.folders, out)
     print(f"written: {out / 'report.md'}")
+    for page in args.check_page:
+        problems = check_page(page)
+        if problems:
+            raise CliError(
+                f"report: {len(problems)} figure(s) on {page} differ from the reports: "
+                + "; ".join(problems)
+            )
+        print(f"checked: every figure {page} quotes is the report's")
     return 0

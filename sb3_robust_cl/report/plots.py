@@ -13,6 +13,7 @@ import numpy as np
 
 from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.noise.levels import format_level
+from sb3_robust_cl.report.figures import figure_key
 from sb3_robust_cl.report.markdown import bold, slug, table
 from sb3_robust_cl.report.statistics import (
     KIND_NAMES,
@@ -160,13 +161,17 @@ class ReportPlots:
                         if rules:
                             continue
                     stat = "IQM" if len(values) >= 4 else "mean"
+                    key = figure_key(game, kind, label, "iqm" if len(values) >= 4 else "mean", rule)
                     rows.append(
                         [
                             KIND_NAMES[kind],
                             label,
                             *([RULE_NAMES[rule]] if rule else []),
-                            f"{centre:.3g} ({stat})",
-                            f"[{low:.3g}, {high:.3g}]" if interval else NO_INTERVAL,
+                            f"{self.figure(key, f'{centre:.3g}')} ({stat})",
+                            self.figure(
+                                figure_key(game, kind, label, "ci", rule),
+                                f"[{low:.3g}, {high:.3g}]" if interval else NO_INTERVAL,
+                            ),
                             str(len(values)),
                         ]
                     )

@@ -11,6 +11,7 @@ from typing import Any
 from sb3_robust_cl.envs.games import get_game
 from sb3_robust_cl.noise.levels import format_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS
+from sb3_robust_cl.report.figures import FIGURES_FILE, Figures, figure_key
 from sb3_robust_cl.report.markdown import (
     bold,
     cell,
@@ -27,6 +28,7 @@ from sb3_robust_cl.report.statistics import (
     PAPER,
     POINT_ROLES,
     RULE_NAMES,
+    RULES,
     acts,
     converged_by,
     declared_masteries,
@@ -42,6 +44,7 @@ from sb3_robust_cl.report.statistics import (
     run_rule,
     selection_of,
     share_noise_free,
+    success_of,
     with_seed,
 )
 from sb3_robust_cl.run.results import load_results
@@ -95,11 +98,14 @@ class Report(ReportPlots):
         self.ok["label"] = [method_label(r) for _, r in self.ok.iterrows()]
         self.lines: list[str] = []
         self.plots: list[str] = []
+        self.figure = Figures()  # every number the report states, by name (figures.json)
         self._entries: dict[tuple, dict[str, Any]] = {}  # zoo env_kwargs per (algo, game, file)
 
     def write(self) -> Path:
+        """Write ``report.md``, its plots and ``figures.json`` (the numbers it states)."""
         name = escape(self._sweep_name())
         frame, ok = self.all, self.ok
+        fig = self.figure
         n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
         n_skipped = int((frame["status"] == "skipped").sum())
         folders = ", ".join(f"`{root}`" for root in self.roots)
@@ -114,8 +120,8 @@ class Report(ReportPlots):
         self.lines += [
             f"# Sweep report: {name}",
             "",
-            f"Results: {folders}. Runs: {len(frame)} ({n_ok} ok, "
-            f"{len(frame) - n_ok - n_skipped} failed"
+            f"Results: {folders}. Runs: {fig('runs', len(frame))} ({fig('runs/ok', n_ok)} ok, "
+            f"{fig('runs/failed', len(frame) - n_ok - n_skipped)} failed"
             + (
                 f", {n_skipped} ladder levels not trained: the levels below failed on every seed"
                 if n_skipped
@@ -123,7 +129,7 @@ class Report(ReportPlots):
             )
             + f"). Seeds: {', '.join(map(str, sorted(ok['seed'].unique())))}."
             f" Mastered: success > {self._threshold():g}. Wall time of all runs: "
-            f"{duration(frame['wall_seconds'].sum())} (summed over runs).",
+            f"{fig('wall_time', duration(frame['wall_seconds'].sum()))} (summed over runs).",
             "",
             "Success is mean +- std over the final-evaluation episodes of all seeds together "
             "(n: the seeds that have the cell); baseline cells are runs trained at that level, "
@@ -147,8 +153,12 @@ class Report(ReportPlots):
                 if group.empty:
                     continue
                 shared = ", ".join(
-                    f"seed {int(r['seed'])} {r['success_mean']:.3f} "
-                    f"({int(r['timesteps']):,} agent-steps)"
+                    f"seed {int(r['seed'])} "
+                    + fig(
+                        figure_key(game, "shared", f"seed{int(r['seed'])}"),
+                        f"{r['success_mean']:.3f}",
+                    )
+                    + f" ({int(r['timesteps']):,} agent-steps)"
                     for _, r in group.sort_values("seed").iterrows()
                 )
                 parts.append(f"{game}: {shared}" if by_game else shared)
@@ -160,12 +170,17 @@ class Report(ReportPlots):
         held, total = masteries_that_hold(ok)
         if total:
             line = (
-                f"Declared masteries that hold in the final evaluation: {held} of {total} "
-                f"({held / total:.0%})"
+                "Declared masteries that hold in the final evaluation: "
+                f"{fig('masteries', f'{held} of {total}')} "
+                f"({fig('masteries/share', f'{held / total:.0%}')})"
             )
             if by_game:
                 counts = [(game, masteries_that_hold(ok[ok["game"] == game])) for game in games]
-                line += ": " + ", ".join(f"{game} {h} of {t}" for game, (h, t) in counts if t)
+                line += ": " + ", ".join(
+                    f"{game} {fig(figure_key(game, 'masteries'), f'{h} of {t}')}"
+                    for game, (h, t) in counts
+                    if t
+                )
             self.lines += [line + ".", ""]
         keys = ["game", "label"] if by_game else "label"
         for column, title in (
@@ -185,10 +200,33 @@ class Report(ReportPlots):
                 ]
         for game in games:
             self._game(game)
+        self._run_figures()
         self._failures()
         path = self.out / "report.md"
         path.write_text("\n".join(self.lines).rstrip() + "\n")
+        self.figure.write(self.out / FIGURES_FILE)
         return path
+
+    def _run_figures(self) -> None:
+        """Figures the tables do not state but sentences quote: per game, its runs and their
+        summed wall time; per run, its success at its own levels (under its own rule and each
+        recorded one) and the agent-steps it used."""
+        fig = self.figure
+        for game, group in self.all.groupby("game", sort=True):
+            fig(figure_key(game, "runs"), len(group))
+            fig(figure_key(game, "wall_time"), duration(group["wall_seconds"].sum()))
+        for _, r in self.all[self.all["status"] == "ok"].iterrows():
+            key = figure_key(r["game"], "run", r["run_id"])  # run ids are a game's
+            fig(f"{key}/success", f"{r['success_mean']:.3f}")
+            fig(f"{key}/agent_steps", f"{int(r['timesteps']):,}")
+            point = POINT_ROLES.get(r["method"])
+            for e in r["evaluations"] or []:
+                if e.get("role") == point:
+                    for rule in RULES:
+                        value = success_of(e, rule)
+                        if value is not None:
+                            fig(f"{key}/success/{rule}", f"{value:.3f}")
+                    break
 
     def _protocol_line(self) -> str:
         """The success rule(s) and the model selection the rows were made with."""
@@ -323,23 +361,43 @@ class Report(ReportPlots):
                 text, mastered = cells[label][i]
                 row.append(bold(text, mastered and best[label] == level) if text else "")
             rows.append(row)
+        fig = self.figure
+        for i, level in enumerate(levels):
+            for label in labels:
+                if cells[label][i][0]:
+                    fig(
+                        figure_key(game, kind, label, "level", format_level(level)),
+                        cells[label][i][0],
+                    )
         mastered_row = ["highest mastered per seed"]
         declared_row = ["declared by the curriculum per seed"]
         for label in labels:
             group = runs[runs["label"] == label]
             per_seed = highest_mastered(group, kind, threshold)
-            mastered_row.append(", ".join(shown(label, v) for v in per_seed.values()))
+            mastered_row.append(
+                fig(
+                    figure_key(game, kind, label, "per_seed"),
+                    ", ".join(shown(label, v) for v in per_seed.values()),
+                )
+            )
             declared = declared_masteries(group, kind) if label.startswith("curriculum") else {}
             declared_row.append(
                 ", ".join("none" if v is None else format_level(v) for v in declared.values())
             )
+            if declared:
+                fig(figure_key(game, kind, label, "declared"), declared_row[-1])
         rows.append(mastered_row)
         rules = recorded_rules(runs)
         for rule in rules:
             rule_row = [f"highest mastered per seed, {RULE_NAMES[rule]} rule"]
             for label in labels:
                 per_seed = highest_mastered(runs[runs["label"] == label], kind, threshold, rule)
-                rule_row.append(", ".join(shown(label, v) for v in per_seed.values()))
+                rule_row.append(
+                    fig(
+                        figure_key(game, kind, label, "per_seed", rule),
+                        ", ".join(shown(label, v) for v in per_seed.values()),
+                    )
+                )
             rows.append(rule_row)
         if any(label.startswith("curriculum") for label in labels):
             rows.append(declared_row)
@@ -350,16 +408,22 @@ class Report(ReportPlots):
             "",
         ]
         paper = PAPER.get((game, kind))
-        ours = ", ".join(f"{label} {shown(label, best[label])}" for label in labels)
+        ours = ", ".join(
+            f"{label} {fig(figure_key(game, kind, label, 'highest'), shown(label, best[label]))}"
+            for label in labels
+        )
         line = f"Highest mastered here: {ours}."
         for rule in rules:
             at_rule = {}
             for label in labels:
                 group = runs[runs["label"] == label]
-                passed = [
-                    lv for lv in levels if self._level_cell(group, kind, lv, threshold, rule)[1]
-                ]
+                rule_cells = [self._level_cell(group, kind, lv, threshold, rule) for lv in levels]
+                for level, (text, _) in zip(levels, rule_cells):
+                    if text:
+                        fig(figure_key(game, kind, label, "level", format_level(level), rule), text)
+                passed = [lv for lv, (_, ok) in zip(levels, rule_cells) if ok]
                 at_rule[label] = max(passed, default=None)
+                fig(figure_key(game, kind, label, "highest", rule), shown(label, at_rule[label]))
             line += (
                 f" Under the {RULE_NAMES[rule]} rule: "
                 + ", ".join(f"{label} {shown(label, v)}" for label, v in at_rule.items())
@@ -508,16 +572,18 @@ class Report(ReportPlots):
                 continue
             (p_final, _, _), (p_confirmed, _, _) = pooled(returned), pooled(confirmed)
             selection = selection_of(group.iloc[0])
+            key = figure_key(runs["game"].iloc[0], kinds, label, "selection")
+            fig = self.figure
             rows.append(
                 [
                     " + ".join(KIND_NAMES[k] for k in kinds.split("+")),
                     label,
                     selection,
                     str(len(returned)),
-                    cell(returned)[0],
-                    cell(confirmed)[0],
-                    f"{p_confirmed - p_final:+.3f}",
-                    f"{holds[0]} / {holds[1]} of {len(returned)}",
+                    fig(f"{key}/final", cell(returned)[0]),
+                    fig(f"{key}/confirmed", cell(confirmed)[0]),
+                    fig(f"{key}/difference", f"{p_confirmed - p_final:+.3f}"),
+                    fig(f"{key}/holds", f"{holds[0]} / {holds[1]} of {len(returned)}"),
                 ]
             )
         if not rows:
