@@ -14,7 +14,7 @@ from .curriculum import (
     CurriculumCallback,
     LookaheadCurriculumCallback,
 )
-from .evaluation import evaluate_success_rate, run_episodes
+from .evaluation import evaluate_success_rate, group_rows, run_episodes
 from .persist import (
     load_vecnormalize,
     load_weights,
@@ -53,6 +53,7 @@ __all__ = [
     "SupportsProbes",
     "SupportsTimesteps",
     "evaluate_success_rate",
+    "group_rows",
     "run_episodes",
     "find_level_holders",
     "load_vecnormalize",

@@ -19,11 +19,19 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from .vec_chain import nearest_attr
 
-__all__ = ["EpisodeHook", "evaluate_success_rate", "run_episodes"]
+__all__ = ["EpisodeHook", "evaluate_success_rate", "group_rows", "run_episodes"]
 
 #: ``hook(group, reporter, infos)``: one counted episode of ``group``, whose sub-env
 #: ``reporter`` speaks for it; ``infos`` are the whole step's.
 EpisodeHook = Callable[[int, int, Sequence[dict[str, Any]]], None]
+
+
+def group_rows(env: VecEnv, among: np.ndarray | None = None) -> list[np.ndarray]:
+    """Per group (a game copy when the chain has ``copy_index``, else each sub-env), its
+    sub-envs' indices, in order; with ``among`` (a bool mask over the sub-envs), only those."""
+    groups = np.asarray(nearest_attr(env, "copy_index", np.arange(env.num_envs)))
+    keep = np.ones(len(groups), dtype=bool) if among is None else np.asarray(among, dtype=bool)
+    return [np.flatnonzero((groups == g) & keep) for g in range(int(groups.max()) + 1)]
 
 
 def run_episodes(
@@ -48,8 +56,7 @@ def run_episodes(
     if n_episodes < 1:
         raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes!r}")
     if reporters is None:
-        groups = np.asarray(nearest_attr(env, "copy_index", np.arange(env.num_envs)))
-        reporters = np.array([np.flatnonzero(groups == g)[0] for g in range(groups.max() + 1)])
+        reporters = np.array([rows[0] for rows in group_rows(env)])
     n_groups = len(reporters)
     targets = np.array([(n_episodes + g) // n_groups for g in range(n_groups)])
     counts = np.zeros(n_groups, dtype=int)

@@ -20,6 +20,7 @@ from sb3_cl_callbacks import (
     LinearRampSchedule,
     evaluate_success_rate,
     find_level_holders,
+    group_rows,
     load_vecnormalize,
     run_episodes,
     vecnormalize_path,
@@ -415,6 +416,18 @@ def test_the_default_evaluation_counts_a_game_episode_once_not_once_per_agent():
     seen = []
     run_episodes(StandStill(), venv, 5, lambda *episode: seen.append(episode[:2]))
     assert sorted(seen) == [(0, 0), (0, 0), (1, 3), (1, 3), (1, 3)]  # copy, its first agent
+
+
+def test_groups_are_game_copies_or_single_sub_envs_and_can_keep_some_agents():
+    import sb3_robust_cl
+    from sb3_robust_cl.run.episodes import good_agent_rows
+
+    venv = sb3_robust_cl.make_vec_env("simple_adversary_v3", 2, seed=0)  # adversary, 2 good
+    assert [list(rows) for rows in group_rows(venv)] == [[0, 1, 2], [3, 4, 5]]
+    good = good_agent_rows(venv)
+    assert [list(rows) for rows in group_rows(venv, among=good)] == [[1, 2], [4, 5]]
+    plain = DummyVecEnv([lambda: gym.make("CartPole-v1")] * 3)  # no copy_index: one each
+    assert [list(rows) for rows in group_rows(plain)] == [[0], [1], [2]]
 
 
 @ALGOS

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
-from sb3_cl_callbacks.evaluation import run_episodes
+from sb3_cl_callbacks.evaluation import group_rows, run_episodes
 from sb3_cl_callbacks.vec_chain import nearest_attr
 from sb3_robust_cl.envs.games.specs import is_adversary
 
@@ -103,9 +103,7 @@ def evaluate_games(
         raise ValueError(f"`n_episodes` must be >= 1, got {n_episodes}")
     if train_env is not None and isinstance(venv, VecNormalize):
         sync_envs_normalization(train_env, venv)
-    copy_index = np.asarray(nearest_attr(venv, "copy_index", np.arange(venv.num_envs)))
-    good = good_agent_rows(venv)
-    players = [np.flatnonzero((copy_index == c) & good) for c in range(copy_index.max() + 1)]
+    players = group_rows(venv, among=good_agent_rows(venv))  # per copy, its good agents
     success, returns, lengths = [], [], []
     by_rule: dict[str, list[bool]] = {rule: [] for rule in RECORDED_RULES}
 
