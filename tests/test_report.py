@@ -247,6 +247,35 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     assert "Declared masteries that hold in the final evaluation: 1 of 2 (50%)." in text
 
 
+def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path):
+    """Several randomisation runs per seed (a ladder of ranges [0, L]): a reward level's
+    cell says on how many *seeds* some run that covered it converged, so the table's bold
+    level is the per-seed row's (it counted runs: 'yes (6/8)' at 1 beside 2, 2, 2)."""
+    store = ResultsStore(tmp_path)
+    for seed in (0, 1, 2):
+        for top, p in ((1, 0.95), (2, 0.93), (3, 0.7)):
+            row = _row(
+                f"r{top}-s{seed}",
+                "randomisation",
+                seed,
+                levels={"reward": [0.0, float(top)]},
+                evals=[("randomised", 0.0, p)],
+            )
+            row["kinds"] = "reward"
+            store.write_row(row)
+    store.rebuild_csv()
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    table = text.split("### reward epsilon")[1].split("###")[0]
+    cells = {
+        line.split("|")[1].strip(): line.split("|")[2].strip()
+        for line in table.splitlines()
+        if line.startswith("| ") and not line.startswith("| reward level")
+    }
+    assert cells["1"] == "yes (3/3)"  # the levels are the ranges' tops
+    assert cells["2"] == "**yes (3/3)**" and cells["3"] == "no (0/3)"
+    assert cells["highest mastered per seed"] == "2, 2, 2"
+
+
 def test_results_are_read_from_the_rows_so_a_deleted_row_is_gone_at_once(tmp_path):
     """results.csv is rebuilt only when a sweep ends: while one runs, or after a row is deleted
     to redo its run, the rows are the truth the report reads."""

@@ -514,17 +514,16 @@ class Report(ReportPlots):
             text, p = cell(self._level_evals(group, kind, level), rule)
             return text, bool(p > threshold)
         if not acts(kind):  # reached that level in training, and the final evaluation succeeds
-            flags = []
+            flags: dict[int, bool] = {}  # per seed: a ladder has several runs of one seed
             for _, r in group.iterrows():
                 if method == "randomisation":
                     reached = r["levels"][kind][1]
                 else:
                     reached = (r["mastered"] or {}).get(kind)
-                if reached is not None and reached >= level:  # 0 is a level
-                    flags.append(converged_by(r, rule, threshold))
-                else:
-                    flags.append(False)
-            return yes_no(flags)
+                passed = reached is not None and reached >= level  # 0 is a level
+                passed = passed and converged_by(r, rule, threshold)
+                flags[int(r["seed"])] = flags.get(int(r["seed"]), False) or passed
+            return yes_no(list(flags.values()))
         text, p = cell(self._level_evals(group, kind, level), rule)
         return text, bool(p > threshold)
 
