@@ -24,7 +24,7 @@ install-test:
 # resolved inside test.lock so that the two agree on every package they share.
 lock:
 	$(UV) pip compile setup.cfg --extra test --extra video $(LOCK_FLAGS) -o requirements/test.lock
-	$(UV) pip compile setup.cfg -c requirements/test.lock $(LOCK_FLAGS) -o requirements/run.lock
+	$(UV) pip compile setup.cfg --extra fast -c requirements/test.lock $(LOCK_FLAGS) -o requirements/run.lock
 
 demo: install
 	$(PYTHON) -m sb3_robust_cl.cli demo

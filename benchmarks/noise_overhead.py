@@ -5,15 +5,14 @@ on, against the same without noise, alternating in one run; prints the ratio.
     python benchmarks/noise_overhead.py --ppo [--rounds 4]   # PPO learn, shipped entry
 
 On the batched engine the game is so fast that the noise is a large share of env-only
-stepping: ~3,840 truncated-normal samples a step at 64 copies. With the float32 ziggurat draw
-(``noise.sampling``; 128 layers, reused work arrays, spares instead of compaction) the ratio
-is 0.82 at 64 copies (medians of 40 rounds of 200 steps, the cores otherwise idle: 413 us a
-step without noise, ~90 us of noise; the 256-layer draw before it: 0.795; float64 rejection
-sampling: 0.70). The env-only target 0.95 is not met: about a third of what is left is the
-draw (~8 ns a sample, of which ~2.5 ns are the generator's words), the rest the wrappers'
-numpy calls (1-4 us each on this VM). Single runs of 10 rounds vary by +-0.07 here: use
-``--rounds 40``. ``--ppo`` measures what it costs where it matters, in training with the
-shipped navigation entry.
+stepping: ~3,840 truncated-normal samples a step at 64 copies. The noisy env is timed with
+both draws of ``noise.sampling`` (they give the same samples): the compiled one (numba) and
+numpy's. Measured with ``--rounds 40 --steps 200`` beside a sweep on both cores: 0.868 with
+the compiled draw (59 us of noise a step), 0.807 with numpy's (92 us); with idle cores
+numpy's gave 0.82 (413 us a step without noise). The env-only target 0.95 is not met: the
+compiled draw takes ~12 us of a step, the wrappers' own numpy calls (1-4 us each on this VM)
+~45 us. Single runs of 10 rounds vary by +-0.07 here: use ``--rounds 40``. ``--ppo``
+measures what it costs where it matters, in training with the shipped navigation entry.
 """
 
 from __future__ import annotations
@@ -73,24 +72,36 @@ def main() -> None:
         print(f"all three noise: {noisy_speed:9.0f} agent-steps/s  {NOISE}")
         print(f"ratio noisy/clean: {noisy_speed / clean_speed:.3f} (target >= 0.97)")
         return
+    from sb3_robust_cl.noise.compiled import compiled_block_draw, use_compiled
+
+    compiled = compiled_block_draw(np.random.default_rng(0)) is not None
     kwargs = {"seed": 0, "backend": args.backend}
     clean = sb3_robust_cl.make_vec_env("simple_spread_v3", args.n_envs, **kwargs)
     noisy = sb3_robust_cl.make_vec_env("simple_spread_v3", args.n_envs, noise=NOISE, **kwargs)
     actions = np.random.default_rng(0).integers(0, 5, (args.steps, clean.num_envs))
-    speeds: dict[str, list[float]] = {"clean": [], "noisy": []}
+    # the same noisy env with the compiled draw and with numpy's (the same samples)
+    draws = ("compiled", "numpy") if compiled else ("numpy",)
+    speeds: dict[str, list[float]] = {name: [] for name in ("clean", *draws)}
     for r in range(args.rounds):
-        order = (
-            (("clean", clean), ("noisy", noisy))
-            if r % 2 == 0
-            else (("noisy", noisy), ("clean", clean))
-        )
-        for name, venv in order:
-            speeds[name].append(agent_steps_per_second(venv, actions, args.steps))
-    clean_speed, noisy_speed = np.median(speeds["clean"]), np.median(speeds["noisy"])
+        names = list(speeds)[:: 1 if r % 2 == 0 else -1]
+        for name in names:
+            use_compiled(name != "numpy")
+            speeds[name].append(
+                agent_steps_per_second(clean if name == "clean" else noisy, actions, args.steps)
+            )
+    use_compiled(True)
+    clean_speed = np.median(speeds["clean"])
     print(f"{args.backend}, {args.n_envs} copies of simple_spread_v3")
     print(f"no noise:        {clean_speed:9.0f} agent-steps/s (median of {args.rounds})")
-    print(f"all three noise: {noisy_speed:9.0f} agent-steps/s  {NOISE}")
-    print(f"ratio noisy/clean: {noisy_speed / clean_speed:.3f} (env-only target >= 0.95)")
+    for name in draws:
+        noisy_speed = np.median(speeds[name])
+        step_us = 1e6 * noisy.num_envs * (1 / noisy_speed - 1 / clean_speed)
+        print(
+            f"all three noise, {name} draw: {noisy_speed:9.0f} agent-steps/s, ratio noisy/clean "
+            f"{noisy_speed / clean_speed:.3f} (env-only target >= 0.95), noise {step_us:.0f} us a step"
+        )
+    if not compiled:
+        print("(numba is not installed: the compiled draw is not there; pip install numba)")
 
 
 if __name__ == "__main__":

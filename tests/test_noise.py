@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from sb3_robust_cl.noise.compiled import compiled_block_draw, use_compiled
 from sb3_robust_cl.noise.sampling import (
     LAYERS,
     TruncatedNormalStream,
@@ -66,6 +67,60 @@ def test_the_ziggurat_rectangles_have_equal_areas_and_cover_the_curve(truncate):
     )
     largest = np.maximum(core - 1, 0).astype(np.float32) * scale
     assert np.all((largest < widths[1:]) | (core == 0)) and core[-1] == 0
+
+
+@pytest.mark.parametrize("truncate", [0.05, 1.0, 2.0, 3.5])
+def test_the_compiled_draw_gives_the_numpy_draws_samples_bit_for_bit(truncate):
+    """numba is in the test lock: the compiled draw must be there, and give the same float32
+    samples and leave the generator in the same state as the numpy draw, whether it fills
+    a block in place (a stream's refill) or a fresh array."""
+    assert compiled_block_draw(np.random.default_rng(0)) is not None
+    for seed in range(12):
+        for n in (1, 2, 3, 31, 1000, 16_384):
+            fast, reference = np.random.default_rng(seed), np.random.default_rng(seed)
+            a = draw_unit_truncated_normal(fast, n, truncate)
+            b = draw_unit_truncated_normal(reference, n, truncate, numpy_only=True)
+            assert a.dtype == b.dtype == np.float32 and a.tobytes() == b.tobytes(), (seed, n)
+            assert fast.bit_generator.state == reference.bit_generator.state
+    streams = [TruncatedNormalStream(np.random.default_rng(9), truncate) for _ in range(2)]
+    compiled = np.concatenate([streams[0].take(3456) for _ in range(12)])
+    use_compiled(False)
+    try:
+        numpy_draw = np.concatenate([streams[1].take(3456) for _ in range(12)])
+    finally:
+        use_compiled(True)
+    assert compiled.tobytes() == numpy_draw.tobytes()
+
+
+def test_other_bit_generators_take_the_numpy_draw():
+    rng = np.random.Generator(np.random.Philox(3))
+    assert compiled_block_draw(rng) is None
+    x = draw_unit_truncated_normal(rng, 5000, 2.0)
+    y = draw_unit_truncated_normal(np.random.Generator(np.random.Philox(3)), 5000, 2.0)
+    assert np.array_equal(x, y) and np.abs(x).max() <= 2.0
+
+
+def test_the_noise_wrappers_step_the_same_with_either_draw():
+    import sb3_robust_cl
+
+    def steps(noise):
+        venv = sb3_robust_cl.make_vec_env("simple_spread_v3", 4, seed=0, noise=noise)
+        actions = np.random.default_rng(1).integers(0, 5, (120, venv.num_envs))
+        out = [venv.reset()]
+        for a in actions:
+            obs, rewards, dones, infos = venv.step(a)
+            out += [obs, rewards] + [
+                infos[i]["terminal_observation"] for i in np.flatnonzero(dones)
+            ]
+        return b"".join(np.ascontiguousarray(x).tobytes() for x in out)
+
+    for noise in ({"obs": 0.5, "action": 0.5, "reward": 5.0}, {"obs": (0.0, 0.5), "dynamics": 0.2}):
+        compiled = steps(noise)
+        use_compiled(False)
+        try:
+            assert steps(noise) == compiled, noise
+        finally:
+            use_compiled(True)
 
 
 def test_the_stream_hands_out_the_draws_in_order_across_refills():

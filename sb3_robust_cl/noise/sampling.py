@@ -24,6 +24,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sb3_robust_cl.noise.compiled import compiled_block_draw
+
 __all__ = [
     "LAYERS",
     "TruncatedNormalStream",
@@ -132,6 +134,8 @@ class _Scratch:
         self.position = np.empty(size, dtype=np.float32)
         self.core = np.empty(size, dtype=np.float32)
         self.edge = np.empty(size, dtype=bool)
+        self.tested = np.empty((size, 2), dtype=np.int64)  # the compiled draw's
+        self.above = np.empty(size, dtype=np.int64)
 
 
 def _spares(n: int) -> int:
@@ -145,6 +149,8 @@ def draw_unit_truncated_normal(
     truncate: float,
     out: np.ndarray | None = None,
     scratch: _Scratch | None = None,
+    *,
+    numpy_only: bool = False,
 ) -> np.ndarray:
     """``n`` unit-normal samples truncated at ``+-truncate``, float32, independent and in a
     reproducible order.
@@ -159,6 +165,8 @@ def draw_unit_truncated_normal(
     :param out: a float32 array of ``n`` to fill (a new one if None); with room for
         ``n + n // 32 + 16`` the spares are drawn in its tail, saving a copy.
     :param scratch: work arrays for at least ``n`` samples (a stream keeps its own).
+    :param numpy_only: take the numpy draw even when the compiled one is there (the
+        reference the compiled draw must equal; both give the same samples).
     """
     table = _ziggurat(truncate)
     size = n + _spares(n)
@@ -171,6 +179,28 @@ def draw_unit_truncated_normal(
     index = work.index[:size]
     candidate = x[:size] if in_place else work.sample[:size]
     x = x[:n]
+    kernel = None if numpy_only else compiled_block_draw(rng)
+    if kernel is not None:  # the same samples, one compiled loop (noise/compiled.py)
+        bit_generator = rng.bit_generator
+        with bit_generator.lock:
+            cut, filled = kernel(
+                bit_generator.ctypes.state_address,
+                n,
+                size,
+                table.signed_scale,
+                table.core,
+                table.heights,
+                table.spans,
+                candidate,
+                work.tested,
+                work.above,
+            )
+        if not in_place:
+            x[:] = candidate[:n]
+        if filled < cut:  # rare: more points above the curve than spares
+            fresh = draw_unit_truncated_normal(rng, cut, truncate, numpy_only=numpy_only)
+            x[work.above[filled:cut]] = fresh[: cut - filled]
+        return x
     position, core, edge = work.position[:size], work.core[:size], work.edge[:size]
     raw = rng.bit_generator.random_raw((size + 1) // 2).view(np.uint32)[:size]
     np.bitwise_and(raw, 2 * LAYERS - 1, out=index, casting="unsafe")
@@ -196,7 +226,8 @@ def draw_unit_truncated_normal(
             spare[above[cut:] - n] = False
             pool = candidate[n:][spare]
             if len(pool) < cut:  # rare: more points above the curve than spares
-                pool = np.concatenate([pool, draw_unit_truncated_normal(rng, cut, truncate)])
+                fresh = draw_unit_truncated_normal(rng, cut, truncate, numpy_only=numpy_only)
+                pool = np.concatenate([pool, fresh])
             x[above[:cut]] = pool[:cut]
     return x
 
