@@ -245,6 +245,13 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     assert cells["highest mastered per seed"] == ["0.2, 0", ">= 0.4, 0"]  # its grid ends at 0.4
     assert cells["declared by the curriculum per seed"] == ["", "0.4, 0.2"]
     assert "Declared masteries that hold in the final evaluation: 1 of 2 (50%)." in text
+    # beside the paper: the mean of each seed's highest level (0 for none), its interval, and
+    # how many seeds sit at the method's highest level (a lower bound there)
+    beside = text.split("## Beside the paper")[1]
+    assert (
+        "| Cooperative Navigation | observation mu | 0.5 / 1.1 | own (`held`) | baseline 0.1 "
+        "[0, 0.2]; curriculum + SkipAhead 0.2 [0, 0.4] (>= on 1 of 2 seeds) |"
+    ) in beside
 
 
 def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path):

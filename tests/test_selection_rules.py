@@ -198,7 +198,7 @@ def test_old_rows_load_and_report_their_one_rule_and_the_old_selection(tmp_path)
         "Model selection (rows from before the `selection` setting): a curriculum returned its "
         "last confirmed model, every other method its final one." in text
     )
-    assert "per seed, held rule" not in text and "success rule |" not in text
+    assert "per seed, held rule" not in text and "| noise | method | success rule |" not in text
     assert "### Model selection: the final model" not in text
 
 

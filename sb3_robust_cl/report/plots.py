@@ -18,12 +18,10 @@ from sb3_robust_cl.report.markdown import bold, slug, table
 from sb3_robust_cl.report.statistics import (
     KIND_NAMES,
     RULE_NAMES,
-    bootstrap_ci,
     curriculum_history,
-    highest_mastered,
+    highest_summary,
     is_fixed_level,
     label_order,
-    point_estimate,
     pooled,
     recorded_rules,
 )
@@ -140,13 +138,10 @@ class ReportPlots:
             for i, label in enumerate(labels):
                 # the plot: each run's own rule; the table: both rules when the rows have them
                 for rule in [None, *rules]:
-                    per_seed = highest_mastered(
+                    centre, low, high, n_seeds = highest_summary(
                         group[group["label"] == label], kind, self._threshold(), rule
-                    ).values()
-                    values = [0.0 if v is None else v for v in per_seed]  # none counts as 0
-                    centre = point_estimate(values)
-                    low, high = bootstrap_ci(values)
-                    interval = len(values) >= 2  # one seed has no spread to resample
+                    )
+                    interval = n_seeds >= 2  # one seed has no spread to resample
                     intervals |= interval
                     if rule is None:
                         ax.bar(i, centre, color=f"C{i}")
@@ -160,8 +155,8 @@ class ReportPlots:
                             )
                         if rules:
                             continue
-                    stat = "IQM" if len(values) >= 4 else "mean"
-                    key = figure_key(game, kind, label, "iqm" if len(values) >= 4 else "mean", rule)
+                    stat = "IQM" if n_seeds >= 4 else "mean"
+                    key = figure_key(game, kind, label, stat.lower(), rule)
                     rows.append(
                         [
                             KIND_NAMES[kind],
@@ -172,7 +167,7 @@ class ReportPlots:
                                 figure_key(game, kind, label, "ci", rule),
                                 f"[{low:.3g}, {high:.3g}]" if interval else NO_INTERVAL,
                             ),
-                            str(len(values)),
+                            str(n_seeds),
                         ]
                     )
             ax.set_xticks(range(len(labels)), [lb.replace(" + ", "\n+ ") for lb in labels])

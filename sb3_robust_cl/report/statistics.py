@@ -236,6 +236,18 @@ def highest_mastered(
     return out
 
 
+def highest_summary(
+    group: Any, kind: str, threshold: float, rule: str | None = None
+) -> tuple[float, float, float, int]:
+    """The highest mastered level of ``kind`` over seeds (:func:`highest_mastered`; a seed
+    that mastered nothing counts as 0): the IQM with 4 seeds or more (else the mean), its 95%
+    bootstrap interval, and the number of seeds."""
+    per_seed = highest_mastered(group, kind, threshold, rule).values()
+    values = [0.0 if v is None else v for v in per_seed]
+    low, high = bootstrap_ci(values)
+    return point_estimate(values), low, high, len(values)
+
+
 def declared_masteries(group: Any, kind: str) -> dict[int, float | None]:
     """Per seed, the level the curriculum itself declared mastered (its own evaluations)."""
     return {

@@ -34,6 +34,7 @@ from sb3_robust_cl.report.statistics import (
     declared_masteries,
     evals_at,
     highest_mastered,
+    highest_summary,
     is_fixed_level,
     label_order,
     level_at,
@@ -100,6 +101,7 @@ class Report(ReportPlots):
         self.plots: list[str] = []
         self.figure = Figures()  # every number the report states, by name (figures.json)
         self._entries: dict[tuple, dict[str, Any]] = {}  # zoo env_kwargs per (algo, game, file)
+        self._tops: dict[tuple, float | None] = {}  # (game, kind, label): its highest level
 
     def write(self) -> Path:
         """Write ``report.md``, its plots and ``figures.json`` (the numbers it states)."""
@@ -200,12 +202,86 @@ class Report(ReportPlots):
                 ]
         for game in games:
             self._game(game)
+        self._beside_the_paper(games)
         self._run_figures()
         self._failures()
         path = self.out / "report.md"
         path.write_text("\n".join(self.lines).rstrip() + "\n")
         self.figure.write(self.out / FIGURES_FILE)
         return path
+
+    def _beside_the_paper(self, games: Sequence[str]) -> None:
+        """The paper's highest mastered levels (baseline / lookahead CL) beside each method's
+        here, per game and kind the paper reports: the IQM over seeds and its interval under
+        the paper's any-step rule when the rows record it (then the held rule too), else under
+        the runs' own rule."""
+        threshold = self._threshold()
+        rows = []
+        for game in games:
+            runs = share_noise_free(self.ok[self.ok["game"] == game])
+            rules: list[str | None] = [r for r in ("any", "held") if r in recorded_rules(runs)]
+            for kind in NOISE_KINDS:
+                paper = PAPER.get((game, kind))
+                group = runs[runs["kinds"] == kind]
+                if not paper or group.empty:
+                    continue
+                labels = sorted(group["label"].unique(), key=label_order)
+                for rule in rules or [None]:
+                    cells = []
+                    for label in labels:
+                        centre, low, high, n = highest_summary(
+                            group[group["label"] == label], kind, threshold, rule
+                        )
+                        stat = "iqm" if n >= 4 else "mean"
+                        text = self.figure(
+                            figure_key(game, kind, label, stat, rule), f"{centre:.3g}"
+                        )
+                        if n >= 2:
+                            text += " " + self.figure(
+                                figure_key(game, kind, label, "ci", rule),
+                                f"[{low:.3g}, {high:.3g}]",
+                            )
+                        censored = self._censored(runs, game, kind, label, rule)
+                        if censored:
+                            text += f" (>= on {censored} of {n} seeds)"
+                        cells.append(f"{label} {text}")
+                    rows.append(
+                        [
+                            get_game(game).paper_name,
+                            KIND_NAMES[kind],
+                            f"{paper[0]:g} / {paper[1]:g}",
+                            RULE_NAMES[rule] if rule else f"own (`{run_rule(group.iloc[0])}`)",
+                            "; ".join(cells),
+                        ]
+                    )
+        if not rows:
+            return
+        self.lines += [
+            "## Beside the paper",
+            "",
+            "The paper's highest mastered levels (its MADDPG-family learner and its any-step "
+            "rule) beside each method's here: the IQM over seeds of each seed's highest "
+            "mastered level (the mean below 4 seeds; a seed that mastered nothing counts as 0) "
+            "and its 95% bootstrap interval over seeds, under the paper's any-step rule first "
+            "when the rows record it. *>= on k of n seeds*: k seeds master the highest level "
+            "the method was trained or evaluated at, so the number is a lower bound there.",
+            "",
+            table(
+                ["game", "noise", "paper baseline / CL", "success rule", "here: IQM [95% CI]"],
+                rows,
+            ),
+            "",
+        ]
+
+    def _censored(self, runs: Any, game: str, kind: str, label: str, rule: str | None) -> int:
+        """How many seeds of a method master the highest level it has a table cell at (so
+        they may master more: its ladder or grid stops there)."""
+        top = self._tops.get((game, kind, label))
+        if top is None:
+            return 0
+        group = runs[(runs["kinds"] == kind) & (runs["label"] == label)]
+        per_seed = highest_mastered(group, kind, self._threshold(), rule)
+        return sum(v is not None and math.isclose(v, top) for v in per_seed.values())
 
     def _run_figures(self) -> None:
         """Figures the tables do not state but sentences quote: per game, its runs and their
@@ -347,6 +423,7 @@ class Report(ReportPlots):
             label: max((lv for lv, (text, _) in zip(levels, col) if text), default=None)
             for label, col in cells.items()
         }
+        self._tops.update({(game, kind, label): top for label, top in tops.items()})
 
         def shown(label: str, value: float | None) -> str:
             if value is None:
