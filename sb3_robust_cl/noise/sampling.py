@@ -13,7 +13,8 @@ part of their rectangle that lies wholly under the curve and are kept without ev
 and a point above the curve is replaced by a fresh draw, so a block of samples costs a few
 numpy passes over preallocated float32 arrays and no sample is ever drawn outside the bounds
 (rejection of a plain normal at 2 sigma throws away 4.6 % of them, and far more at small
-bounds).
+bounds). With numba installed the same draw runs as one compiled loop
+(:mod:`sb3_robust_cl.noise.compiled`), which gives the same samples bit for bit.
 """
 
 from __future__ import annotations
