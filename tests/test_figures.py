@@ -73,10 +73,17 @@ def test_the_report_states_its_figures_as_it_prints_them(smoke_results, tmp_path
         assert f"hold in the final evaluation: {figures['masteries']}" in text
     # the cells under each run's own rule are the tables'; those under each recorded rule
     # (key ending in the rule) are figures.json's alone
-    own = {k: v for k, v in figures.items() if "/level/" in k and k.split("/")[-1] not in RULES}
+    own = {
+        k: v
+        for k, v in figures.items()
+        if "/level/" in k and not set(k.split("/level/")[1].split("/")) & set(RULES)
+    }
     assert own and all(v in text for v in own.values()), own
     assert any(k.endswith("/level/0/any") for k in figures)
-    iqm = [k for k in figures if k.endswith(("/iqm", "/mean")) or "/mean/" in k or "/iqm/" in k]
+    # a cell's pooled success alone, as the cell prints it
+    cell = next(k for k in own if not k.endswith("/mean") and " +- " in own[k])
+    assert figures[f"{cell}/mean"] == own[cell].split(" +- ")[0]
+    iqm = [k for k in figures if "/level/" not in k and ({"iqm", "mean"} & set(k.split("/")))]
     assert iqm, sorted(figures)
     for key in iqm:  # the highest-mastered table's level cell
         assert f"| {figures[key]} (" in text, key

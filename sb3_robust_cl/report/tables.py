@@ -586,9 +586,11 @@ class Report(ReportPlots):
                 evals = [
                     e for _, r in at.iterrows() for e in with_seed(r, evals_at(r, {}, ["fixed"]))
                 ]
-                success, _ = cell(evals, rule)
+                success, p = cell(evals, rule)
+                self._cell_mean(group, kind, level, rule, p)
                 return (f"{text}: {success}" if success else text), passed
             text, p = cell(self._level_evals(group, kind, level), rule)
+            self._cell_mean(group, kind, level, rule, p)
             return text, bool(p > threshold)
         if not acts(kind):  # reached that level in training, and the final evaluation succeeds
             flags: dict[int, bool] = {}  # per seed: a ladder has several runs of one seed
@@ -602,7 +604,16 @@ class Report(ReportPlots):
                 flags[int(r["seed"])] = flags.get(int(r["seed"]), False) or passed
             return yes_no(list(flags.values()))
         text, p = cell(self._level_evals(group, kind, level), rule)
+        self._cell_mean(group, kind, level, rule, p)
         return text, bool(p > threshold)
+
+    def _cell_mean(self, group: Any, kind: str, level: float, rule: str | None, p: float) -> None:
+        """Record a cell's pooled success alone (two decimals, as the cell prints it), the
+        figure a sentence quotes ("0.81 pooled")."""
+        if not math.isnan(p):
+            game, label = group["game"].iloc[0], group["label"].iloc[0]
+            key = figure_key(game, kind, label, "level", format_level(level), rule, "mean")
+            self.figure(key, f"{p:.2f}")
 
     @staticmethod
     def _level_evals(group: Any, kind: str, level: float) -> list[dict]:
