@@ -40,7 +40,7 @@ def use_compiled(enabled: bool) -> None:
 def compiled_block_draw(rng: np.random.Generator) -> Callable[..., Any] | None:
     """The compiled block draw for ``rng``'s bit generator, or None: no numba, another bit
     generator than PCG64, or ``use_compiled(False)``. Compiled once per process, on first use
-    (about half a second)."""
+    (about a second, numba's import included)."""
     if not _enabled or type(rng.bit_generator) is not np.random.PCG64:
         return None
     global _kernel, _compiled
