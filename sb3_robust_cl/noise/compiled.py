@@ -67,6 +67,7 @@ def _compile() -> Callable[..., Any] | None:
         ``n`` by spares, as ``draw_unit_truncated_normal`` does; return how many of them were
         above it (``cut``) and how many got a spare (the rest need a fresh draw, at the
         positions ``above[filled:cut]``). ``tested`` holds a point's index, then its layer."""
+        layers_and_sign = np.uint32(signed_scale.shape[0] - 1)  # 2 * LAYERS - 1: the low bits
         m = 0
         for k in range((size + 1) // 2):
             word = next_uint64(state)
@@ -75,7 +76,7 @@ def _compile() -> Callable[..., Any] | None:
                 if i >= size:
                     break
                 raw = np.uint32((word >> np.uint64(32 * half)) & np.uint64(0xFFFFFFFF))
-                index = raw & np.uint32(255)
+                index = raw & layers_and_sign
                 position = np.float32((raw >> np.uint32(8)) | np.uint32(1))
                 candidate[i] = signed_scale[index] * position
                 if position >= core[index]:
