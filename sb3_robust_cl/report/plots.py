@@ -19,7 +19,6 @@ from sb3_robust_cl.report.statistics import (
     KIND_NAMES,
     RULE_NAMES,
     curriculum_history,
-    highest_summary,
     is_fixed_level,
     label_order,
     pooled,
@@ -138,8 +137,8 @@ class ReportPlots:
             for i, label in enumerate(labels):
                 # the plot: each run's own rule; the table: both rules when the rows have them
                 for rule in [None, *rules]:
-                    centre, low, high, n_seeds = highest_summary(
-                        group[group["label"] == label], kind, self._threshold(), rule
+                    centre, low, high, n_seeds = self._summary(
+                        group[group["label"] == label], game, kind, label, rule
                     )
                     interval = n_seeds >= 2  # one seed has no spread to resample
                     intervals |= interval

@@ -236,14 +236,11 @@ def highest_mastered(
     return out
 
 
-def highest_summary(
-    group: Any, kind: str, threshold: float, rule: str | None = None
-) -> tuple[float, float, float, int]:
-    """The highest mastered level of ``kind`` over seeds (:func:`highest_mastered`; a seed
-    that mastered nothing counts as 0): the IQM with 4 seeds or more (else the mean), its 95%
+def highest_summary(per_seed: Mapping[int, float | None]) -> tuple[float, float, float, int]:
+    """Each seed's highest mastered level (:func:`highest_mastered`; a seed that mastered
+    nothing counts as 0) over seeds: the IQM with 4 seeds or more (else the mean), its 95%
     bootstrap interval, and the number of seeds."""
-    per_seed = highest_mastered(group, kind, threshold, rule).values()
-    values = [0.0 if v is None else v for v in per_seed]
+    values = [0.0 if v is None else v for v in per_seed.values()]
     low, high = bootstrap_ci(values)
     return point_estimate(values), low, high, len(values)
 

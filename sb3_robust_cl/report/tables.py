@@ -102,6 +102,9 @@ class Report(ReportPlots):
         self.figure = Figures()  # every number the report states, by name (figures.json)
         self._entries: dict[tuple, dict[str, Any]] = {}  # zoo env_kwargs per (algo, game, file)
         self._tops: dict[tuple, float | None] = {}  # (game, kind, label): its highest level
+        # (game, kind, label, rule): each seed's highest mastered level, and over seeds
+        self._per_seeds: dict[tuple, dict[int, float | None]] = {}
+        self._summaries: dict[tuple, tuple[float, float, float, int]] = {}
 
     def write(self) -> Path:
         """Write ``report.md``, its plots and ``figures.json`` (the numbers it states)."""
@@ -215,7 +218,6 @@ class Report(ReportPlots):
         here, per game and kind the paper reports: the IQM over seeds and its interval under
         the paper's any-step rule when the rows record it (then the held rule too), else under
         the runs' own rule."""
-        threshold = self._threshold()
         rows = []
         for game in games:
             runs = share_noise_free(self.ok[self.ok["game"] == game])
@@ -229,8 +231,8 @@ class Report(ReportPlots):
                 for rule in rules or [None]:
                     cells = []
                     for label in labels:
-                        centre, low, high, n = highest_summary(
-                            group[group["label"] == label], kind, threshold, rule
+                        centre, low, high, n = self._summary(
+                            group[group["label"] == label], game, kind, label, rule
                         )
                         stat = "iqm" if n >= 4 else "mean"
                         text = self.figure(
@@ -241,7 +243,7 @@ class Report(ReportPlots):
                                 figure_key(game, kind, label, "ci", rule),
                                 f"[{low:.3g}, {high:.3g}]",
                             )
-                        censored = self._censored(runs, game, kind, label, rule)
+                        censored = self._censored(group, game, kind, label, rule)
                         if censored:
                             text += f" (>= on {censored} of {n} seeds)"
                         cells.append(f"{label} {text}")
@@ -275,13 +277,32 @@ class Report(ReportPlots):
 
     def _censored(self, runs: Any, game: str, kind: str, label: str, rule: str | None) -> int:
         """How many seeds of a method master the highest level it has a table cell at (so
-        they may master more: its ladder or grid stops there)."""
+        they may master more: its ladder or grid stops there); ``runs``: the kind's runs."""
         top = self._tops.get((game, kind, label))
         if top is None:
             return 0
-        group = runs[(runs["kinds"] == kind) & (runs["label"] == label)]
-        per_seed = highest_mastered(group, kind, self._threshold(), rule)
+        per_seed = self._per_seed(runs[runs["label"] == label], game, kind, label, rule)
         return sum(v is not None and math.isclose(v, top) for v in per_seed.values())
+
+    def _per_seed(
+        self, group: Any, game: str, kind: str, label: str, rule: str | None
+    ) -> dict[int, float | None]:
+        """Each seed's highest mastered level of ``kind`` for one method (``group``: its runs
+        of that kind), computed once: the tables, the bar plot and the paper's table read it."""
+        key = (game, kind, label, rule)
+        if key not in self._per_seeds:
+            self._per_seeds[key] = highest_mastered(group, kind, self._threshold(), rule)
+        return self._per_seeds[key]
+
+    def _summary(
+        self, group: Any, game: str, kind: str, label: str, rule: str | None
+    ) -> tuple[float, float, float, int]:
+        """:func:`highest_summary` of :meth:`_per_seed`, computed once (its bootstrap is the
+        report's slowest step); the bar plot's table and the paper's table read it."""
+        key = (game, kind, label, rule)
+        if key not in self._summaries:
+            self._summaries[key] = highest_summary(self._per_seed(group, *key))
+        return self._summaries[key]
 
     def _run_figures(self) -> None:
         """Figures the tables do not state but sentences quote: per game, its runs and their
@@ -450,7 +471,7 @@ class Report(ReportPlots):
         declared_row = ["declared by the curriculum per seed"]
         for label in labels:
             group = runs[runs["label"] == label]
-            per_seed = highest_mastered(group, kind, threshold)
+            per_seed = self._per_seed(group, game, kind, label, None)
             mastered_row.append(
                 fig(
                     figure_key(game, kind, label, "per_seed"),
@@ -468,7 +489,7 @@ class Report(ReportPlots):
         for rule in rules:
             rule_row = [f"highest mastered per seed, {RULE_NAMES[rule]} rule"]
             for label in labels:
-                per_seed = highest_mastered(runs[runs["label"] == label], kind, threshold, rule)
+                per_seed = self._per_seed(runs[runs["label"] == label], game, kind, label, rule)
                 rule_row.append(
                     fig(
                         figure_key(game, kind, label, "per_seed", rule),
