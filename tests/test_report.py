@@ -16,6 +16,14 @@ SMOKE = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps" / "smo
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+def _column(text, heading, column):
+    """The table under ``### heading`` of a report: each row's first cell -> its
+    ``column``-th cell after it (the header row left out)."""
+    table = text.split(f"### {heading}")[1].split("###")[0]
+    rows = [line.split("|") for line in table.splitlines() if line.startswith("| ")]
+    return {row[1].strip(): row[column + 1].strip() for row in rows[1:]}
+
+
 def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
     out = tmp_path / "report"
     path = write_report(smoke_results, out)
@@ -40,12 +48,7 @@ def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
         == f"{verdict}: {p:.2f} +- {math.sqrt(p * (1 - p)):.2f}"
     )
     # the obs table bolds exactly the baseline's highest level above the threshold
-    obs_table = text.split("### observation mu")[1].split("###")[0]
-    cells = {
-        line.split("|")[1].strip(): line.split("|")[2].strip()
-        for line in obs_table.splitlines()
-        if line.startswith("| 0")
-    }
+    cells = {k: v for k, v in _column(text, "observation mu", 1).items() if k.startswith("0")}
     success = {
         "0": p,
         "0.2": frame.loc["simple_spread_v3-baseline-obs0.2-seed0"]["evaluations"][0][
@@ -107,12 +110,7 @@ def test_a_curriculum_that_mastered_reward_0_counts_level_0(smoke_results, tmp_p
     store.write_row(row)
     store.rebuild_csv()
     text = write_report(root, tmp_path / "out").read_text()
-    table = text.split("### reward epsilon")[1].split("###")[0]
-    cells = {
-        line.split("|")[1].strip(): line.split("|")[3].strip()
-        for line in table.splitlines()
-        if line.startswith("| ")
-    }
+    cells = _column(text, "reward epsilon", 2)
     assert cells["0"] == "**yes**" and cells["5"] == "no", cells
     assert cells["highest mastered per seed"] == "0"
 
@@ -272,12 +270,7 @@ def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path)
             store.write_row(row)
     store.rebuild_csv()
     text = write_report(tmp_path, tmp_path / "out").read_text()
-    table = text.split("### reward epsilon")[1].split("###")[0]
-    cells = {
-        line.split("|")[1].strip(): line.split("|")[2].strip()
-        for line in table.splitlines()
-        if line.startswith("| ") and not line.startswith("| reward level")
-    }
+    cells = _column(text, "reward epsilon", 1)
     assert cells["1"] == "yes (3/3)"  # the levels are the ranges' tops
     assert cells["2"] == "**yes (3/3)**" and cells["3"] == "no (0/3)"
     assert cells["highest mastered per seed"] == "2, 2, 2"
