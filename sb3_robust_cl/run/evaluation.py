@@ -42,19 +42,41 @@ def evaluate_run(
     output: str | Path | None = None,
     print_table: bool = True,
     trust_pickle: bool = False,
+    cells: Sequence[Mapping[str, float]] | None = None,
+    keep_rows: Sequence[Mapping[str, Any]] = (),
 ) -> list[dict[str, Any]]:
     """Evaluate ``model`` at every combination of ``levels`` (kinds left out are at 0).
 
+    Each combination is evaluated on episodes seeded ``seed`` alone, so a level's result does
+    not depend on which other levels are evaluated beside it.
+
     :param trust_pickle: load the model and statistics the SB3 way, unpickling them (only
         for files you trust; this project's own runs never need it).
+    :param cells: evaluate these combinations (each a mapping kind -> level over the same
+        kinds) instead of every combination of ``levels``, which is then not read (pass
+        ``{}``).
+    :param keep_rows: rows of an earlier evaluation of the same model written into the same
+        files before the new ones (a grid extended by more cells); only the new rows are
+        returned.
     """
     n_episodes = check_count(n_episodes, "--n-episodes", high=10**7)
     n_envs = check_count(n_envs, "--n-envs", high=MAX_COPIES, reason="copies")
     acting = list(evaluable(dict.fromkeys(NOISE_KINDS)))
     for kind in set(levels) - set(acting):
         raise ValueError(f"{kind} noise never acts at evaluation: leave it out of the levels")
-    kinds = [k for k in acting if k in levels] or acting[:1]
-    combos = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
+    if cells is not None:
+        named = {k for cell in cells for k in cell}
+        for kind in named - set(acting):
+            raise ValueError(f"{kind} noise never acts at evaluation: leave it out of the cells")
+        kinds = [k for k in acting if k in named] or acting[:1]
+        if any(set(cell) != set(kinds) for cell in cells):
+            raise ValueError(f"every cell must name the same kinds ({', '.join(kinds)})")
+        combos = [tuple(float(cell[k]) for k in kinds) for cell in cells]
+        if not combos:
+            raise ValueError("`cells` is empty: give at least one combination of levels")
+    else:
+        kinds = [k for k in acting if k in levels] or acting[:1]
+        combos = list(itertools.product(*[levels.get(k, [0.0]) for k in kinds]))
     grid = [parse_noise(dict(zip(kinds, combo)), "--noise") for combo in combos]  # checked once
     overrides = dict(env_kwargs or {})
     if success_rule:
@@ -81,10 +103,11 @@ def evaluate_run(
     # into the run folder, the run's own model writes evaluation.*; another zip of the run
     # (best_model.zip, a checkpoint) evaluation_<stem>.*, so it never overwrites the run's
     stem = "evaluation" if output or zip_path.stem == env else f"evaluation_{zip_path.stem}"
+    written = [*keep_rows, *rows]
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer = csv.DictWriter(buffer, fieldnames=list(dict.fromkeys(k for r in written for k in r)))
     writer.writeheader()
-    writer.writerows(rows)
+    writer.writerows(written)
     atomic_write_text(out_dir / f"{stem}.csv", buffer.getvalue())
     meta = {
         "model": str(zip_path),
@@ -95,7 +118,7 @@ def evaluate_run(
         "deterministic": deterministic,
         "success_rule": config.env_kwargs.get("success_rule", "held"),
     }
-    atomic_write_text(out_dir / f"{stem}.json", json.dumps({**meta, "rows": rows}, indent=2))
+    atomic_write_text(out_dir / f"{stem}.json", json.dumps({**meta, "rows": written}, indent=2))
     if print_table:
         _print(rows, meta, out_dir, stem)
     return rows

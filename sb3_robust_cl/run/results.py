@@ -106,6 +106,8 @@ ROW_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "budget": ((int,), "optional"),
     "timesteps": ((int,), "optional"),
     "resumed_at": ((int,), "optional"),  # a retried run: the agent-step it continued from
+    # cells added to a finished run's grid when its sweep file's grid grew (grid_extension)
+    "evaluations_added": ((list,), "optional"),
     "threshold": (_NUMBER, "ok"),
     "wall_seconds": (_NUMBER + (type(None),), "optional"),
     "success_mean": (_NUMBER + (type(None),), "optional"),

@@ -27,6 +27,7 @@ from typing import Any
 from sb3_cl_callbacks.persist import remove_stale_temp_files
 from sb3_robust_cl.config.code import trusted_packages
 from sb3_robust_cl.config.sweep_file import RunSpec, Sweep
+from sb3_robust_cl.run.grid_extension import extend_grid, missing_cells
 from sb3_robust_cl.run.interrupts import interrupt_on_sigterm
 from sb3_robust_cl.run.ladders import SKIPPED, Ladders
 from sb3_robust_cl.run.local_ray import (
@@ -76,6 +77,8 @@ class SweepSummary:
     seconds: float = 0.0
     #: ladder levels not trained: the levels right below failed on every seed
     skipped_levels: int = 0
+    #: finished runs whose grid got the cells a wider ``eval_levels`` adds
+    extended: int = 0
 
 
 def check_configs(sweep: Sweep, *, build: bool = True) -> None:
@@ -208,11 +211,14 @@ def run_sweep(
         states = plan(sweep, where.url)
         todo = [run for run, state in states if state != "finished"]
         summary = SweepSummary(total=len(sweep.runs), skipped=len(sweep.runs) - len(todo))
-        _warn_changed(store, [run for run, state in states if state == "finished"], console)
+        finished = [run for run, state in states if state == "finished"]
+        wider = [run for run in finished if missing_cells(run, store.read_row(run.run_id))]
+        _warn_changed(store, [run for run in finished if run not in wider], console)
         console.print(
             f"sweep {sweep.name}: {summary.total} runs, {summary.skipped} finished already "
             f"(skipped), {len(todo)} to run -> {where.url}"
         )
+        _extend_grids(wider, where, store, summary, console)
         ladders = Ladders(sweep.runs, sweep.skip_after_failed_levels)
         if sweep.skip_after_failed_levels:  # a ladder's lower levels first, on every seed
             todo.sort(key=lambda run: (run.method == "baseline_scratch", ladders.position(run)))
@@ -225,11 +231,36 @@ def run_sweep(
     levels = (
         f", {summary.skipped_levels} ladder level(s) not trained" if summary.skipped_levels else ""
     )
+    if summary.extended:
+        levels += f", {summary.extended} grid(s) extended"
     console.print(
         f"sweep {sweep.name}: {summary.ok} ok, {summary.failed} failed, {summary.skipped} "
         f"skipped{levels} in {summary.seconds:.0f} s; results: {store.csv_path}"
     )
     return summary
+
+
+def _extend_grids(
+    runs: Sequence[RunSpec],
+    where: Storage,
+    store: ResultsStore,
+    summary: SweepSummary,
+    console: Any,
+) -> None:
+    """Evaluate the cells a wider ``eval_levels`` adds to finished runs' grids, in this
+    process, before any run trains (:mod:`sb3_robust_cl.run.grid_extension`)."""
+    if runs:
+        console.print(
+            f"{len(runs)} finished run(s) have a wider evaluation grid in the sweep file: their "
+            "final models are evaluated at the new levels (no retraining)"
+        )
+    for run in runs:
+        row = store.read_row(run.run_id) or {}
+        cells = len(missing_cells(run, row))
+        extended = extend_grid(run, row, where)
+        summary.extended += 1
+        seconds = extended["evaluations_added"][-1]["seconds"]
+        console.print(f"extended {run.run_id}: {cells} more cell(s) in {seconds:.0f} s")
 
 
 def _warn_changed(store: ResultsStore, finished: Sequence[RunSpec], console: Any) -> None:

@@ -38,10 +38,15 @@ from sb3_robust_cl.run.versions import current_versions
 __all__ = [
     "CONFIRMED_ROLE",
     "FINAL_EVAL_SEED",
+    "GRID_DIR",
+    "GRID_METHODS",
+    "GRID_ROLE",
     "base_row",
     "build_run_config",
     "execute_run",
+    "grid_episodes",
     "one_line",
+    "row_evaluations",
 ]
 
 
@@ -51,6 +56,11 @@ FINAL_EVAL_SEED = 1_000_000
 #: Role of a curriculum's evaluation of its last confirmed model at its mastered levels (its
 #: returned model is the final one; this one is there to measure the effect of selection).
 CONFIRMED_ROLE = "mastered_confirmed_model"
+#: Methods whose final model is also evaluated on a grid of levels (``eval_levels``), in
+#: the run folder's ``GRID_DIR``, under the role ``GRID_ROLE``.
+GRID_METHODS = ("curriculum", "randomisation")
+GRID_DIR = "eval_grid"
+GRID_ROLE = "grid"
 #: What a row keeps of each evaluation, besides its levels and role.
 EVALUATION_KEYS = (
     "success_mean",
@@ -125,6 +135,18 @@ def _evaluations(
         output=output,
         print_table=False,
     )
+    return row_evaluations(rows, role)
+
+
+def grid_episodes(run: RunSpec) -> int:
+    """Episodes per level of ``run``'s evaluation grid: the final evaluation's count on one
+    kind's levels, ``grid_episodes`` per cell of a grid over several kinds."""
+    return run.eval_episodes if len(run.eval_levels) == 1 else run.grid_episodes
+
+
+def row_evaluations(rows: Sequence[Mapping[str, Any]], role: str) -> list[dict[str, Any]]:
+    """What a results row keeps of ``evaluate_run``'s rows: the role, every acting kind's
+    level and :data:`EVALUATION_KEYS`."""
     evaluable_kinds = evaluable(dict.fromkeys(NOISE_KINDS))
     return [
         {
@@ -244,10 +266,9 @@ def _train_and_evaluate(
             CONFIRMED_ROLE,
             run.seed,
         )
-    if run.method in ("curriculum", "randomisation") and run.eval_levels:
-        episodes = run.eval_episodes if len(run.eval_levels) == 1 else run.grid_episodes
+    if run.method in GRID_METHODS and run.eval_levels:
         evals += _evaluations(
-            model, run.eval_levels, episodes, run_dir / "eval_grid", "grid", run.seed
+            model, run.eval_levels, grid_episodes(run), run_dir / GRID_DIR, GRID_ROLE, run.seed
         )
     main = evals[0]
     tb = run_root / "tb"
