@@ -250,6 +250,15 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
         "| Cooperative Navigation | observation mu | 0.5 / 1.1 | own (`held`) | baseline 0.1 "
         "[0, 0.2]; curriculum + SkipAhead 0.2 [0, 0.4] (>= on 1 of 2 seeds) |"
     ) in beside
+    # seed by seed against the baseline (the same shared model): seed 0's curriculum 0.4 (a
+    # lower bound: its grid ends there) against the baseline's 0.2, seed 1 0 against 0
+    against = text.split("## The curriculum against the baseline, seed by seed")[1]
+    against = against.split("## ")[0]
+    assert (
+        "| Cooperative Navigation | observation mu | own | curriculum + SkipAhead | baseline | "
+        ">= +0.2, 0 | +0.1 [+0, +0.2] | 1 / 1 / 0 of 2 |"
+    ) in against
+    assert "domain randomisation |" not in against  # none ran
 
 
 def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path):
@@ -480,3 +489,15 @@ def test_training_and_curriculum_plots_have_human_labels_and_distinct_lines(
         "action noise level (std)",
         "observation noise level (std)",
     )
+
+
+def test_the_paired_difference_pairs_the_seeds_both_methods_ran():
+    from sb3_robust_cl.report.statistics import paired_difference
+
+    differences, mean, low, high = paired_difference(
+        {0: 0.3, 1: None, 2: 0.5}, {0: 0.1, 1: 0.2, 3: 0.9}
+    )
+    assert differences == {0: pytest.approx(0.2), 1: -0.2}  # seed 1 mastered nothing: 0
+    assert mean == pytest.approx(0.0)
+    assert (low, high) == (pytest.approx(-0.2), pytest.approx(0.2))
+    assert paired_difference({0: 0.1}, {1: 0.1})[0] == {}  # no seed in common

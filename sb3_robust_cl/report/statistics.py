@@ -245,6 +245,21 @@ def highest_summary(per_seed: Mapping[int, float | None]) -> tuple[float, float,
     return point_estimate(values), low, high, len(values)
 
 
+def paired_difference(
+    per_seed: Mapping[int, float | None], other: Mapping[int, float | None]
+) -> tuple[dict[int, float], float, float, float]:
+    """Seed by seed, one method's highest mastered level minus another's, over the seeds both
+    have (a seed that mastered nothing counts as 0): the differences by seed, their mean and
+    its 95% bootstrap interval over seeds. The runs of a seed start from the same shared
+    model, so the difference is the like-for-like one; the mean, not the IQM, since the
+    seeds in common are few."""
+    seeds = sorted(set(per_seed) & set(other))
+    differences = {s: (per_seed[s] or 0.0) - (other[s] or 0.0) for s in seeds}
+    values = list(differences.values())
+    low, high = bootstrap_ci(values, lambda x: float(np.mean(x)))
+    return differences, float(np.mean(values)) if values else math.nan, low, high
+
+
 def declared_masteries(group: Any, kind: str) -> dict[int, float | None]:
     """Per seed, the level the curriculum itself declared mastered (its own evaluations)."""
     return {
