@@ -191,3 +191,25 @@ def test_a_model_outside_its_run_folder_is_refused(finished, tmp_path):
     row["model"] = str(Path("runs") / "elsewhere.zip")
     with pytest.raises(ValueError, match="is not in its run folder"):
         extend_grid(run, row, Storage(root))
+
+
+def test_dry_run_says_how_many_cells_a_finished_run_would_get(finished, tmp_path, capsys):
+    import yaml
+
+    from sb3_robust_cl.cli import main
+
+    root, run_id = copy_of(finished, tmp_path)
+    mapping = tiny_sweep(
+        "grid",
+        {"curriculum": tiny_curriculum(eval_levels={"obs": [0.0, 0.1, 0.2]})},
+        budget=128,
+        grid_episodes=6,
+        eval_episodes=6,
+    )
+    path = tmp_path / "wider.yml"
+    path.write_text(yaml.safe_dump(mapping))
+    before = ResultsStore(root).read_row(run_id)
+    assert main(["sweep", str(path), "-f", str(root), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert f"finished {run_id}  (128 agent-steps; 1 grid cell(s) to evaluate)" in out
+    assert ResultsStore(root).read_row(run_id) == before  # a dry run evaluates nothing

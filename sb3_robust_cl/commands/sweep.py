@@ -77,9 +77,17 @@ def run(args: argparse.Namespace) -> int:
         Storage(storage)  # an unknown scheme: one line, exit 2
     sweep = load_sweep(args.sweep_file)
     if args.dry_run:  # resolves every run's config, builds nothing
+        from sb3_robust_cl.run.grid_extension import missing_cells
+        from sb3_robust_cl.run.results import ResultsStore
+
         check_configs(sweep, build=False)
+        store = ResultsStore(Storage(storage or args.folder))
         for run, state in plan(sweep, storage or args.folder):
-            print(f"{state:8} {run.run_id}  ({run.budget} agent-steps)")
+            cells = (
+                len(missing_cells(run, store.read_row(run.run_id))) if state == "finished" else 0
+            )
+            more = f"; {cells} grid cell(s) to evaluate" if cells else ""
+            print(f"{state:8} {run.run_id}  ({run.budget} agent-steps{more})")
         return 0
     summary = run_sweep(
         sweep,
