@@ -110,8 +110,9 @@ def test_report_check_page_passes_on_the_reports_numbers_and_fails_with_one_line
     assert len(err.splitlines()) == 1 and f"smoke:runs is '{runs}' in the report" in err
 
 
-def test_the_results_page_quotes_the_committed_reports_exactly():
-    assert check_page(DOCS / "results.md") == []
+@pytest.mark.parametrize("page", ["results.md", "results_first.md"])
+def test_the_results_pages_quote_the_committed_reports_exactly(page):
+    assert check_page(DOCS / page) == []
 
 
 def test_the_committed_report_is_what_the_committed_rows_give(tmp_path, monkeypatch):
