@@ -213,3 +213,16 @@ def test_dry_run_says_how_many_cells_a_finished_run_would_get(finished, tmp_path
     out = capsys.readouterr().out
     assert f"finished {run_id}  (128 agent-steps; 1 grid cell(s) to evaluate)" in out
     assert ResultsStore(root).read_row(run_id) == before  # a dry run evaluates nothing
+
+
+def test_a_finished_run_without_its_model_keeps_its_grid_with_a_warning(finished, tmp_path):
+    root, run_id = copy_of(finished, tmp_path)
+    store = ResultsStore(root)
+    before = store.read_row(run_id)
+    (root / before["model"]).unlink()  # a copy of a sweep folder without model zips
+    console = Quiet()
+    summary = run_sweep(grid_sweep([0.0, 0.1, 0.2]), root, console=console)
+    assert summary.extended == 0
+    warnings = [line for line in console.lines if line.startswith("warning:")]
+    assert len(warnings) == 1 and "is not in the sweep folder" in warnings[0]
+    assert store.read_row(run_id) == before

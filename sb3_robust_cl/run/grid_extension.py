@@ -95,8 +95,8 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
     the earlier cells first.
 
     :return: the stored row.
-    :raises ValueError: a row whose model is not in its run folder, or a grid file that is
-        not one ``evaluate`` wrote.
+    :raises ValueError: a row whose model is not in its run folder or not in the sweep folder
+        at all, or a grid file that is not one ``evaluate`` wrote.
     """
     from sb3_robust_cl.run.evaluation import evaluate_run
 
@@ -115,6 +115,11 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
     with tempfile.TemporaryDirectory(prefix="sb3-robust-cl-grid-") as scratch:
         local = Path(scratch)
         unpack_folder(where.read_folder(str(run_dir)), local / run_dir)
+        if not (local / model).is_file():
+            raise ValueError(
+                f"run {run.run_id}: its final model {str(model)!r} is not in the sweep folder "
+                "(a copy without model zips?), so its grid cannot be extended"
+            )
         kinds, adding = _grid_kinds(run), {_key(cell.values()) for cell in cells}
         earlier = [  # an interrupted extension may have written some of the cells already
             kept

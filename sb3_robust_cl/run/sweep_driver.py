@@ -257,7 +257,11 @@ def _extend_grids(
     for run in runs:
         row = store.read_row(run.run_id) or {}
         cells = len(missing_cells(run, row))
-        extended = extend_grid(run, row, where)
+        try:
+            extended = extend_grid(run, row, where)
+        except ValueError as error:  # this run's grid stays as it was; the others go on
+            console.print(f"warning: {error}; its grid is kept as it was")
+            continue
         summary.extended += 1
         seconds = extended["evaluations_added"][-1]["seconds"]
         console.print(f"extended {run.run_id}: {cells} more cell(s) in {seconds:.0f} s")
