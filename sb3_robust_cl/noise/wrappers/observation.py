@@ -86,7 +86,7 @@ class VecObservationNoise(VecNoiseWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         if not self.active:
             return obs, rewards, dones, infos
-        if np.any(dones):  # the ending episodes' last views, at their own levels
+        if np.count_nonzero(dones):  # the ending episodes' last views, at their own levels
             ended = [
                 i
                 for i in np.flatnonzero(dones)
