@@ -189,7 +189,11 @@ def test_a_model_outside_its_run_folder_is_refused(finished, tmp_path):
     row = ResultsStore(root).read_row(run_id)
     (run,) = grid_sweep([0.0, 0.1, 0.2]).runs
     row["model"] = str(Path("runs") / "elsewhere.zip")
-    with pytest.raises(ValueError, match="is not in its run folder"):
+    with pytest.raises(ValueError, match="is not in its own run folder"):
+        extend_grid(run, row, Storage(root))
+    # nor a folder of another run: its grid files would be overwritten
+    row["run_dir"], row["model"] = "runs/other/ppo", "runs/other/ppo/model.zip"
+    with pytest.raises(ValueError, match="is not in its own run folder"):
         extend_grid(run, row, Storage(root))
 
 
@@ -226,3 +230,31 @@ def test_a_finished_run_without_its_model_keeps_its_grid_with_a_warning(finished
     warnings = [line for line in console.lines if line.startswith("warning:")]
     assert len(warnings) == 1 and "is not in the sweep folder" in warnings[0]
     assert store.read_row(run_id) == before
+
+
+def test_a_missing_grid_file_is_rebuilt_from_the_row_and_names_the_sweeps_model(finished, tmp_path):
+    root, run_id = copy_of(finished, tmp_path)
+    store = ResultsStore(root)
+    before = store.read_row(run_id)
+    grid_dir = root / before["run_dir"] / "eval_grid"
+    for name in ("evaluation.json", "evaluation.csv"):
+        (grid_dir / name).unlink()  # a copy of a sweep folder without its grid files
+    assert run_sweep(grid_sweep([0.0, 0.1, 0.2]), root, console=Quiet()).extended == 1
+    grid = json.loads((grid_dir / "evaluation.json").read_text())
+    assert [r["noise_obs"] for r in grid["rows"]] == [0.0, 0.1, 0.2]
+    assert grid["model"] == before["model"]  # not the scratch copy it was evaluated from
+    assert not list((root / ".incoming").glob("*"))  # the scratch copy is gone
+
+
+def test_a_row_without_its_folder_is_kept_and_the_others_are_extended(finished, tmp_path):
+    root, run_id = copy_of(finished, tmp_path)
+    store = ResultsStore(root)
+    broken = {**store.read_row(run_id)}
+    broken.pop("run_dir")
+    store.write_row(broken)
+    console = Quiet()
+    summary = run_sweep(grid_sweep([0.0, 0.1, 0.2]), root, console=console)
+    assert summary.extended == 0
+    warnings = [line for line in console.lines if line.startswith("warning:")]
+    assert len(warnings) == 1 and "names no run folder or model" in warnings[0]
+    assert store.read_row(run_id) == broken

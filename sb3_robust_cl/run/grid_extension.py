@@ -9,6 +9,8 @@ cell is evaluated as on the run's first pass (the same episode count, seeded
 ``FINAL_EVAL_SEED + seed`` for that cell alone). The grid then holds what a fresh run with
 the wider grid would hold from the same model and code. The row's spec becomes the sweep's;
 ``evaluations_added`` records how many cells were added, in how long, with which versions.
+A grid file missing from the run folder (a copy of a sweep without them) is rebuilt from the
+row's cells and the new ones.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from sb3_robust_cl.config.sweep_file import RunSpec
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.results import ResultsStore
 from sb3_robust_cl.run.shipping import unpack_folder
-from sb3_robust_cl.run.storage import Storage
+from sb3_robust_cl.run.storage import INCOMING, Storage
 from sb3_robust_cl.run.sweep_run import (
     FINAL_EVAL_SEED,
     GRID_DIR,
@@ -103,16 +105,31 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
     cells = missing_cells(run, row)
     if not cells:
         return dict(row)
-    run_dir, model = PurePosixPath(row["run_dir"]), PurePosixPath(row["model"])
-    if not model.is_relative_to(run_dir):
+    names = row.get("run_dir"), row.get("model")
+    if not all(isinstance(name, str) and name for name in names):
         raise ValueError(
-            f"run {run.run_id}: its model {str(model)!r} is not in its run folder "
-            f"{str(run_dir)!r}, so its grid cannot be extended; delete its row to redo the run"
+            f"run {run.run_id}: its row names no run folder or model, so its grid cannot be "
+            "extended; delete its row to redo the run"
+        )
+    run_dir, model = PurePosixPath(names[0]), PurePosixPath(names[1])
+    if not run_dir.is_relative_to(PurePosixPath("runs") / run.run_id) or not (
+        model.is_relative_to(run_dir)
+    ):
+        raise ValueError(
+            f"run {run.run_id}: its model {str(model)!r} is not in its own run folder "
+            f"(runs/{run.run_id}/), so its grid cannot be extended; delete its row to redo it"
         )
     started = time.perf_counter()
     grid = run_dir / GRID_DIR
     episodes = grid_episodes(run)
-    with tempfile.TemporaryDirectory(prefix="sb3-robust-cl-grid-") as scratch:
+    kinds = _grid_kinds(run)
+    wanted = {_key(combo) for combo in itertools.product(*(run.eval_levels[k] for k in kinds))}
+    # scratch inside the sweep folder (the driver clears it at start), else the system's
+    inside = None
+    if where.local is not None:
+        inside = where.local / INCOMING
+        inside.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="grid-", dir=inside) as scratch:
         local = Path(scratch)
         unpack_folder(where.read_folder(str(run_dir)), local / run_dir)
         if not (local / model).is_file():
@@ -120,11 +137,18 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
                 f"run {run.run_id}: its final model {str(model)!r} is not in the sweep folder "
                 "(a copy without model zips?), so its grid cannot be extended"
             )
-        kinds, adding = _grid_kinds(run), {_key(cell.values()) for cell in cells}
+        adding = {_key(cell.values()) for cell in cells}
+        earlier = _grid_rows(local / grid / "evaluation.json", run.run_id)
+        if earlier is None:  # no grid file (a copy without them): the row's cells
+            earlier = [
+                {k: v for k, v in e.items() if k != "role"}
+                for e in row.get("evaluations") or []
+                if isinstance(e, dict) and e.get("role") == GRID_ROLE
+            ]
         earlier = [  # an interrupted extension may have written some of the cells already
             kept
-            for kept in _grid_rows(local / grid / "evaluation.json", run.run_id)
-            if _key(kept.get(f"noise_{kind}", 0.0) for kind in kinds) not in adding
+            for kept in earlier
+            if _key(kept.get(f"noise_{kind}", 0.0) for kind in kinds) in wanted - adding
         ]
         rows = evaluate_run(
             local / model,
@@ -137,8 +161,12 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
             print_table=False,
             keep_rows=earlier,
         )
-        for name in ("evaluation.csv", "evaluation.json"):
-            where.write_bytes(str(grid / name), (local / grid / name).read_bytes())
+        meta = json.loads((local / grid / "evaluation.json").read_text())
+        meta["model"] = str(model)  # the sweep folder's path, not the scratch copy's
+        where.write_bytes(str(grid / "evaluation.json"), json.dumps(meta, indent=2).encode())
+        where.write_bytes(
+            str(grid / "evaluation.csv"), (local / grid / "evaluation.csv").read_bytes()
+        )
     added = {
         "cells": len(cells),
         "seconds": round(time.perf_counter() - started, 1),
@@ -154,10 +182,10 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
     return extended
 
 
-def _grid_rows(path: Path, run_id: str) -> list[dict[str, Any]]:
-    """The rows of a grid's ``evaluation.json`` (none when the run wrote no grid file)."""
+def _grid_rows(path: Path, run_id: str) -> list[dict[str, Any]] | None:
+    """The rows of a grid's ``evaluation.json``; None when there is no such file."""
     if not path.is_file():
-        return []
+        return None
     try:
         rows = json.loads(path.read_text())["rows"]
     except (ValueError, KeyError, TypeError):

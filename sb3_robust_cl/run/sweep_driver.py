@@ -38,7 +38,7 @@ from sb3_robust_cl.run.local_ray import (
 )
 from sb3_robust_cl.run.results import ROWS_DIR, ResultsStore
 from sb3_robust_cl.run.storage import INCOMING, Storage
-from sb3_robust_cl.run.sweep_run import base_row, build_run_config
+from sb3_robust_cl.run.sweep_run import base_row, build_run_config, one_line
 
 __all__ = ["SweepSummary", "check_configs", "plan", "run_sweep"]
 
@@ -259,8 +259,8 @@ def _extend_grids(
         cells = len(missing_cells(run, row))
         try:
             extended = extend_grid(run, row, where)
-        except ValueError as error:  # this run's grid stays as it was; the others go on
-            console.print(f"warning: {error}; its grid is kept as it was")
+        except Exception as error:  # this run's grid stays as it was; the others go on
+            console.print(f"warning: {one_line(error)}; its grid is kept as it was")
             continue
         summary.extended += 1
         seconds = extended["evaluations_added"][-1]["seconds"]
