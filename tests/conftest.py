@@ -89,6 +89,16 @@ TINY_PPO = {
 }
 
 
+class Quiet:
+    """A console for ``run_sweep(console=...)`` that keeps what it is given to print."""
+
+    def __init__(self):
+        self.lines = []
+
+    def print(self, text, *args, **kwargs):
+        self.lines.append(str(text))
+
+
 def tiny_sweep(name, methods, **top):
     """A sweep file's mapping whose runs take seconds: one seed of one-agent navigation in
     10-step episodes under the any-step rule, :data:`TINY_PPO`, threshold 0.02 (an untrained

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import tiny_curriculum, tiny_sweep
+from conftest import Quiet, tiny_curriculum, tiny_sweep
 
 from sb3_robust_cl.config.sweep_file import parse_sweep
 from sb3_robust_cl.run.evaluation import evaluate_run
@@ -14,14 +14,6 @@ from sb3_robust_cl.run.grid_extension import missing_cells
 from sb3_robust_cl.run.results import ResultsStore
 from sb3_robust_cl.run.sweep_driver import run_sweep
 from sb3_robust_cl.run.sweep_run import FINAL_EVAL_SEED, execute_run
-
-
-class Quiet:
-    def __init__(self):
-        self.lines = []
-
-    def print(self, text, *args, **kwargs):
-        self.lines.append(str(text))
 
 
 def grid_sweep(obs_levels, **curriculum):
@@ -219,17 +211,25 @@ def test_dry_run_says_how_many_cells_a_finished_run_would_get(finished, tmp_path
     assert ResultsStore(root).read_row(run_id) == before  # a dry run evaluates nothing
 
 
+def assert_kept_with_one_warning(root, run_id, reason):
+    """A sweep with a wider grid extends nothing in ``root``, warns once giving ``reason``
+    and leaves the run's row as it was."""
+    store = ResultsStore(root)
+    before = store.read_row(run_id)
+    console = Quiet()
+    summary = run_sweep(grid_sweep([0.0, 0.1, 0.2]), root, console=console)
+    assert summary.extended == 0
+    warnings = [line for line in console.lines if line.startswith("warning:")]
+    assert len(warnings) == 1 and reason in warnings[0]
+    assert store.read_row(run_id) == before
+
+
 def test_a_finished_run_without_its_model_keeps_its_grid_with_a_warning(finished, tmp_path):
     root, run_id = copy_of(finished, tmp_path)
     store = ResultsStore(root)
     before = store.read_row(run_id)
     (root / before["model"]).unlink()  # a copy of a sweep folder without model zips
-    console = Quiet()
-    summary = run_sweep(grid_sweep([0.0, 0.1, 0.2]), root, console=console)
-    assert summary.extended == 0
-    warnings = [line for line in console.lines if line.startswith("warning:")]
-    assert len(warnings) == 1 and "is not in the sweep folder" in warnings[0]
-    assert store.read_row(run_id) == before
+    assert_kept_with_one_warning(root, run_id, "is not in the sweep folder")
 
 
 def test_a_missing_grid_file_is_rebuilt_from_the_row_and_names_the_sweeps_model(finished, tmp_path):
@@ -252,9 +252,4 @@ def test_a_row_without_its_folder_is_kept_and_the_others_are_extended(finished, 
     broken = {**store.read_row(run_id)}
     broken.pop("run_dir")
     store.write_row(broken)
-    console = Quiet()
-    summary = run_sweep(grid_sweep([0.0, 0.1, 0.2]), root, console=console)
-    assert summary.extended == 0
-    warnings = [line for line in console.lines if line.startswith("warning:")]
-    assert len(warnings) == 1 and "names no run folder or model" in warnings[0]
-    assert store.read_row(run_id) == broken
+    assert_kept_with_one_warning(root, run_id, "names no run folder or model")

@@ -3,6 +3,7 @@ levels right below failed on every seed under every rule, and a curriculum over 
 times ``budget_per_kind``. Real rows in a real store; one real sweep on a local Ray."""
 
 import pytest
+from conftest import Quiet
 
 from sb3_robust_cl.config.sweep_file import parse_sweep
 from sb3_robust_cl.report.writer import write_report
@@ -148,14 +149,6 @@ def ray_address():
     context = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield context.address_info["address"]
     ray.shutdown()
-
-
-class Quiet:
-    def __init__(self):
-        self.lines = []
-
-    def print(self, text, *args, **kwargs):
-        self.lines.append(str(text))
 
 
 def test_a_sweep_skips_the_levels_above_two_failed_ones_and_the_report_lists_them(

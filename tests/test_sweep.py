@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import tiny_curriculum, tiny_sweep
+from conftest import Quiet, tiny_curriculum, tiny_sweep
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.sweep_file import load_sweep, parse_sweep
@@ -22,14 +22,6 @@ ray = pytest.importorskip("ray")
 
 SWEEPS = Path(__file__).resolve().parent.parent / "zoo_configs" / "sweeps"
 SMOKE = SWEEPS / "smoke.yml"
-
-
-class Quiet:
-    def __init__(self):
-        self.lines = []
-
-    def print(self, text, *args, **kwargs):
-        self.lines.append(str(text))
 
 
 @pytest.fixture(scope="module")

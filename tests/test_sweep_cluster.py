@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import TINY_PPO, tiny_curriculum, tiny_sweep
+from conftest import TINY_PPO, Quiet, tiny_curriculum, tiny_sweep
 
 from sb3_robust_cl.config.sweep_file import parse_sweep
 from sb3_robust_cl.run.local_ray import local_ray_processes
@@ -57,14 +57,6 @@ LONG = {
     "methods": {"baseline": {"levels": {"obs": [0.0, 0.1]}}},
 }
 SAVE_FREQ = 160
-
-
-class Quiet:
-    def __init__(self):
-        self.lines = []
-
-    def print(self, text, *args, **kwargs):
-        self.lines.append(str(text))
 
 
 def free_port() -> int:

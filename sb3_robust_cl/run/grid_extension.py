@@ -51,6 +51,11 @@ def _grid_kinds(run: RunSpec) -> list[str]:
     return [kind for kind in evaluable(dict.fromkeys(NOISE_KINDS)) if kind in run.eval_levels]
 
 
+def _grid(run: RunSpec) -> list[tuple[float, ...]]:
+    """Every cell of ``run``'s grid, its levels in :func:`_grid_kinds` order, in grid order."""
+    return list(itertools.product(*(run.eval_levels[kind] for kind in _grid_kinds(run))))
+
+
 def missing_cells(run: RunSpec, row: Mapping[str, Any] | None) -> list[dict[str, float]]:
     """The cells of ``run``'s evaluation grid that its finished ``row`` lacks, in grid order.
 
@@ -82,9 +87,7 @@ def missing_cells(run: RunSpec, row: Mapping[str, Any] | None) -> list[dict[str,
         if isinstance(evaluation, dict) and evaluation.get("role") == GRID_ROLE
     }
     return [
-        dict(zip(kinds, map(float, combo)))
-        for combo in itertools.product(*(run.eval_levels[kind] for kind in kinds))
-        if _key(combo) not in present
+        dict(zip(kinds, map(float, combo))) for combo in _grid(run) if _key(combo) not in present
     ]
 
 
@@ -123,7 +126,7 @@ def extend_grid(run: RunSpec, row: Mapping[str, Any], where: Storage) -> dict[st
     grid = run_dir / GRID_DIR
     episodes = grid_episodes(run)
     kinds = _grid_kinds(run)
-    wanted = {_key(combo) for combo in itertools.product(*(run.eval_levels[k] for k in kinds))}
+    wanted = {_key(combo) for combo in _grid(run)}
     # scratch inside the sweep folder (the driver clears it at start), else the system's
     inside = None
     if where.local is not None:

@@ -212,13 +212,16 @@ def run_sweep(
         todo = [run for run, state in states if state != "finished"]
         summary = SweepSummary(total=len(sweep.runs), skipped=len(sweep.runs) - len(todo))
         finished = [run for run, state in states if state == "finished"]
-        wider = [run for run in finished if missing_cells(run, store.read_row(run.run_id))]
-        _warn_changed(store, [run for run in finished if run not in wider], console)
+        wider = [
+            (run, row) for run in finished if missing_cells(run, row := store.read_row(run.run_id))
+        ]
+        extending = {run.run_id for run, _ in wider}
+        _warn_changed(store, [run for run in finished if run.run_id not in extending], console)
         console.print(
             f"sweep {sweep.name}: {summary.total} runs, {summary.skipped} finished already "
             f"(skipped), {len(todo)} to run -> {where.url}"
         )
-        _extend_grids(wider, where, store, summary, console)
+        _extend_grids(wider, where, summary, console)
         ladders = Ladders(sweep.runs, sweep.skip_after_failed_levels)
         if sweep.skip_after_failed_levels:  # a ladder's lower levels first, on every seed
             todo.sort(key=lambda run: (run.method == "baseline_scratch", ladders.position(run)))
@@ -241,30 +244,29 @@ def run_sweep(
 
 
 def _extend_grids(
-    runs: Sequence[RunSpec],
+    runs: Sequence[tuple[RunSpec, dict[str, Any]]],
     where: Storage,
-    store: ResultsStore,
     summary: SweepSummary,
     console: Any,
 ) -> None:
-    """Evaluate the cells a wider ``eval_levels`` adds to finished runs' grids, in this
-    process, before any run trains (:mod:`sb3_robust_cl.run.grid_extension`)."""
+    """Evaluate the cells a wider ``eval_levels`` adds to finished runs' grids (each run with
+    its row), in this process, before any run trains (:mod:`sb3_robust_cl.run.grid_extension`)."""
     if runs:
         console.print(
             f"{len(runs)} finished run(s) have a wider evaluation grid in the sweep file: their "
             "final models are evaluated at the new levels (no retraining)"
         )
-    for run in runs:
-        row = store.read_row(run.run_id) or {}
-        cells = len(missing_cells(run, row))
+    for run, row in runs:
         try:
             extended = extend_grid(run, row, where)
         except Exception as error:  # this run's grid stays as it was; the others go on
             console.print(f"warning: {one_line(error)}; its grid is kept as it was")
             continue
         summary.extended += 1
-        seconds = extended["evaluations_added"][-1]["seconds"]
-        console.print(f"extended {run.run_id}: {cells} more cell(s) in {seconds:.0f} s")
+        added = extended["evaluations_added"][-1]
+        console.print(
+            f"extended {run.run_id}: {added['cells']} more cell(s) in {added['seconds']:.0f} s"
+        )
 
 
 def _warn_changed(store: ResultsStore, finished: Sequence[RunSpec], console: Any) -> None:
