@@ -4,7 +4,7 @@ pairs, the failures; the plots come from :class:`~sb3_robust_cl.report.plots.Rep
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -221,14 +221,9 @@ class Report(ReportPlots):
         the paper's any-step rule when the rows record it (then the held rule too), else under
         the runs' own rule."""
         rows = []
-        for game in games:
-            runs = share_noise_free(self.ok[self.ok["game"] == game])
-            rules: list[str | None] = [r for r in ("any", "held") if r in recorded_rules(runs)]
-            for kind in NOISE_KINDS:
-                paper = PAPER.get((game, kind))
-                group = runs[runs["kinds"] == kind]
-                if not paper or group.empty:
-                    continue
+        for game, kind, group, rules in self._kind_groups(games):
+            paper = PAPER.get((game, kind))
+            if paper and not group.empty:
                 labels = sorted(group["label"].unique(), key=label_order)
                 for rule in rules or [None]:
                     cells = []
@@ -277,32 +272,35 @@ class Report(ReportPlots):
             "",
         ]
 
+    def _kind_groups(
+        self, games: Sequence[str]
+    ) -> Iterator[tuple[str, str, Any, list[str | None]]]:
+        """Per game and noise kind: its runs of that kind (the noise-free baseline filed under
+        every kind) and the success rules the game's rows record, the paper's first."""
+        for game in games:
+            runs = share_noise_free(self.ok[self.ok["game"] == game])
+            rules: list[str | None] = [r for r in ("any", "held") if r in recorded_rules(runs)]
+            for kind in NOISE_KINDS:
+                yield game, kind, runs[runs["kinds"] == kind], rules
+
     def _against_the_baseline(self, games: Sequence[str]) -> None:
         """Each curriculum's highest mastered level minus the baseline's and domain
         randomisation's, seed by seed over the seeds both ran (the same shared model), per
         game, kind and recorded rule: the like-for-like answer to the paper's question."""
         rows = []
-        for game in games:
-            runs = share_noise_free(self.ok[self.ok["game"] == game])
-            rules: list[str | None] = [r for r in ("any", "held") if r in recorded_rules(runs)]
-            for kind in NOISE_KINDS:
-                group = runs[runs["kinds"] == kind]
-                labels = sorted(group["label"].unique(), key=label_order)
-                others = [x for x in labels if x in ("baseline", "domain randomisation")]
-                for rule in rules or [None]:
-                    for label in (x for x in labels if x.startswith("curriculum")):
-                        mine = self._per_seed(
-                            group[group["label"] == label], game, kind, label, rule
+        for game, kind, group, rules in self._kind_groups(games):
+            labels = sorted(group["label"].unique(), key=label_order)
+            others = [x for x in labels if x in ("baseline", "domain randomisation")]
+            for rule in rules or [None]:
+                for label in (x for x in labels if x.startswith("curriculum")):
+                    mine = self._per_seed(group[group["label"] == label], game, kind, label, rule)
+                    for other in others:
+                        theirs = self._per_seed(
+                            group[group["label"] == other], game, kind, other, rule
                         )
-                        for other in others:
-                            theirs = self._per_seed(
-                                group[group["label"] == other], game, kind, other, rule
-                            )
-                            row = self._difference_row(
-                                game, kind, rule, (label, mine), (other, theirs)
-                            )
-                            if row:
-                                rows.append(row)
+                        row = self._difference_row(game, kind, rule, (label, mine), (other, theirs))
+                        if row:
+                            rows.append(row)
         if not rows:
             return
         self.lines += [
