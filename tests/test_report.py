@@ -261,6 +261,95 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     assert "domain randomisation |" not in against  # none ran
 
 
+def test_at_the_declared_level_one_model_meets_one_where_the_best_of_a_ladder_would_win(
+    tmp_path,
+):
+    """A reward ladder whose success does not fall with the level: the baseline's highest
+    mastered level is its luckiest run (seed 1: 4, the top of its ladder), so the seed-by-seed
+    table of highest levels puts it ahead on seeds 0 and 1.
+    At the level the curriculum declared, its final model meets the one baseline run trained
+    there: seed 0 at 3 (0.88 against 0.93), seed 1 at 2 (0.95 against 0.91); seed 2 declared
+    a level no baseline trained at, so it is left out."""
+    store = ResultsStore(tmp_path)
+    ladder = {0: (0.95, 0.85, 0.93, 0.80), 1: (0.92, 0.91, 0.86, 0.94), 2: (0.97, 0.9, 0.9, 0.9)}
+    for seed, successes in ladder.items():
+        for level, p in enumerate(successes, start=1):
+            row = _row(
+                f"b{level}-s{seed}",
+                "baseline",
+                seed,
+                levels={"reward": float(level)},
+                evals=[("fixed", 0.0, p)],
+            )
+            row["kinds"] = "reward"
+            store.write_row(row)
+    for seed, declared, p in ((0, 3.0, 0.88), (1, 2.0, 0.95), (2, 7.0, 0.99)):
+        row = _row(
+            f"c-s{seed}",
+            "curriculum",
+            seed,
+            mastered={"reward": declared},
+            evals=[("mastered", 0.0, p)],
+        )
+        row["kinds"], row["skip_ahead"] = "reward", False
+        store.write_row(row)
+    store.rebuild_csv()
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    against = text.split("## The curriculum against the baseline, seed by seed")[1]
+    assert "| curriculum | baseline | -3, <= -2, >= +6 |" in against.split("## ")[0]
+    section = text.split("## At the level the curriculum declared, seed by seed")[1]
+    section = section.split("## ")[0]
+    assert (
+        "| Cooperative Navigation | reward epsilon | own | curriculum | baseline | 0, 1 | 3, 2 | "
+        "0.880 / 0.930, 0.950 / 0.910 | -0.050, +0.040 | -0.005 [-0.050, +0.040] | 1 / 0 / 1 of 2 |"
+    ) in section
+    figures = (tmp_path / "out" / "figures.json").read_text()
+    assert '"simple_spread_v3/reward/curriculum/at_declared/baseline/difference": "-0.005"' in (
+        figures
+    )
+
+
+def test_at_the_declared_level_reads_the_grid_and_the_randomisation_run_topping_out_there(
+    tmp_path,
+):
+    """Observation noise acts at evaluation: the curriculum's number is its grid cell at the
+    declared level, not its evaluation elsewhere; domain randomisation's is its run whose
+    range tops out at that level (not the wider one), evaluated there."""
+    store = ResultsStore(tmp_path)
+    rows = [
+        _row("b2-s0", "baseline", 0, levels={"obs": 0.2}, evals=[("fixed", 0.2, 0.91)]),
+        _row("b4-s0", "baseline", 0, levels={"obs": 0.4}, evals=[("fixed", 0.4, 0.5)]),
+        _row(
+            "c-s0",
+            "curriculum",
+            0,
+            mastered={"obs": 0.2},
+            evals=[("mastered", 0.2, 0.97), ("grid", 0.2, 0.93), ("grid", 0.4, 0.6)],
+        ),
+        _row(
+            "r2-s0",
+            "randomisation",
+            0,
+            levels={"obs": [0.0, 0.2]},
+            evals=[("randomised", 0.1, 0.99), ("grid", 0.2, 0.89)],
+        ),
+        _row(
+            "r4-s0",
+            "randomisation",
+            0,
+            levels={"obs": [0.0, 0.4]},
+            evals=[("randomised", 0.2, 0.99), ("grid", 0.2, 0.99)],
+        ),
+    ]
+    for row in rows:
+        store.write_row(row)
+    store.rebuild_csv()
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    section = text.split("## At the level the curriculum declared, seed by seed")[1]
+    assert "| baseline | 0 | 0.2 | 0.930 / 0.910 | +0.020 |" in section
+    assert "| domain randomisation | 0 | 0.2 | 0.930 / 0.890 | +0.040 |" in section
+
+
 def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path):
     """Several randomisation runs per seed (a ladder of ranges [0, L]): a reward level's
     cell says on how many *seeds* some run that covered it converged, so the table's bold

@@ -248,9 +248,9 @@ def highest_summary(per_seed: Mapping[int, float | None]) -> tuple[float, float,
 def paired_difference(
     per_seed: Mapping[int, float | None], other: Mapping[int, float | None]
 ) -> tuple[dict[int, float], float, float, float]:
-    """Seed by seed, one method's highest mastered level minus another's, over the seeds both
-    have (a seed that mastered nothing counts as 0): the differences by seed, their mean and
-    its 95% bootstrap interval over seeds. The runs of a seed start from the same shared
+    """Seed by seed, one method's number minus another's (a highest mastered level, or a
+    success), over the seeds both have (a seed that mastered nothing, None, counts as 0): the
+    differences by seed, their mean and its 95% bootstrap interval over seeds. The runs of a seed start from the same shared
     model, so the difference is the like-for-like one; the mean, not the IQM, since the
     seeds in common are few."""
     seeds = sorted(set(per_seed) & set(other))
@@ -258,6 +258,33 @@ def paired_difference(
     values = list(differences.values())
     low, high = bootstrap_ci(values, lambda x: float(np.mean(x)))
     return differences, float(np.mean(values)) if values else math.nan, low, high
+
+
+def final_success(row: Any, kind: str, level: float, rule: str | None = None) -> float | None:
+    """One run's final-model success at ``level`` of ``kind`` (the other evaluable kinds at
+    0) under ``rule``, or None when the run has no such evaluation. A fixed-level run is
+    evaluated at its own level only; reward noise does not act at evaluation, so at a reward
+    level every method's number is its noise-free final evaluation at its own levels."""
+    method = row["method"]
+    at = {kind: level} if acts(kind) else {}
+    if is_fixed_level(method):
+        evals = evals_at(row, at, ["fixed"])
+    else:
+        grid_role, point_role = FINAL_ROLES[method]
+        evals = (evals_at(row, at, [grid_role]) if at else []) or evals_at(row, at, [point_role])
+    p = pooled(evals, rule)[0]
+    return None if math.isnan(p) else p
+
+
+def trained_at(row: Any, kind: str) -> float | None:
+    """The level of ``kind`` a baseline trained at, or the top of a randomisation run's range
+    (None for other methods)."""
+    level = (row["levels"] or {}).get(kind, 0.0)
+    if is_fixed_level(row["method"]):
+        return float(level)
+    if row["method"] == "randomisation":
+        return float(level[1]) if isinstance(level, (list, tuple)) else None
+    return None
 
 
 def declared_masteries(group: Any, kind: str) -> dict[int, float | None]:

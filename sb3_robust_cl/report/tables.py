@@ -1,5 +1,6 @@
 """The report's markdown: the paper's Table 1 and Table 2 forms per game and kind, the
-pairs, the failures; the plots come from :class:`~sb3_robust_cl.report.plots.ReportPlots`."""
+pairs, the failures; the plots come from :class:`~sb3_robust_cl.report.plots.ReportPlots`,
+the seed-by-seed comparisons from :class:`~sb3_robust_cl.report.seed_pairs.SeedComparisons`."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from sb3_robust_cl.report.markdown import (
     yes_no,
 )
 from sb3_robust_cl.report.plots import ReportPlots
+from sb3_robust_cl.report.seed_pairs import SeedComparisons
 from sb3_robust_cl.report.statistics import (
     FINAL_ROLES,
     KIND_NAMES,
@@ -40,7 +42,6 @@ from sb3_robust_cl.report.statistics import (
     level_at,
     masteries_that_hold,
     method_label,
-    paired_difference,
     pooled,
     recorded_rules,
     run_rule,
@@ -60,7 +61,7 @@ PAPER_GAME = {
 }
 
 
-class Report(ReportPlots):
+class Report(ReportPlots, SeedComparisons):
     """The report of one sweep, or of several side by side (the paper's three games are three
     sweeps): ``write()`` assembles ``report.md`` in ``out``."""
 
@@ -207,6 +208,7 @@ class Report(ReportPlots):
         for game in games:
             self._game(game)
         self._against_the_baseline(games)
+        self._at_the_declared_level(games)
         self._beside_the_paper(games)
         self._run_figures()
         self._failures()
@@ -282,98 +284,6 @@ class Report(ReportPlots):
             rules: list[str | None] = [r for r in ("any", "held") if r in recorded_rules(runs)]
             for kind in NOISE_KINDS:
                 yield game, kind, runs[runs["kinds"] == kind], rules
-
-    def _against_the_baseline(self, games: Sequence[str]) -> None:
-        """Each curriculum's highest mastered level minus the baseline's and domain
-        randomisation's, seed by seed over the seeds both ran (the same shared model), per
-        game, kind and recorded rule: the like-for-like answer to the paper's question."""
-        rows = []
-        for game, kind, group, rules in self._kind_groups(games):
-            labels = sorted(group["label"].unique(), key=label_order)
-            others = [x for x in labels if x in ("baseline", "domain randomisation")]
-            for rule in rules or [None]:
-                for label in (x for x in labels if x.startswith("curriculum")):
-                    mine = self._per_seed(group[group["label"] == label], game, kind, label, rule)
-                    for other in others:
-                        theirs = self._per_seed(
-                            group[group["label"] == other], game, kind, other, rule
-                        )
-                        row = self._difference_row(game, kind, rule, (label, mine), (other, theirs))
-                        if row:
-                            rows.append(row)
-        if not rows:
-            return
-        self.lines += [
-            "## The curriculum against the baseline, seed by seed",
-            "",
-            "Each seed's highest mastered level of the curriculum minus that of the baseline (or "
-            "domain randomisation) on the same seed, whose runs all start from the same shared "
-            "model, over the seeds both ran; a seed that mastered nothing counts as 0. *mean "
-            "[95% CI]*: the mean difference and its bootstrap interval over those seeds (few "
-            "seeds: a wide interval). *>=* (*<=*): the curriculum's (the other method's) level "
-            "on that seed is a lower bound, so the difference may be larger (smaller); *?*: "
-            "both are.",
-            "",
-            table(
-                [
-                    "game",
-                    "noise",
-                    "success rule",
-                    "curriculum",
-                    "against",
-                    "difference per seed",
-                    "mean [95% CI]",
-                    "higher / equal / lower",
-                ],
-                rows,
-            ),
-            "",
-        ]
-
-    def _difference_row(
-        self,
-        game: str,
-        kind: str,
-        rule: str | None,
-        mine: tuple[str, dict[int, float | None]],
-        theirs: tuple[str, dict[int, float | None]],
-    ) -> list[str] | None:
-        """One row of :meth:`_against_the_baseline` (None when the methods share no seed)."""
-        (label, levels), (other, other_levels) = mine, theirs
-        differences, mean, low, high = paired_difference(levels, other_levels)
-        if not differences:
-            return None
-        tops = self._tops.get((game, kind, label)), self._tops.get((game, kind, other))
-
-        def at_top(value: float | None, top: float | None) -> bool:
-            return value is not None and top is not None and math.isclose(value, top)
-
-        shown = []
-        for seed, difference in differences.items():
-            censored = at_top(levels[seed], tops[0]), at_top(other_levels[seed], tops[1])
-            mark = {(True, True): "? ", (True, False): ">= ", (False, True): "<= "}.get(
-                censored, ""
-            )
-            shown.append(f"{mark}{difference:+.3g}" if difference else f"{mark}0")
-        key = figure_key(game, kind, label, "against", other, rule)
-        fig = self.figure
-        signs = [d > 1e-9 for d in differences.values()], [d < -1e-9 for d in differences.values()]
-        higher, lower = sum(signs[0]), sum(signs[1])
-        return [
-            get_game(game).paper_name,
-            KIND_NAMES[kind],
-            RULE_NAMES[rule] if rule else "own",
-            label,
-            other,
-            fig(f"{key}/per_seed", ", ".join(shown)),
-            fig(f"{key}/difference", f"{mean:+.3g}")
-            + " "
-            + fig(f"{key}/ci", f"[{low:+.3g}, {high:+.3g}]"),
-            fig(
-                f"{key}/signs",
-                f"{higher} / {len(differences) - higher - lower} / {lower} of {len(differences)}",
-            ),
-        ]
 
     def _censored(self, runs: Any, game: str, kind: str, label: str, rule: str | None) -> int:
         """How many seeds of a method master the highest level it has a table cell at (so

@@ -15,7 +15,10 @@
 #   0.5: 0.85 at 1.0, 0.54 at 1.5; at action 1.2: 0.86 at 1.5, 0.55 at 2.0), and the
 #   curricula's grids, which follow the ladders' levels, were extended with their final
 #   models (`sweep` evaluates the added cells, docs/sweeps.md). Reward's cap 20 is above the
-#   highest reward level any curriculum reached there (19);
+#   highest reward level any curriculum reached there (19), and it stays although a baseline
+#   still holds at 20: a baseline's success does not fall with the reward level (pooled held
+#   0.67-0.94 at 1-20, any-step >= 0.97), so a longer ladder only adds draws to the best of
+#   them (docs/results.md compares one model with one at the curriculum's declared level);
 # - the ladders run on seeds 0-2, the curricula on 0-4: under the any-step rule keep-away's
 #   good agent reaches its goal at some step up to every cap, so the ladders run to their caps
 #   (~91 levels x 5 seeds x ~190 s on the 2 cores: ~12 h before the curricula, measured on the

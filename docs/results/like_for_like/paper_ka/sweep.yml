@@ -7,9 +7,15 @@
 #   1M agent-steps: keep-away is mastered at 250k, docs/learning.md), each with 1M more per
 #   kind (a curriculum over n kinds at once: n times 1M);
 # - the ladders start at 0 and stop two levels after the last level some seed holds under
-#   either success rule (`skip_after_failed_levels: 2`); `stop` is only a cap: obs and action
-#   fail on every seed well below it (the earlier sweep: obs 0.1, action 0.5), reward's cap
-#   20 is above the highest reward level any curriculum reached there (19);
+#   either success rule (`skip_after_failed_levels: 2`); `stop` is only a cap. The first caps
+#   (obs 0.5, action 1.5) held under the held rule (obs and action fail there from 0.1 and
+#   0.4) but not under the any-step rule: at obs 0.5 the baselines still succeed in 0.99 of
+#   episodes, at action 1.2 in 0.98 (rows of 2026-12-17). So on 2026-12-18 they were raised
+#   to obs 2.0 and action 2.5, above where the any-step rule fails (a baseline trained at obs
+#   0.5: 0.85 at 1.0, 0.54 at 1.5; at action 1.2: 0.86 at 1.5, 0.55 at 2.0), and the
+#   curricula's grids, which follow the ladders' levels, were extended with their final
+#   models (`sweep` evaluates the added cells, docs/sweeps.md). Reward's cap 20 is above the
+#   highest reward level any curriculum reached there (19);
 # - the ladders run on seeds 0-2, the curricula on 0-4: under the any-step rule keep-away's
 #   good agent reaches its goal at some step up to every cap, so the ladders run to their caps
 #   (~91 levels x 5 seeds x ~190 s on the 2 cores: ~12 h before the curricula, measured on the
@@ -31,8 +37,8 @@ methods:
   baseline:
     seeds: [0, 1, 2]
     levels:
-      obs: {step: 0.05, stop: 0.5}
-      action: {step: 0.1, stop: 1.5}
+      obs: {step: 0.05, stop: 2.0}
+      action: {step: 0.1, stop: 2.5}
       reward: {step: 1, stop: 20}
   baseline_scratch:
     budget: 2000000
@@ -54,6 +60,6 @@ methods:
   randomisation:            # each top L of the ladder: levels drawn from [0, L]
     seeds: [0, 1, 2]
     levels:
-      obs: {start: 0.05, step: 0.05, stop: 0.5}
-      action: {start: 0.1, step: 0.1, stop: 1.5}
+      obs: {start: 0.05, step: 0.05, stop: 2.0}
+      action: {start: 0.1, step: 0.1, stop: 2.5}
       reward: {start: 1, step: 1, stop: 20}

@@ -1,0 +1,216 @@
+"""The report's seed-by-seed comparisons of the curriculum with the baseline and domain
+randomisation: the runs of a seed all start from one shared model, so a difference on a seed
+is like for like. Two measures, because they answer differently where success does not fall
+with the level: each method's highest mastered level, and one model against one at the level
+the curriculum declared (the half of :class:`~sb3_robust_cl.report.tables.Report` that needs
+its ``_kind_groups``, ``_per_seed``, ``_tops``, ``figure`` and ``lines``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.noise.levels import format_level
+from sb3_robust_cl.report.figures import figure_key
+from sb3_robust_cl.report.markdown import table
+from sb3_robust_cl.report.statistics import (
+    KIND_NAMES,
+    RULE_NAMES,
+    final_success,
+    label_order,
+    paired_difference,
+    trained_at,
+)
+
+#: The methods a curriculum is set against.
+OTHERS = ("baseline", "domain randomisation")
+
+#: The columns both sections start with (:func:`_row_start`) and end with (the mean and signs).
+FIRST_COLUMNS = ["game", "noise", "success rule", "curriculum", "against"]
+LAST_COLUMNS = ["mean [95% CI]", "higher / equal / lower"]
+
+
+def _row_start(game: str, kind: str, rule: str | None, label: str, other: str) -> list[str]:
+    """A row's first cells: the game, the noise, the rule, and the two methods."""
+    return [
+        get_game(game).paper_name,
+        KIND_NAMES[kind],
+        RULE_NAMES[rule] if rule else "own",
+        label,
+        other,
+    ]
+
+
+class SeedComparisons:
+    """The sections *The curriculum against the baseline, seed by seed* and *At the level the
+    curriculum declared, seed by seed*."""
+
+    def _against_the_baseline(self, games: Sequence[str]) -> None:
+        """Each curriculum's highest mastered level minus the baseline's and domain
+        randomisation's, seed by seed over the seeds both ran (the same shared model), per
+        game, kind and recorded rule: the like-for-like answer to the paper's question."""
+        rows = []
+        for game, kind, group, rules in self._kind_groups(games):
+            labels = sorted(group["label"].unique(), key=label_order)
+            others = [x for x in labels if x in OTHERS]
+            for rule in rules or [None]:
+                for label in (x for x in labels if x.startswith("curriculum")):
+                    mine = self._per_seed(group[group["label"] == label], game, kind, label, rule)
+                    for other in others:
+                        theirs = self._per_seed(
+                            group[group["label"] == other], game, kind, other, rule
+                        )
+                        row = self._difference_row(game, kind, rule, (label, mine), (other, theirs))
+                        if row:
+                            rows.append(row)
+        if not rows:
+            return
+        self.lines += [
+            "## The curriculum against the baseline, seed by seed",
+            "",
+            "Each seed's highest mastered level of the curriculum minus that of the baseline (or "
+            "domain randomisation) on the same seed, whose runs all start from the same shared "
+            "model, over the seeds both ran; a seed that mastered nothing counts as 0. *mean "
+            "[95% CI]*: the mean difference and its bootstrap interval over those seeds (few "
+            "seeds: a wide interval). *>=* (*<=*): the curriculum's (the other method's) level "
+            "on that seed is a lower bound, so the difference may be larger (smaller); *?*: "
+            "both are.",
+            "",
+            table([*FIRST_COLUMNS, "difference per seed", *LAST_COLUMNS], rows),
+            "",
+        ]
+
+    def _difference_row(
+        self,
+        game: str,
+        kind: str,
+        rule: str | None,
+        mine: tuple[str, dict[int, float | None]],
+        theirs: tuple[str, dict[int, float | None]],
+    ) -> list[str] | None:
+        """One row of :meth:`_against_the_baseline` (None when the methods share no seed)."""
+        (label, levels), (other, other_levels) = mine, theirs
+        differences, mean, low, high = paired_difference(levels, other_levels)
+        if not differences:
+            return None
+        tops = self._tops.get((game, kind, label)), self._tops.get((game, kind, other))
+
+        def at_top(value: float | None, top: float | None) -> bool:
+            return value is not None and top is not None and math.isclose(value, top)
+
+        shown = []
+        for seed, difference in differences.items():
+            censored = at_top(levels[seed], tops[0]), at_top(other_levels[seed], tops[1])
+            mark = {(True, True): "? ", (True, False): ">= ", (False, True): "<= "}.get(
+                censored, ""
+            )
+            shown.append(f"{mark}{difference:+.3g}" if difference else f"{mark}0")
+        key = figure_key(game, kind, label, "against", other, rule)
+        return [
+            *_row_start(game, kind, rule, label, other),
+            self.figure(f"{key}/per_seed", ", ".join(shown)),
+            self._mean_and_interval(key, mean, low, high, "{:+.3g}"),
+            self._signs(key, list(differences.values())),
+        ]
+
+    def _at_the_declared_level(self, games: Sequence[str]) -> None:
+        """Per seed, the curriculum's final model at the level it declared (0 when it declared
+        none) against the baseline run trained at that level, or the randomisation run whose
+        range tops out there, on the same seed: one model against one, per game, kind and
+        recorded rule. Where success is flat in the level (keep-away's reward), a method
+        with a run at every level of a ladder has its highest mastered level from the best of
+        many runs; this measure has no such advantage."""
+        rows = []
+        for game, kind, group, rules in self._kind_groups(games):
+            labels = sorted(group["label"].unique(), key=label_order)
+            for rule in rules or [None]:
+                for label in (x for x in labels if x.startswith("curriculum")):
+                    for other in (x for x in labels if x in OTHERS):
+                        row = self._declared_level_row(game, kind, rule, group, label, other)
+                        if row:
+                            rows.append(row)
+        if not rows:
+            return
+        self.lines += [
+            "## At the level the curriculum declared, seed by seed",
+            "",
+            "The table above compares highest mastered levels, and a baseline has a run at "
+            "every level of its ladder: where success does not fall with the level, its "
+            "highest mastered level is the best of many runs and grows with the ladder. Here "
+            "one model meets one: on each seed, the curriculum's final model at the level it "
+            "declared (0 when none) against the baseline trained at that level (domain "
+            "randomisation: its run whose range tops out there), both from the seed's shared "
+            "model; success is each one's final evaluation there (a reward level: the "
+            "noise-free one). Seeds without such a run are left out.",
+            "",
+            table(
+                [
+                    *FIRST_COLUMNS,
+                    "seeds",
+                    "level per seed",
+                    "success per seed (curriculum / other)",
+                    "difference per seed",
+                    *LAST_COLUMNS,
+                ],
+                rows,
+            ),
+            "",
+        ]
+
+    def _declared_level_row(
+        self, game: str, kind: str, rule: str | None, group: Any, label: str, other: str
+    ) -> list[str] | None:
+        """One row of :meth:`_at_the_declared_level` (None when no seed has both runs)."""
+        theirs_by_seed: dict[tuple[int, float], Any] = {}
+        for _, r in group[group["label"] == other].iterrows():
+            level = trained_at(r, kind)
+            if level is not None:
+                theirs_by_seed[(int(r["seed"]), round(level, 9))] = r
+        seeds, levels, pairs = [], [], []
+        for _, r in group[group["label"] == label].sort_values("seed").iterrows():
+            level = float((r["mastered"] or {}).get(kind) or 0.0)
+            partner = theirs_by_seed.get((int(r["seed"]), round(level, 9)))
+            if partner is None:
+                continue
+            mine = final_success(r, kind, level, rule)
+            theirs = final_success(partner, kind, level, rule)
+            if mine is None or theirs is None:
+                continue
+            seeds.append(int(r["seed"]))
+            levels.append(level)
+            pairs.append((mine, theirs))
+        if not pairs:
+            return None
+        by_seed, mean, low, high = paired_difference(
+            {s: a for s, (a, _) in zip(seeds, pairs)}, {s: b for s, (_, b) in zip(seeds, pairs)}
+        )
+        differences = list(by_seed.values())
+        key = figure_key(game, kind, label, "at_declared", other, rule)
+        fig = self.figure
+        return [
+            *_row_start(game, kind, rule, label, other),
+            ", ".join(map(str, seeds)),
+            fig(f"{key}/levels", ", ".join(format_level(x) for x in levels)),
+            fig(f"{key}/success", ", ".join(f"{a:.3f} / {b:.3f}" for a, b in pairs)),
+            fig(f"{key}/per_seed", ", ".join(f"{d:+.3f}" if d else "0" for d in differences)),
+            self._mean_and_interval(key, mean, low, high, "{:+.3f}"),
+            self._signs(key, differences),
+        ]
+
+    def _mean_and_interval(self, key: str, mean: float, low: float, high: float, form: str) -> str:
+        """The mean difference and its bootstrap interval, each recorded as a figure."""
+        interval = f"[{form.format(low)}, {form.format(high)}]"
+        return (
+            self.figure(f"{key}/difference", form.format(mean))
+            + " "
+            + self.figure(f"{key}/ci", interval)
+        )
+
+    def _signs(self, key: str, differences: Sequence[float]) -> str:
+        """How many seeds are higher / equal / lower, recorded as a figure."""
+        higher = sum(d > 1e-9 for d in differences)
+        lower = sum(d < -1e-9 for d in differences)
+        equal = len(differences) - higher - lower
+        return self.figure(f"{key}/signs", f"{higher} / {equal} / {lower} of {len(differences)}")
