@@ -240,23 +240,25 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     # 0.90 is not above the threshold: not mastered, not bold; the curriculum's 0.4 is one
     # seed's 0.93 (its grid has no 0.4, so its own-level evaluation fills the cell)
     assert cells["0.4"] == ["0.90 +- 0.30", "**0.93 +- 0.26**"]
-    assert cells["highest mastered per seed"] == ["0.2, 0", ">= 0.4, 0"]  # its grid ends at 0.4
+    # the curriculum's grid ends at 0.4; seed 1's baseline ladder was never tried above 0
+    assert cells["highest mastered per seed"] == ["0.2, >= 0", ">= 0.4, 0"]
     assert cells["declared by the curriculum per seed"] == ["", "0.4, 0.2"]
     assert "Declared masteries that hold in the final evaluation: 1 of 2 (50%)." in text
     # beside the paper: the mean of each seed's highest level (0 for none), its interval, and
-    # how many seeds sit at the method's highest level (a lower bound there)
+    # how many seeds sit at their highest level (a lower bound there)
     beside = text.split("## Beside the paper")[1]
     assert (
         "| Cooperative Navigation | observation mu | 0.5 / 1.1 | own (`held`) | baseline 0.1 "
-        "[0, 0.2]; curriculum + SkipAhead 0.2 [0, 0.4] (>= on 1 of 2 seeds) |"
+        "[0, 0.2] (>= on 1 of 2 seeds); curriculum + SkipAhead 0.2 [0, 0.4] (>= on 1 of 2 seeds) |"
     ) in beside
     # seed by seed against the baseline (the same shared model): seed 0's curriculum 0.4 (a
-    # lower bound: its grid ends there) against the baseline's 0.2, seed 1 0 against 0
+    # lower bound: its grid ends there) against the baseline's 0.2, seed 1 0 against 0 (the
+    # baseline's a lower bound: that seed's ladder stops there)
     against = text.split("## The curriculum against the baseline, seed by seed")[1]
     against = against.split("## ")[0]
     assert (
         "| Cooperative Navigation | observation mu | own | curriculum + SkipAhead | baseline | "
-        ">= +0.2, 0 | +0.1 [+0, +0.2] | 1 / 1 / 0 of 2 |"
+        ">= +0.2, <= 0 | +0.1 [+0, +0.2] | 1 / 1 / 0 of 2 |"
     ) in against
     assert "domain randomisation |" not in against  # none ran
 
@@ -266,12 +268,13 @@ def test_at_the_declared_level_one_model_meets_one_where_the_best_of_a_ladder_wo
 ):
     """A reward ladder whose success does not fall with the level: the baseline's highest
     mastered level is its luckiest run (seed 1: 4, the top of its ladder), so the seed-by-seed
-    table of highest levels puts it ahead on seeds 0 and 1.
+    table of highest levels puts it ahead on seeds 0 and 1. Seed 2's ladder is still at 3,
+    where it holds: a lower bound on that seed although the method's ladder reaches 4.
     At the level the curriculum declared, its final model meets the one baseline run trained
     there: seed 0 at 3 (0.88 against 0.93), seed 1 at 2 (0.95 against 0.91); seed 2 declared
-    a level no baseline trained at, so it is left out."""
+    a level no baseline trained at, seed 3 declared nothing: both are left out, and say why."""
     store = ResultsStore(tmp_path)
-    ladder = {0: (0.95, 0.85, 0.93, 0.80), 1: (0.92, 0.91, 0.86, 0.94), 2: (0.97, 0.9, 0.9, 0.9)}
+    ladder = {0: (0.95, 0.85, 0.93, 0.80), 1: (0.92, 0.91, 0.86, 0.94), 2: (0.97, 0.95, 0.95)}
     for seed, successes in ladder.items():
         for level, p in enumerate(successes, start=1):
             row = _row(
@@ -283,7 +286,7 @@ def test_at_the_declared_level_one_model_meets_one_where_the_best_of_a_ladder_wo
             )
             row["kinds"] = "reward"
             store.write_row(row)
-    for seed, declared, p in ((0, 3.0, 0.88), (1, 2.0, 0.95), (2, 7.0, 0.99)):
+    for seed, declared, p in ((0, 3.0, 0.88), (1, 2.0, 0.95), (2, 7.0, 0.99), (3, None, 0.5)):
         row = _row(
             f"c-s{seed}",
             "curriculum",
@@ -296,12 +299,13 @@ def test_at_the_declared_level_one_model_meets_one_where_the_best_of_a_ladder_wo
     store.rebuild_csv()
     text = write_report(tmp_path, tmp_path / "out").read_text()
     against = text.split("## The curriculum against the baseline, seed by seed")[1]
-    assert "| curriculum | baseline | -3, <= -2, >= +6 |" in against.split("## ")[0]
+    assert "| curriculum | baseline | -3, <= -2, ? +4 |" in against.split("## ")[0]
     section = text.split("## At the level the curriculum declared, seed by seed")[1]
     section = section.split("## ")[0]
     assert (
         "| Cooperative Navigation | reward epsilon | own | curriculum | baseline | 0, 1 | 3, 2 | "
-        "0.880 / 0.930, 0.950 / 0.910 | -0.050, +0.040 | -0.005 [-0.050, +0.040] | 1 / 0 / 1 of 2 |"
+        "0.880 / 0.930, 0.950 / 0.910 | -0.050, +0.040 | -0.005 [-0.050, +0.040] | 1 / 0 / 1 of 2 "
+        "| 2 (no run at 7), 3 (declared none) |"
     ) in section
     figures = (tmp_path / "out" / "figures.json").read_text()
     assert '"simple_spread_v3/reward/curriculum/at_declared/baseline/difference": "-0.005"' in (
@@ -341,13 +345,20 @@ def test_at_the_declared_level_reads_the_grid_and_the_randomisation_run_topping_
             evals=[("randomised", 0.2, 0.99), ("grid", 0.2, 0.99)],
         ),
     ]
-    for row in rows:
+    for row in rows:  # both rules recorded: held = the run's own, any-step a little higher
+        for e in row["evaluations"]:
+            e["success_held_mean"] = e["success_mean"]
+            e["success_any_mean"] = min(1.0, e["success_mean"] + 0.05)
         store.write_row(row)
     store.rebuild_csv()
     text = write_report(tmp_path, tmp_path / "out").read_text()
     section = text.split("## At the level the curriculum declared, seed by seed")[1]
-    assert "| baseline | 0 | 0.2 | 0.930 / 0.910 | +0.020 |" in section
-    assert "| domain randomisation | 0 | 0.2 | 0.930 / 0.890 | +0.040 |" in section
+    held = "| observation mu | held | curriculum + SkipAhead "
+    assert f"{held}| baseline | 0 | 0.2 | 0.930 / 0.910 | +0.020 |" in section
+    assert f"{held}| domain randomisation | 0 | 0.2 | 0.930 / 0.890 | +0.040 |" in section
+    any_step = "| observation mu | any-step (the paper's) | curriculum + SkipAhead "
+    assert f"{any_step}| baseline | 0 | 0.2 | 0.980 / 0.960 | +0.020 |" in section
+    assert f"{any_step}| domain randomisation | 0 | 0.2 | 0.980 / 0.940 | +0.040 |" in section
 
 
 def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path):

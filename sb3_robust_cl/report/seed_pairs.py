@@ -7,7 +7,6 @@ its ``_kind_groups``, ``_per_seed``, ``_tops``, ``figure`` and ``lines``)."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,6 +25,9 @@ from sb3_robust_cl.report.statistics import (
 
 #: The methods a curriculum is set against.
 OTHERS = ("baseline", "domain randomisation")
+
+#: Differences within this are equal (a level or a success: both are printed coarser).
+EQUAL = 1e-9
 
 #: The columns both sections start with (:func:`_row_start`) and end with (the mean and signs).
 FIRST_COLUMNS = ["game", "noise", "success rule", "curriculum", "against"]
@@ -95,14 +97,12 @@ class SeedComparisons:
         differences, mean, low, high = paired_difference(levels, other_levels)
         if not differences:
             return None
-        tops = self._tops.get((game, kind, label)), self._tops.get((game, kind, other))
-
-        def at_top(value: float | None, top: float | None) -> bool:
-            return value is not None and top is not None and math.isclose(value, top)
-
         shown = []
         for seed, difference in differences.items():
-            censored = at_top(levels[seed], tops[0]), at_top(other_levels[seed], tops[1])
+            censored = (
+                self._at_top(game, kind, label, seed, levels[seed]),
+                self._at_top(game, kind, other, seed, other_levels[seed]),
+            )
             mark = {(True, True): "? ", (True, False): ">= ", (False, True): "<= "}.get(
                 censored, ""
             )
@@ -116,12 +116,12 @@ class SeedComparisons:
         ]
 
     def _at_the_declared_level(self, games: Sequence[str]) -> None:
-        """Per seed, the curriculum's final model at the level it declared (0 when it declared
-        none) against the baseline run trained at that level, or the randomisation run whose
-        range tops out there, on the same seed: one model against one, per game, kind and
-        recorded rule. Where success is flat in the level (keep-away's reward), a method
-        with a run at every level of a ladder has its highest mastered level from the best of
-        many runs; this measure has no such advantage."""
+        """Per seed, the model the curriculum returned at the level it declared against the
+        baseline run trained at that level, or the randomisation run whose range tops out
+        there, on the same seed: one model against one, per game, kind and recorded rule.
+        Where success hardly falls with the level (keep-away's reward), a method with a run
+        at every level of a ladder has its highest mastered level from the best of many
+        runs; this measure has no such advantage."""
         rows = []
         for game, kind, group, rules in self._kind_groups(games):
             labels = sorted(group["label"].unique(), key=label_order)
@@ -137,13 +137,15 @@ class SeedComparisons:
             "## At the level the curriculum declared, seed by seed",
             "",
             "The table above compares highest mastered levels, and a baseline has a run at "
-            "every level of its ladder: where success does not fall with the level, its "
+            "every level of its ladder: where success hardly falls with the level, its "
             "highest mastered level is the best of many runs and grows with the ladder. Here "
-            "one model meets one: on each seed, the curriculum's final model at the level it "
-            "declared (0 when none) against the baseline trained at that level (domain "
-            "randomisation: its run whose range tops out there), both from the seed's shared "
-            "model; success is each one's final evaluation there (a reward level: the "
-            "noise-free one). Seeds without such a run are left out.",
+            "one model meets one: on each seed, the model the curriculum returned (its final "
+            "one under `selection: final`) at the level it declared in training (by its own "
+            "evaluations and rule, the same level in every rule's row) against the baseline "
+            "trained at that level (domain randomisation: its run whose range tops out there), "
+            "both from the seed's shared model; success is each one's final evaluation there "
+            "(a reward level: the noise-free one). *Left out*: seeds whose curriculum declared "
+            "nothing, or whose level the other method has no run at.",
             "",
             table(
                 [
@@ -153,6 +155,7 @@ class SeedComparisons:
                     "success per seed (curriculum / other)",
                     "difference per seed",
                     *LAST_COLUMNS,
+                    "left out",
                 ],
                 rows,
             ),
@@ -168,17 +171,20 @@ class SeedComparisons:
             level = trained_at(r, kind)
             if level is not None:
                 theirs_by_seed[(int(r["seed"]), round(level, 9))] = r
-        seeds, levels, pairs = [], [], []
+        seeds, levels, pairs, left_out = [], [], [], []
         for _, r in group[group["label"] == label].sort_values("seed").iterrows():
-            level = float((r["mastered"] or {}).get(kind) or 0.0)
-            partner = theirs_by_seed.get((int(r["seed"]), round(level, 9)))
-            if partner is None:
+            seed, level = int(r["seed"]), (r["mastered"] or {}).get(kind)
+            if level is None:
+                left_out.append(f"{seed} (declared none)")
                 continue
+            level = float(level)
+            partner = theirs_by_seed.get((seed, round(level, 9)))
             mine = final_success(r, kind, level, rule)
-            theirs = final_success(partner, kind, level, rule)
+            theirs = None if partner is None else final_success(partner, kind, level, rule)
             if mine is None or theirs is None:
+                left_out.append(f"{seed} (no run at {format_level(level)})")
                 continue
-            seeds.append(int(r["seed"]))
+            seeds.append(seed)
             levels.append(level)
             pairs.append((mine, theirs))
         if not pairs:
@@ -194,9 +200,10 @@ class SeedComparisons:
             ", ".join(map(str, seeds)),
             fig(f"{key}/levels", ", ".join(format_level(x) for x in levels)),
             fig(f"{key}/success", ", ".join(f"{a:.3f} / {b:.3f}" for a, b in pairs)),
-            fig(f"{key}/per_seed", ", ".join(f"{d:+.3f}" if d else "0" for d in differences)),
+            fig(f"{key}/per_seed", ", ".join(_signed(d) for d in differences)),
             self._mean_and_interval(key, mean, low, high, "{:+.3f}"),
             self._signs(key, differences),
+            ", ".join(left_out),
         ]
 
     def _mean_and_interval(self, key: str, mean: float, low: float, high: float, form: str) -> str:
@@ -210,7 +217,12 @@ class SeedComparisons:
 
     def _signs(self, key: str, differences: Sequence[float]) -> str:
         """How many seeds are higher / equal / lower, recorded as a figure."""
-        higher = sum(d > 1e-9 for d in differences)
-        lower = sum(d < -1e-9 for d in differences)
+        higher = sum(d > EQUAL for d in differences)
+        lower = sum(d < -EQUAL for d in differences)
         equal = len(differences) - higher - lower
         return self.figure(f"{key}/signs", f"{higher} / {equal} / {lower} of {len(differences)}")
+
+
+def _signed(difference: float) -> str:
+    """A success difference as the table prints it: 0 when equal, else signed."""
+    return "0" if abs(difference) <= EQUAL else f"{difference:+.3f}"

@@ -61,6 +61,23 @@ PAPER_GAME = {
 }
 
 
+def _highest_cell_level(row: Any, kind: str) -> float:
+    """The highest level of ``kind`` a ladder's run has a table cell at: a baseline's own
+    level; a randomisation run's highest evaluated level (its range's top for reward)."""
+    if is_fixed_level(row["method"]):
+        return float(row["levels"][kind])
+    if not acts(kind):
+        return float(row["levels"][kind][1])
+    return max(
+        (
+            level_at(e, kind)
+            for e in row["evaluations"] or []
+            if e.get("role") in FINAL_ROLES[row["method"]]
+        ),
+        default=0.0,
+    )
+
+
 class Report(ReportPlots, SeedComparisons):
     """The report of one sweep, or of several side by side (the paper's three games are three
     sweeps): ``write()`` assembles ``report.md`` in ``out``."""
@@ -104,6 +121,10 @@ class Report(ReportPlots, SeedComparisons):
         self.figure = Figures()  # every number the report states, by name (figures.json)
         self._entries: dict[tuple, dict[str, Any]] = {}  # zoo env_kwargs per (algo, game, file)
         self._tops: dict[tuple, float | None] = {}  # (game, kind, label): its highest level
+        # (game, kind, label) of a ladder (a baseline's levels, domain randomisation's ranges):
+        # each seed's highest level with a cell (a ladder still running has reached different
+        # levels on different seeds)
+        self._seed_tops: dict[tuple, dict[int, float]] = {}
         # (game, kind, label, rule): each seed's highest mastered level, and over seeds
         self._per_seeds: dict[tuple, dict[int, float | None]] = {}
         self._summaries: dict[tuple, tuple[float, float, float, int]] = {}
@@ -148,7 +169,8 @@ class Report(ReportPlots, SeedComparisons):
             "such level per method; *highest mastered per seed* and the bar plot likewise). "
             "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
             "is the separate *declared* row. *>= L*: mastered at the highest level the method "
-            "was trained or evaluated at, so it may master more (the ladder or grid stops there).",
+            "was trained or evaluated at (a ladder's seed: that seed's highest), so it may "
+            "master more (the ladder or grid stops there).",
             "",
             self._protocol_line(),
             "",
@@ -265,7 +287,7 @@ class Report(ReportPlots, SeedComparisons):
             "mastered level (the mean below 4 seeds; a seed that mastered nothing counts as 0) "
             "and its 95% bootstrap interval over seeds, under the paper's any-step rule first "
             "when the rows record it. *>= on k of n seeds*: k seeds master the highest level "
-            "the method was trained or evaluated at, so the number is a lower bound there.",
+            "they were trained or evaluated at, so the number is a lower bound there.",
             "",
             table(
                 ["game", "noise", "paper baseline / CL", "success rule", "here: IQM [95% CI]"],
@@ -285,14 +307,19 @@ class Report(ReportPlots, SeedComparisons):
             for kind in NOISE_KINDS:
                 yield game, kind, runs[runs["kinds"] == kind], rules
 
+    def _at_top(self, game: str, kind: str, label: str, seed: int, value: float | None) -> bool:
+        """Whether a seed's highest mastered level is a lower bound: the highest level that
+        seed's ladder has a cell at (a baseline or domain randomisation), or the highest level
+        the method has a table cell at (a curriculum: its grid is the same on every seed)."""
+        tops = self._seed_tops.get((game, kind, label))
+        top = tops.get(seed) if tops is not None else self._tops.get((game, kind, label))
+        return value is not None and top is not None and math.isclose(value, top)
+
     def _censored(self, runs: Any, game: str, kind: str, label: str, rule: str | None) -> int:
-        """How many seeds of a method master the highest level it has a table cell at (so
-        they may master more: its ladder or grid stops there); ``runs``: the kind's runs."""
-        top = self._tops.get((game, kind, label))
-        if top is None:
-            return 0
+        """How many seeds of a method master the highest level they have a table cell at (so
+        they may master more: the ladder or grid stops there); ``runs``: the kind's runs."""
         per_seed = self._per_seed(runs[runs["label"] == label], game, kind, label, rule)
-        return sum(v is not None and math.isclose(v, top) for v in per_seed.values())
+        return sum(self._at_top(game, kind, label, s, v) for s, v in per_seed.items())
 
     def _per_seed(
         self, group: Any, game: str, kind: str, label: str, rule: str | None
@@ -455,11 +482,23 @@ class Report(ReportPlots, SeedComparisons):
             for label, col in cells.items()
         }
         self._tops.update({(game, kind, label): top for label, top in tops.items()})
+        for label in labels:
+            group = runs[runs["label"] == label]
+            if is_fixed_level(group["method"].iloc[0]) or group["method"].iloc[0] == (
+                "randomisation"
+            ):
+                self._seed_tops[(game, kind, label)] = {
+                    int(seed): max(_highest_cell_level(r, kind) for _, r in of_seed.iterrows())
+                    for seed, of_seed in group.groupby("seed")
+                }
 
-        def shown(label: str, value: float | None) -> str:
+        def shown(label: str, value: float | None, seed: int | None = None) -> str:
             if value is None:
                 return "none"
-            at_top = tops[label] is not None and math.isclose(value, tops[label])
+            if seed is None:  # a level over seeds: the method's highest
+                at_top = tops[label] is not None and math.isclose(value, tops[label])
+            else:
+                at_top = self._at_top(game, kind, label, seed, value)
             return f">= {format_level(value)}" if at_top else format_level(value)
 
         rows = []
@@ -485,7 +524,7 @@ class Report(ReportPlots, SeedComparisons):
             mastered_row.append(
                 fig(
                     figure_key(game, kind, label, "per_seed"),
-                    ", ".join(shown(label, v) for v in per_seed.values()),
+                    ", ".join(shown(label, v, s) for s, v in per_seed.items()),
                 )
             )
             declared = declared_masteries(group, kind) if label.startswith("curriculum") else {}
@@ -503,7 +542,7 @@ class Report(ReportPlots, SeedComparisons):
                 rule_row.append(
                     fig(
                         figure_key(game, kind, label, "per_seed", rule),
-                        ", ".join(shown(label, v) for v in per_seed.values()),
+                        ", ".join(shown(label, v, s) for s, v in per_seed.items()),
                     )
                 )
             rows.append(rule_row)
