@@ -318,9 +318,18 @@ def test_at_the_declared_level_reads_the_grid_and_the_randomisation_run_topping_
 ):
     """Observation noise acts at evaluation: the curriculum's number is its grid cell at the
     declared level, not its evaluation elsewhere; domain randomisation's is its run whose
-    range tops out at that level (not the wider one), evaluated there."""
+    range tops out at that level (not the wider one), evaluated there. A level a curriculum
+    reached by adding steps (0.1 + 0.05) is the ladder's 0.15."""
     store = ResultsStore(tmp_path)
     rows = [
+        _row("b15-s1", "baseline", 1, levels={"obs": 0.15}, evals=[("fixed", 0.15, 0.95)]),
+        _row(
+            "c-s1",
+            "curriculum",
+            1,
+            mastered={"obs": 0.1 + 0.05},
+            evals=[("mastered", 0.1 + 0.05, 0.92)],
+        ),
         _row("b2-s0", "baseline", 0, levels={"obs": 0.2}, evals=[("fixed", 0.2, 0.91)]),
         _row("b4-s0", "baseline", 0, levels={"obs": 0.4}, evals=[("fixed", 0.4, 0.5)]),
         _row(
@@ -354,10 +363,14 @@ def test_at_the_declared_level_reads_the_grid_and_the_randomisation_run_topping_
     text = write_report(tmp_path, tmp_path / "out").read_text()
     section = text.split("## At the level the curriculum declared, seed by seed")[1]
     held = "| observation mu | held | curriculum + SkipAhead "
-    assert f"{held}| baseline | 0 | 0.2 | 0.930 / 0.910 | +0.020 |" in section
+    assert (
+        f"{held}| baseline | 0, 1 | 0.2, 0.15 | 0.930 / 0.910, 0.920 / 0.950 | +0.020, -0.030 |"
+        in (section)
+    )
     assert f"{held}| domain randomisation | 0 | 0.2 | 0.930 / 0.890 | +0.040 |" in section
+    assert "| 1 (no run at 0.15) |" in section  # no randomisation run of seed 1
     any_step = "| observation mu | any-step (the paper's) | curriculum + SkipAhead "
-    assert f"{any_step}| baseline | 0 | 0.2 | 0.980 / 0.960 | +0.020 |" in section
+    assert f"{any_step}| baseline | 0, 1 | 0.2, 0.15 | 0.980 / 0.960, 0.970 / 1.000 |" in section
     assert f"{any_step}| domain randomisation | 0 | 0.2 | 0.980 / 0.940 | +0.040 |" in section
 
 

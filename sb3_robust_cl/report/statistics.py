@@ -250,9 +250,9 @@ def paired_difference(
 ) -> tuple[dict[int, float], float, float, float]:
     """Seed by seed, one method's number minus another's (a highest mastered level, or a
     success), over the seeds both have (a seed that mastered nothing, None, counts as 0): the
-    differences by seed, their mean and its 95% bootstrap interval over seeds. The runs of a seed start from the same shared
-    model, so the difference is the like-for-like one; the mean, not the IQM, since the
-    seeds in common are few."""
+    differences by seed, their mean and its 95% bootstrap interval over seeds. The runs of a
+    seed start from the same shared model, so the difference is the like-for-like one; the
+    mean, not the IQM, since the seeds in common are few."""
     seeds = sorted(set(per_seed) & set(other))
     differences = {s: (per_seed[s] or 0.0) - (other[s] or 0.0) for s in seeds}
     values = list(differences.values())
@@ -263,8 +263,9 @@ def paired_difference(
 def final_success(row: Any, kind: str, level: float, rule: str | None = None) -> float | None:
     """One run's final-model success at ``level`` of ``kind`` (the other evaluable kinds at
     0) under ``rule``, or None when the run has no such evaluation. A fixed-level run is
-    evaluated at its own level only; reward noise does not act at evaluation, so at a reward
-    level every method's number is its noise-free final evaluation at its own levels."""
+    evaluated at its own level only. Reward noise does not act at evaluation, so for reward
+    ``level`` is not read: the number is the run's noise-free final evaluation at its own
+    levels, and the caller pairs runs at the same level (:func:`trained_at`)."""
     method = row["method"]
     at = {kind: level} if acts(kind) else {}
     if is_fixed_level(method):
@@ -277,13 +278,14 @@ def final_success(row: Any, kind: str, level: float, rule: str | None = None) ->
 
 
 def trained_at(row: Any, kind: str) -> float | None:
-    """The level of ``kind`` a baseline trained at, or the top of a randomisation run's range
-    (None for other methods)."""
+    """The level of ``kind`` a baseline trained at, or the top ``L`` of a randomisation run's
+    range ``[0, L]`` (None for other methods, and for a range that does not start at 0: it is
+    no ladder's step)."""
     level = (row["levels"] or {}).get(kind, 0.0)
     if is_fixed_level(row["method"]):
         return float(level)
-    if row["method"] == "randomisation":
-        return float(level[1]) if isinstance(level, (list, tuple)) else None
+    if row["method"] == "randomisation" and isinstance(level, (list, tuple)):
+        return float(level[-1]) if float(level[0]) == 0.0 else None
     return None
 
 
