@@ -254,7 +254,7 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 408, "paper_ka": 558, "paper_pd": 498, "paper_cn_small": 30}
+    assert counts == {"paper_cn": 408, "paper_ka": 593, "paper_pd": 498, "paper_cn_small": 30}
     methods = {m: sum(r.method == m for r in cn.runs) for m in {r.method for r in cn.runs}}
     assert methods == {
         "pretrain": 5,
@@ -441,4 +441,35 @@ def test_the_linear_ramp_runs_from_a_sweep_file(ray_address, tmp_path):
     bad = {**RAMP_SWEEP, "methods": {"curriculum": {**RAMP_SWEEP["methods"]["curriculum"]}}}
     del bad["methods"]["curriculum"]["targets"]
     with pytest.raises(ValueError, match="targets.obs"):
+        parse_sweep(bad)
+
+
+def test_a_curriculum_can_decide_by_another_success_rule_as_a_run_of_its_own(ray_address, tmp_path):
+    """`methods.curriculum.success_rule: [any, held]` makes one curriculum run per rule: the
+    sweep's own (any here) keeps its plain id, the other gets the rule in its id and its
+    env_kwargs, trains and evaluates by it, and the report shows it as a method of its own;
+    a rule that does not exist is refused with the choices."""
+    data = tiny_sweep("rules", {"curriculum": tiny_curriculum(success_rule=["any", "held"])})
+    sweep = parse_sweep(data)
+    ids = [run.run_id for run in sweep.runs]
+    assert ids == [
+        "simple_spread_v3-curriculum-obs-noskip-seed0",
+        "simple_spread_v3-curriculum-obs-noskip-held-seed0",
+    ]
+    own, held = sweep.runs
+    assert own.env_kwargs["success_rule"] == "any" and held.env_kwargs["success_rule"] == "held"
+    assert build_run_config(held).env_kwargs["success_rule"] == "held"
+    summary = run_sweep(sweep, tmp_path, console=Quiet())
+    assert (summary.ok, summary.failed) == (2, 0)
+    rows = {r["run_id"]: r for r in load_results(tmp_path).to_dict("records")}
+    assert rows[own.run_id]["success_rule"] == "any"
+    assert rows[held.run_id]["success_rule"] == "held"
+    from sb3_robust_cl.report.statistics import method_label
+
+    assert method_label(rows[own.run_id]) == "curriculum"
+    assert method_label(rows[held.run_id]) == "curriculum (held rule)"
+    bad = tiny_sweep("rules", {"curriculum": tiny_curriculum(success_rule=["any", "sometimes"])})
+    with pytest.raises(
+        ValueError, match=r"success_rule` must be one of \['held', 'any', 'final'\]"
+    ):
         parse_sweep(bad)

@@ -24,6 +24,7 @@ from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.checks import suggest
 from sb3_robust_cl.config.zoo import read_yaml_mapping
 from sb3_robust_cl.envs.games import get_game
+from sb3_robust_cl.envs.games.success import SUCCESS_RULES
 from sb3_robust_cl.noise.levels import check_level, format_level
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable, get_kind
 
@@ -107,6 +108,7 @@ SWEEP_CURRICULUM_KEYS = (
     "confirm_episodes",
     "confirm_z",
     "train_on",
+    "success_rule",
 )
 
 
@@ -360,14 +362,19 @@ class _Cell:
 
     def run(self, **fields: Any) -> RunSpec:
         fields.setdefault("init_run", self.init_run)
+        fields.setdefault("env_kwargs", self.env_kwargs)
         return RunSpec(
             game=self.game,
             seed=self.seed,
             hyperparams=self.hyperparams,
-            env_kwargs=self.env_kwargs,
             **self.common,
             **fields,
         )
+
+    @property
+    def success_rule(self) -> str:
+        """The success rule the cell's runs use (the sweep's or game's ``env_kwargs``)."""
+        return str(self.env_kwargs.get("success_rule", "held"))
 
 
 def _parse_fixed(block: Mapping[str, Any], name: str, _: Any) -> dict[str, Any]:
@@ -445,39 +452,53 @@ def _parse_curriculum(
 
 
 def _expand_curriculum(method: Mapping[str, Any], cell: _Cell) -> list[RunSpec]:
-    """The curriculum: one run per kind set (and SkipAhead setting, when it can probe)."""
+    """The curriculum: one run per kind set (and SkipAhead setting, when it can probe; and
+    success rule it decides by, when ``success_rule`` lists several)."""
     algorithm = method["block"].get("algorithm", DEFAULT_ALGORITHM)
     probes = can_probe(algorithm)
     raw = method["raw"]
     out = []
-    for kinds in method["kinds"]:
+    variants = [
+        (kinds, skip, rule)
+        for kinds in method["kinds"]
+        for skip in (
+            list(method["skip_ahead"])
+            if probes and any(get_kind(k).acts_at_evaluation for k in kinds)
+            else [None]
+        )
+        for rule in method["success_rules"] or [cell.success_rule]
+    ]
+    for kinds, skip, rule in variants:
         evaluable = [k for k in kinds if get_kind(k).acts_at_evaluation]
-        skips: list[bool | None] = list(method["skip_ahead"]) if evaluable and probes else [None]
-        for skip in skips:
-            tag = ("" if algorithm == DEFAULT_ALGORITHM else f"{algorithm}-") + "+".join(kinds)
-            if skip is not None:
-                tag += "-skip" if skip else "-noskip"
-            budget = (
-                _count(raw["budget_per_kind"], "methods.curriculum.budget_per_kind") * len(kinds)
-                if "budget_per_kind" in raw
-                else cell.budget(raw, "curriculum")
+        tag = ("" if algorithm == DEFAULT_ALGORITHM else f"{algorithm}-") + "+".join(kinds)
+        if skip is not None:
+            tag += "-skip" if skip else "-noskip"
+        env_kwargs = cell.env_kwargs
+        if rule != cell.success_rule:  # the curriculum decides by another rule
+            tag += f"-{rule}"
+            env_kwargs = {**cell.env_kwargs, "success_rule": rule}
+        budget = (
+            _count(raw["budget_per_kind"], "methods.curriculum.budget_per_kind") * len(kinds)
+            if "budget_per_kind" in raw
+            else cell.budget(raw, "curriculum")
+        )
+        out.append(
+            cell.run(
+                run_id=f"{cell.game}-curriculum-{tag}-seed{cell.seed}",
+                method="curriculum",
+                kinds=kinds,
+                budget=budget,
+                skip_ahead=skip,
+                env_kwargs=env_kwargs,
+                curriculum={
+                    **method["block"],
+                    "kinds": {k: method["kind_specs"][k] for k in kinds},
+                },
+                eval_levels={
+                    k: method["eval_levels"][k] for k in evaluable if k in method["eval_levels"]
+                },
             )
-            out.append(
-                cell.run(
-                    run_id=f"{cell.game}-curriculum-{tag}-seed{cell.seed}",
-                    method="curriculum",
-                    kinds=kinds,
-                    budget=budget,
-                    skip_ahead=skip,
-                    curriculum={
-                        **method["block"],
-                        "kinds": {k: method["kind_specs"][k] for k in kinds},
-                    },
-                    eval_levels={
-                        k: method["eval_levels"][k] for k in evaluable if k in method["eval_levels"]
-                    },
-                )
-            )
+        )
     return out
 
 
@@ -875,5 +896,20 @@ def _curriculum_block(block: Mapping[str, Any], base_levels: Mapping[str, list[f
         )
     eval_levels.update(given)
     return {"kinds": kinds, "kind_specs": kind_specs, "skip_ahead": skip, "block": out} | {
-        "eval_levels": eval_levels
+        "eval_levels": eval_levels,
+        "success_rules": _success_rules(block.get("success_rule")),
     }
+
+
+def _success_rules(value: Any) -> list[str]:
+    """The rules the curriculum decides by (``methods.curriculum.success_rule``: one or a
+    list, each its own run); empty: the sweep's own rule."""
+    if value is None:
+        return []
+    items = value if isinstance(value, list) else [value]
+    if not items or any(item not in SUCCESS_RULES for item in items):
+        raise ValueError(
+            f"`methods.curriculum.success_rule` must be one of {list(SUCCESS_RULES)} or a list "
+            f"of them, got {value!r}"
+        )
+    return list(dict.fromkeys(items))

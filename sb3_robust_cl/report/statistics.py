@@ -110,6 +110,8 @@ POINT_ROLES = {
 #: The success rules a row's evaluations may record beside the run's own (``success_mean``).
 RULES = ("held", "any")
 RULE_NAMES = {"held": "held", "any": "any-step (the paper's)"}
+#: A rule's name inside a method's label.
+RULE_WORDS = {"any": "any-step"}
 
 
 def success_of(evaluation: Mapping[str, Any], rule: str | None = None) -> float | None:
@@ -166,8 +168,15 @@ def method_label(row: Any) -> str:
     if method == "randomisation":
         return "domain randomisation"
     if str(row.get("run_id", "")).split("-curriculum-")[-1].startswith("ramp-"):
-        return "linear ramp"
-    return "curriculum + SkipAhead" if row["skip_ahead"] is True else "curriculum"
+        label = "linear ramp"
+    else:
+        label = "curriculum + SkipAhead" if row["skip_ahead"] is True else "curriculum"
+    # a curriculum deciding by another rule than its sweep's is another method (its run id
+    # carries the rule: ``...-skip-any-seed0``)
+    rule = run_rule(row)
+    if str(row.get("run_id", "")).endswith(f"-{rule}-seed{int(row['seed'])}"):
+        return f"{label} ({RULE_WORDS.get(rule, rule)} rule)"
+    return label
 
 
 def is_fixed_level(method: str) -> bool:

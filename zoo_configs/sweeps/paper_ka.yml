@@ -23,7 +23,11 @@
 #   good agent reaches its goal at some step up to every cap, so the ladders run to their caps
 #   (~91 levels x 5 seeds x ~190 s on the 2 cores: ~12 h before the curricula, measured on the
 #   first 37 runs); the issue's rule is to cut seeds, not levels;
-# - a from-scratch baseline at obs 0.1 keeps the paper's own protocol visible.
+# - a from-scratch baseline at obs 0.1 keeps the paper's own protocol visible;
+# - every curriculum also runs deciding by the paper's any-step rule (`success_rule: [held,
+#   any]`, ids `...-any-seedS`), added on 2026-12-18 after seeing that the held-rule curricula
+#   train at obs 0.05 while the any-step columns compare them with baselines trained up to
+#   0.75 and beyond: the like-for-like run for those columns.
 name: paper_ka
 algo: ppo
 games: [simple_push_v3]
@@ -53,6 +57,7 @@ methods:
     steps: {obs: 0.05, action: 0.1, reward: 1.0}
     limits: {obs: 3.0, action: 4.0, reward: 60.0}
     skip_ahead: true
+    success_rule: [held, any]  # one curriculum deciding by each rule (held: the sweep's own)
     eval_freq: 50000
     n_eval_episodes: 100
     confirm_episodes: 500
