@@ -15,12 +15,19 @@
 #   0.5: 0.85 at 1.0, 0.54 at 1.5; at action 1.2: 0.86 at 1.5, 0.55 at 2.0), and the
 #   curricula's grids, which follow the ladders' levels, were extended with their final
 #   models (`sweep` evaluates the added cells, docs/sweeps.md). Reward's cap 20 is above the
-#   highest reward level any curriculum reached there (19);
+#   highest reward level any curriculum reached there (19), and it stays although a baseline
+#   still holds at 20: a baseline's success does not fall with the reward level (pooled held
+#   0.67-0.94 at 1-20, any-step >= 0.97), so a longer ladder only adds draws to the best of
+#   them (docs/results.md compares one model with one at the curriculum's declared level);
 # - the ladders run on seeds 0-2, the curricula on 0-4: under the any-step rule keep-away's
 #   good agent reaches its goal at some step up to every cap, so the ladders run to their caps
 #   (~91 levels x 5 seeds x ~190 s on the 2 cores: ~12 h before the curricula, measured on the
 #   first 37 runs); the issue's rule is to cut seeds, not levels;
-# - a from-scratch baseline at obs 0.1 keeps the paper's own protocol visible.
+# - a from-scratch baseline at obs 0.1 keeps the paper's own protocol visible;
+# - every curriculum also runs deciding by the paper's any-step rule (`success_rule: [held,
+#   any]`, ids `...-any-seedS`), added on 2026-12-18 after seeing that the held-rule curricula
+#   train at obs 0.05 while the any-step columns compare them with baselines trained up to
+#   0.75 and beyond: the like-for-like run for those columns.
 name: paper_ka
 algo: ppo
 games: [simple_push_v3]
@@ -50,6 +57,7 @@ methods:
     steps: {obs: 0.05, action: 0.1, reward: 1.0}
     limits: {obs: 3.0, action: 4.0, reward: 60.0}
     skip_ahead: true
+    success_rule: [held, any]  # one curriculum deciding by each rule (held: the sweep's own)
     eval_freq: 50000
     n_eval_episodes: 100
     confirm_episodes: 500
