@@ -614,3 +614,25 @@ def test_the_paired_difference_pairs_the_seeds_both_methods_ran():
     assert mean == pytest.approx(0.0)
     assert (low, high) == (pytest.approx(-0.2), pytest.approx(0.2))
     assert paired_difference({0: 0.1}, {1: 0.1})[0] == {}  # no seed in common
+
+
+def test_a_randomisation_ladder_still_running_marks_each_seed_at_its_own_top(tmp_path):
+    """Domain randomisation's ladder has reached 0.4 on seed 0 but only 0.2 on seed 1, and each
+    seed masters its highest: both are lower bounds (before, only the method's overall top,
+    0.4, was marked, so seed 1's 0.2 read as a settled level)."""
+    store = ResultsStore(tmp_path)
+    runs = [(0, 0.2, 0.95), (0, 0.4, 0.93), (1, 0.2, 0.96)]
+    for seed, top, p in runs:
+        row = _row(
+            f"r{top}-s{seed}",
+            "randomisation",
+            seed,
+            levels={"obs": [0.0, top]},
+            evals=[("randomised", top / 2, 0.99), ("grid", top, p)],
+        )
+        store.write_row(row)
+    store.write_row(_row("b0-s0", "baseline", 0, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.97)]))
+    store.rebuild_csv()
+    text = write_report(tmp_path, tmp_path / "out").read_text()
+    cells = _column(text, "observation mu", 2)
+    assert cells["highest mastered per seed"] == ">= 0.4, >= 0.2"
