@@ -484,9 +484,8 @@ class Report(ReportPlots, SeedComparisons):
         self._tops.update({(game, kind, label): top for label, top in tops.items()})
         for label in labels:
             group = runs[runs["label"] == label]
-            if is_fixed_level(group["method"].iloc[0]) or group["method"].iloc[0] == (
-                "randomisation"
-            ):
+            method = group["method"].iloc[0]
+            if is_fixed_level(method) or method == "randomisation":  # a ladder
                 self._seed_tops[(game, kind, label)] = {
                     int(seed): max(_highest_cell_level(r, kind) for _, r in of_seed.iterrows())
                     for seed, of_seed in group.groupby("seed")
