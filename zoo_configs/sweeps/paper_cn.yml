@@ -15,6 +15,9 @@
 #   levels;
 # - a from-scratch baseline at obs 0.2 keeps the paper's own protocol visible (13M: the shared
 #   model's 10M plus the others' 3M).
+# - every curriculum also runs deciding by the paper's any-step rule (`success_rule: [held,
+#   any]`, ids `...-any-seedS`), as on keep-away: a curriculum deciding by the held rule stops
+#   where held fails, while the any-step columns compare it with baselines trained further.
 name: paper_cn
 algo: ppo
 games: [simple_spread_v3]
@@ -44,6 +47,7 @@ methods:
     steps: {obs: 0.05, action: 0.1, reward: 1.0}   # the paper's steps
     limits: {obs: 2.0, action: 4.0, reward: 60.0}
     skip_ahead: true
+    success_rule: [held, any]  # one curriculum deciding by each rule (held: the sweep's own)
     eval_freq: 100000       # agent-steps between curriculum evaluations
     n_eval_episodes: 100
     confirm_episodes: 500   # a level counts only when 500 more episodes agree:

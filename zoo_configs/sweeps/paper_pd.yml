@@ -12,6 +12,9 @@
 #   take ~7 h of the 2 cores (~55 levels x 2 methods x 5 seeds x ~90 s), over the ~8 h a
 #   game's sweep may take with everything else; the issue's rule is to cut seeds, not levels;
 # - a from-scratch baseline at obs 1.0 keeps the paper's own protocol visible.
+# - every curriculum also runs deciding by the paper's any-step rule (`success_rule: [held,
+#   any]`, ids `...-any-seedS`), as on keep-away: a curriculum deciding by the held rule stops
+#   where held fails, while the any-step columns compare it with baselines trained further.
 name: paper_pd
 algo: ppo
 games: [simple_adversary_v3]
@@ -41,6 +44,7 @@ methods:
     steps: {obs: 0.05, action: 0.1, reward: 1.0}
     limits: {obs: 3.0, action: 4.0, reward: 60.0}
     skip_ahead: true
+    success_rule: [held, any]  # one curriculum deciding by each rule (held: the sweep's own)
     eval_freq: 75000
     n_eval_episodes: 100
     confirm_episodes: 500
