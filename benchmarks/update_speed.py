@@ -16,7 +16,9 @@ fills its rollout buffer with one real rollout, and measures on the same minibat
   loss, entropy, Adam, gradient clipping, 10 epochs of shuffled minibatches; ``--compile``
   also times it under ``torch.compile``);
 - **SB3's update** (``model.train()``) as the project builds the model, and, with
-  ``--compare``, the same model without :func:`sb3_robust_cl.fast_update.speed_up`.
+  ``--compare``, the same model without :func:`sb3_robust_cl.fast_update.speed_up`, and with
+  ``--no-kernels``, sped up but without the compiled kernels of
+  :mod:`sb3_robust_cl.tanh_kernels`.
 
 Prints agent-steps/s and GFLOP/s of each and the update's fraction of (a) and of (b)
 (target: SB3's update at >= 60% of (a)). Medians of ``--rounds`` alternated measurements, in
@@ -40,6 +42,7 @@ from sb3_robust_cl.commands.arguments import key_values
 from sb3_robust_cl.config.zoo import load_config
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.models import build_model
+from sb3_robust_cl.tanh_kernels import use_compiled_kernels
 
 MATMULS = {torch.ops.aten.mm.default, torch.ops.aten.addmm.default}
 
@@ -158,6 +161,19 @@ def _bare_loop(model: Any, compiled: bool) -> Callable[[], None]:
     return update
 
 
+def _without_kernels(update: Callable[[], None]) -> Callable[[], None]:
+    """``update`` with the fused layers on PyTorch's ops instead of the compiled kernels."""
+
+    def run() -> None:
+        use_compiled_kernels(False)
+        try:
+            update()
+        finally:
+            use_compiled_kernels(True)
+
+    return run
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="simple_spread_v3")
@@ -165,6 +181,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--compile", action="store_true", help="also time the loop compiled")
     parser.add_argument("--compare", action="store_true", help="also SB3's update unaccelerated")
+    parser.add_argument(
+        "--no-kernels", action="store_true", help="also the sped-up update without numba's kernels"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -186,6 +205,8 @@ def main() -> None:
         timings["bare loop, compiled"] = _bare_loop(_model(args, fast=False), compiled=True)
     if args.compare:
         timings["SB3 update, not sped up"] = _model(args, fast=False).train
+    if args.no_kernels:
+        timings["SB3 update, no kernels"] = _without_kernels(_model(args).train)
     for fn in timings.values():
         fn()  # warm-up (compilation included)
     times: dict[str, list[float]] = {name: [] for name in timings}

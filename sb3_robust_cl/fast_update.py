@@ -1,17 +1,21 @@
-"""A faster SB3 update with the same arithmetic: fused Linear+Tanh layers and action
-distributions that skip argument validation.
+"""A faster SB3 update with the same arithmetic: fused Linear+Tanh layers, action
+distributions that skip argument validation, and PyTorch's fused Adam.
 
 On one CPU thread SB3's update spends as much time outside its matrix products as in them:
 PyTorch's ``tanh`` costs most of the 128x128 product it follows, autograd's layout makes the
-thin first layers' weight gradients slow, and ``torch.distributions`` checks its arguments
-(and takes a second softmax for the entropy) on every call. :func:`speed_up` swaps the policy's ``nn.Sequential`` MLPs for
-:class:`FusedSequential`, which computes each Linear+Tanh pair as
-``tanh(x W^T + b) = 2 sigmoid(2 (x W^T + b)) - 1`` in place on the product (the same function,
-within 2e-7 in float32) with its own backward (the fastest product layout for each weight
-gradient), and builds the action distribution with ``validate_args=False`` (SB3 only hands it
-logits and actions it made itself; the categorical entropy reuses the normalised logits). Parameters, their names, the optimizer,
-``model.save``/``load`` and SB3's PPO loss are untouched: a saved model loads into plain SB3
-and acts the same; only the speed differs (``benchmarks/update_speed.py``).
+thin first layers' weight gradients slow, ``torch.distributions`` checks its arguments (and
+takes a second softmax for the entropy) on every call, and Adam runs a dozen small ops per
+parameter. :func:`speed_up` swaps the policy's ``nn.Sequential`` MLPs for
+:class:`FusedSequential`, which computes each Linear+Tanh pair with its own backward (the
+fastest product layout for each weight gradient): after the product, bias and ``tanh`` in one
+compiled pass, and backward tanh's derivative with the bias gradient in another
+(:mod:`sb3_robust_cl.tanh_kernels`, numba; without numba ``tanh(x W^T + b) = 2 sigmoid(2 (x
+W^T + b)) - 1`` in place on the product). Both are the same function within 3e-7 in float32.
+It builds the action distribution with ``validate_args=False`` (SB3 only hands it logits and
+actions it made itself; the categorical entropy reuses the normalised logits) and sets Adam's
+``fused`` flag. Parameters, their names, the optimizer's parameters, ``model.save``/``load``
+and SB3's PPO loss are untouched: a saved model loads into plain SB3 and acts the same; only
+the speed differs (``benchmarks/update_speed.py``).
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ from stable_baselines3.common.distributions import (
 )
 from torch import nn
 from torch.distributions import Categorical, Normal
+
+from sb3_robust_cl.tanh_kernels import tanh_kernels
 
 __all__ = [
     "FusedSequential",
@@ -49,20 +55,41 @@ class _LinearTanh(th.autograd.Function):
 
     @staticmethod
     def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
-        # 2 (x W^T + b) in one product, then tanh(z) = 2 sigmoid(2z) - 1 in place
-        out = th.addmm(bias, x, weight.t(), beta=2.0, alpha=2.0)
-        out.sigmoid_().mul_(2.0).sub_(1.0)
+        kernels = _kernels_for(x, bias)
+        if kernels is not None:  # the product, then bias and tanh in one compiled pass
+            out = th.mm(x, weight.t())
+            kernels[0](out.numpy(), bias.detach().numpy())
+        else:  # 2 (x W^T + b) in one product, then tanh(z) = 2 sigmoid(2z) - 1 in place
+            out = th.addmm(bias, x, weight.t(), beta=2.0, alpha=2.0)
+            out.sigmoid_().mul_(2.0).sub_(1.0)
         ctx.save_for_backward(x, weight, out)
+        ctx.kernels = kernels
         return out
 
     @staticmethod
     def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
         x, weight, out = ctx.saved_tensors
-        grad_z = th.ops.aten.tanh_backward(grad, out)
+        grad_b: th.Tensor | None
+        if ctx.kernels is not None:  # tanh's derivative and the bias gradient in one pass
+            grad = grad.contiguous()
+            grad_z, grad_b = th.empty_like(grad), th.empty(out.shape[1], dtype=out.dtype)
+            ctx.kernels[1](grad.numpy(), out.numpy(), grad_z.numpy(), grad_b.numpy())
+            if not ctx.needs_input_grad[2]:
+                grad_b = None
+        else:
+            grad_z = th.ops.aten.tanh_backward(grad, out)
+            grad_b = grad_z.sum(0) if ctx.needs_input_grad[2] else None
         grad_x = grad_z @ weight if ctx.needs_input_grad[0] else None
         grad_w = _weight_grad(grad_z, x, weight) if ctx.needs_input_grad[1] else None
-        grad_b = grad_z.sum(0) if ctx.needs_input_grad[2] else None
         return grad_x, grad_w, grad_b
+
+
+def _kernels_for(x: th.Tensor, bias: th.Tensor) -> tuple[Any, Any] | None:
+    """The compiled kernels (:func:`~sb3_robust_cl.tanh_kernels.tanh_kernels`) where they
+    apply (float32 on the CPU), or None: PyTorch's own ops then."""
+    if x.dtype != th.float32 or bias.dtype != th.float32 or x.device.type != "cpu":
+        return None
+    return tanh_kernels()
 
 
 def linear_tanh(x: th.Tensor, layer: nn.Linear) -> th.Tensor:
@@ -127,9 +154,10 @@ _UNCHECKED = {
 def speed_up(policy: nn.Module) -> int:
     """Speed up the update of ``policy`` (an SB3 policy, or a model: its ``policy``) in place:
     every ``nn.Sequential`` holding a Linear+Tanh pair becomes a :class:`FusedSequential` of
-    the same modules, and a categorical or diagonal-Gaussian action distribution the
-    unchecked one. Returns how many MLPs were swapped. The state dict's keys and the
-    optimizer's parameters stay the same; calling it again changes nothing.
+    the same modules, a categorical or diagonal-Gaussian action distribution the unchecked
+    one, and an Adam optimizer over float32 CPU parameters PyTorch's fused Adam (the same
+    update in one kernel per parameter). Returns how many MLPs were swapped. The state dict's
+    keys and the optimizer's parameters stay the same; calling it again changes nothing.
     """
     policy = getattr(policy, "policy", policy)
     if not isinstance(policy, nn.Module):  # not a torch policy (e.g. a scripted one): as it is
@@ -145,4 +173,19 @@ def speed_up(policy: nn.Module) -> int:
             if any(a is nn.Linear and b is nn.Tanh for a, b in zip(kinds, kinds[1:], strict=False)):
                 setattr(parent, name, FusedSequential(*child))
                 swapped += 1
+    _fuse_adam(getattr(policy, "optimizer", None))
     return swapped
+
+
+def _fuse_adam(optimizer: object) -> None:
+    """Switch a plain Adam over float32 CPU parameters to PyTorch's fused Adam (what
+    ``Adam(..., fused=True)`` would have built; its state carries over as it is)."""
+    if type(optimizer) is not th.optim.Adam:
+        return
+    groups = optimizer.param_groups
+    if any(g.get("foreach") or g.get("differentiable") for g in groups):
+        return
+    params = [p for g in groups for p in g["params"]]
+    if all(p.device.type == "cpu" and p.dtype == th.float32 for p in params):
+        for group in groups:
+            group["fused"] = True

@@ -17,6 +17,7 @@ from sb3_robust_cl.fast_update import (
     speed_up,
 )
 from sb3_robust_cl.policies import CentralCriticPolicy, central_critic_kwargs
+from sb3_robust_cl.tanh_kernels import tanh_kernels, use_compiled_kernels
 
 
 def _pair(central: bool, seed: int = 0) -> tuple[PPO, PPO, object]:
@@ -54,6 +55,47 @@ def test_linear_tanh_is_tanh_of_the_layer_with_its_gradients():
     assert torch.allclose(linear_tanh(x[0], layer), torch.tanh(layer(x[0])))
 
 
+def test_the_compiled_tanh_is_tanh_within_float32_resolution():
+    pytest.importorskip("numba")
+    forward, backward = tanh_kernels()
+    z = np.linspace(-12, 12, 400_001, dtype=np.float32)
+    special = np.array([0.0, -0.0, 1e-30, np.inf, -np.inf, np.nan, 7.9, 8.0, -100.0], np.float32)
+    out = np.concatenate([z, special])[None, :].copy()
+    forward(out, np.zeros(out.shape[1], np.float32))
+    exact = np.tanh(np.concatenate([z, special]).astype(np.float64))
+    close = np.isfinite(exact)
+    assert np.abs(out[0][close] - exact[close]).max() < 3e-7
+    assert np.isnan(out[0][~close]).all()  # NaN in, NaN out: a diverged update stays visible
+    assert np.nanmax(np.abs(out)) <= 1.0 and out[0, -6] > 0.9999997 and out[0, -5] < -0.9999997
+    # the backward: tanh's derivative from the output, the bias gradient its column sums
+    rng = np.random.default_rng(0)
+    grad = rng.normal(size=(257, 33)).astype(np.float32)
+    tanh = np.tanh(rng.normal(size=(257, 33))).astype(np.float32)
+    grad_z, grad_bias = np.empty_like(grad), np.full(33, 99.0, np.float32)
+    backward(grad, tanh, grad_z, grad_bias)
+    assert np.allclose(grad_z, grad * (1 - tanh * tanh), atol=1e-6)
+    assert np.allclose(grad_bias, grad_z.sum(0), atol=1e-4)
+
+
+def test_the_compiled_and_the_pytorch_layers_agree():
+    pytest.importorskip("numba")
+    torch.manual_seed(1)
+    layer = nn.Linear(66, 128)
+    x = torch.randn(500, 66, requires_grad=True)
+    grad = torch.randn(500, 128)
+    results = []
+    for compiled in (True, False):
+        use_compiled_kernels(compiled)
+        try:
+            out = linear_tanh(x, layer)
+            results.append((out, *torch.autograd.grad(out, (x, layer.weight, layer.bias), grad)))
+        finally:
+            use_compiled_kernels(True)
+    for a, b in zip(*results, strict=True):
+        assert torch.allclose(a, b, rtol=1e-4, atol=2e-5)
+    assert not torch.equal(results[0][0], results[1][0])  # two computations, not one twice
+
+
 def test_speed_up_keeps_parameters_names_and_optimizer_and_is_idempotent():
     plain, fast, _ = _pair(central=True)
     assert isinstance(fast.policy.mlp_extractor.policy_net, FusedSequential)
@@ -63,6 +105,8 @@ def test_speed_up_keeps_parameters_names_and_optimizer_and_is_idempotent():
         assert torch.equal(a, b), name  # the same draw: speeding up consumed no randomness
     optimized = {id(p) for group in fast.policy.optimizer.param_groups for p in group["params"]}
     assert optimized == {id(p) for p in fast.policy.parameters()}
+    assert all(group["fused"] for group in fast.policy.optimizer.param_groups)
+    assert not any(group["fused"] for group in plain.policy.optimizer.param_groups)
     assert speed_up(fast) == 0
     relu = nn.Sequential(nn.Linear(3, 4), nn.ReLU())
     holder = nn.Module()
