@@ -1,4 +1,4 @@
-"""A faster SB3 update with the same arithmetic: fused Linear+Tanh layers, action
+"""A faster SB3 update computing the same functions: fused Linear+Tanh layers, action
 distributions that skip argument validation, and PyTorch's fused Adam.
 
 On one CPU thread SB3's update spends as much time outside its matrix products as in them:
@@ -13,9 +13,11 @@ compiled pass, and backward tanh's derivative with the bias gradient in another
 W^T + b)) - 1`` in place on the product). Both are the same function within 3e-7 in float32.
 It builds the action distribution with ``validate_args=False`` (SB3 only hands it logits and
 actions it made itself; the categorical entropy reuses the normalised logits) and sets Adam's
-``fused`` flag. Parameters, their names, the optimizer's parameters, ``model.save``/``load``
-and SB3's PPO loss are untouched: a saved model loads into plain SB3 and acts the same; only
-the speed differs (``benchmarks/update_speed.py``).
+``fused`` flag (the same update to float rounding; a saved zip's optimizer state carries the
+flag, which plain SB3 on torch >= 2.4 runs as it is). Parameters, their names, the optimizer's
+parameters, ``model.save``/``load`` and SB3's PPO loss are untouched: a saved model loads into
+plain SB3 and acts the same; only the speed differs (``benchmarks/update_speed.py``), and
+same-seed runs differ from those of the unfused layers in float rounding.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from stable_baselines3.common.distributions import (
 )
 from torch import nn
 from torch.distributions import Categorical, Normal
+from torch.torch_version import TorchVersion
 
 from sb3_robust_cl.tanh_kernels import tanh_kernels
 
@@ -55,7 +58,7 @@ class _LinearTanh(th.autograd.Function):
 
     @staticmethod
     def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
-        kernels = _kernels_for(x, bias)
+        kernels = _kernels_for(x, weight, bias)
         if kernels is not None:  # the product, then bias and tanh in one compiled pass
             out = th.mm(x, weight.t())
             kernels[0](out.numpy(), bias.detach().numpy())
@@ -70,7 +73,9 @@ class _LinearTanh(th.autograd.Function):
     def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
         x, weight, out = ctx.saved_tensors
         grad_b: th.Tensor | None
-        if ctx.kernels is not None:  # tanh's derivative and the bias gradient in one pass
+        # tanh's derivative and the bias gradient in one pass; with create_graph (a gradient
+        # of this gradient) PyTorch's differentiable ops
+        if ctx.kernels is not None and not th.is_grad_enabled():
             grad = grad.contiguous()
             grad_z, grad_b = th.empty_like(grad), th.empty(out.shape[1], dtype=out.dtype)
             ctx.kernels[1](grad.numpy(), out.numpy(), grad_z.numpy(), grad_b.numpy())
@@ -84,10 +89,13 @@ class _LinearTanh(th.autograd.Function):
         return grad_x, grad_w, grad_b
 
 
-def _kernels_for(x: th.Tensor, bias: th.Tensor) -> tuple[Any, Any] | None:
+def _kernels_for(x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> tuple[Any, Any] | None:
     """The compiled kernels (:func:`~sb3_robust_cl.tanh_kernels.tanh_kernels`) where they
-    apply (float32 on the CPU), or None: PyTorch's own ops then."""
+    apply (float32 on the CPU, one bias per output), or None: PyTorch's own ops then (which
+    also raise PyTorch's error for a bias of the wrong shape)."""
     if x.dtype != th.float32 or bias.dtype != th.float32 or x.device.type != "cpu":
+        return None
+    if bias.dim() != 1 or weight.dim() != 2 or bias.shape[0] != weight.shape[0]:
         return None
     return tanh_kernels()
 
@@ -178,12 +186,16 @@ def speed_up(policy: nn.Module) -> int:
 
 
 def _fuse_adam(optimizer: object) -> None:
-    """Switch a plain Adam over float32 CPU parameters to PyTorch's fused Adam (what
-    ``Adam(..., fused=True)`` would have built; its state carries over as it is)."""
-    if type(optimizer) is not th.optim.Adam:
+    """Switch a plain Adam over float32 CPU parameters to PyTorch's fused Adam (its CPU kernel
+    is in torch >= 2.4), as ``Adam(..., fused=True)`` would have built it for these groups; its
+    state carries over as it is. An Adam built with ``fused=False``, ``foreach`` or
+    ``differentiable`` stays as it is. Only ``param_groups`` change: a group added later
+    (``add_param_group``) takes the optimizer's defaults, and ``GradScaler``'s fused path
+    (``_step_supports_amp_scaling``, which SB3 never uses) stays off."""
+    if type(optimizer) is not th.optim.Adam or TorchVersion(th.__version__) < "2.4":
         return
     groups = optimizer.param_groups
-    if any(g.get("foreach") or g.get("differentiable") for g in groups):
+    if any(g.get("fused") is False or g.get("foreach") or g.get("differentiable") for g in groups):
         return
     params = [p for g in groups for p in g["params"]]
     if all(p.device.type == "cpu" and p.dtype == th.float32 for p in params):

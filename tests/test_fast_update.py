@@ -96,6 +96,32 @@ def test_the_compiled_and_the_pytorch_layers_agree():
     assert not torch.equal(results[0][0], results[1][0])  # two computations, not one twice
 
 
+def test_the_compiled_layer_falls_back_where_the_kernels_do_not_apply():
+    torch.manual_seed(2)
+    layer = nn.Linear(5, 4)
+    x = torch.randn(3, 5, requires_grad=True)
+    # a gradient of a gradient (create_graph) goes through PyTorch's differentiable ops
+    grads = []
+    for compute in (lambda: linear_tanh(x, layer), lambda: torch.tanh(layer(x))):
+        (g,) = torch.autograd.grad(compute().pow(2).sum(), x, create_graph=True)
+        grads.append(torch.autograd.grad(g.sum(), x)[0])
+    assert torch.allclose(grads[0], grads[1], atol=1e-5)
+    # a bias that is not one per output is PyTorch's error, never a read past its end
+    layer.bias = nn.Parameter(torch.randn(3))
+    with pytest.raises(RuntimeError):
+        linear_tanh(x, layer)
+    with pytest.raises(ValueError, match="True or False"):
+        use_compiled_kernels("no")
+
+
+def test_speed_up_leaves_an_adam_built_unfused_as_it_is():
+    _, fast, _ = _pair(central=False)
+    policy = fast.policy
+    policy.optimizer = torch.optim.Adam(policy.parameters(), fused=False)
+    speed_up(fast)
+    assert policy.optimizer.param_groups[0]["fused"] is False
+
+
 def test_speed_up_keeps_parameters_names_and_optimizer_and_is_idempotent():
     plain, fast, _ = _pair(central=True)
     assert isinstance(fast.policy.mlp_extractor.policy_net, FusedSequential)
