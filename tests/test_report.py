@@ -1,5 +1,6 @@
 """`report`: the paper's tables and PNG plots from the smoke sweep's results."""
 
+import json
 import math
 import shutil
 from pathlib import Path
@@ -8,6 +9,7 @@ import numpy as np
 import pytest
 
 from sb3_robust_cl.cli import main
+from sb3_robust_cl.noise.levels import format_level
 from sb3_robust_cl.report.statistics import bootstrap_ci, iqm, point_estimate, pooled
 from sb3_robust_cl.report.writer import write_report
 from sb3_robust_cl.run.results import ResultsStore, load_results
@@ -66,6 +68,13 @@ def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
     assert "(obs, action) success grid" in text
     assert "| obs \\ action | 0 | 0.5 |" in text
     assert "95% CI over seeds" in text
+    # what the pair's curriculum reached, by kind, in the figures a sentence can quote
+    figures = json.loads((out / "figures.json").read_text())
+    pair = frame[frame["kinds"] == "obs+action"].iloc[0]
+    for kind in ("obs", "action"):
+        level = (pair["mastered"] or {}).get(kind)
+        key = f"simple_spread_v3/obs_action/curriculum_skipahead/reached/{kind}"
+        assert figures[key] == ("none" if level is None else format_level(level))
     images = [line.split("(")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]
     expected = {
         "simple_spread_v3_highest_mastered.png",

@@ -774,20 +774,25 @@ class Report(ReportPlots, SeedComparisons):
         curriculum = runs[runs["method"] == "curriculum"]
         if len(curriculum):
             rows = []
+            reached: dict[tuple[str, str], list[str]] = {}  # (label, kind): per seed, in order
             for _, r in curriculum.sort_values(["label", "seed"]).iterrows():
                 mastered = r["mastered"] or {}
+                levels = [
+                    "none" if mastered.get(k) is None else format_level(mastered[k]) for k in names
+                ]
+                for k, level in zip(names, levels, strict=True):
+                    reached.setdefault((r["label"], k), []).append(level)
                 rows.append(
                     [
                         r["label"],
                         str(r["seed"]),
-                        *[
-                            "none" if mastered.get(k) is None else format_level(mastered[k])
-                            for k in names
-                        ],
+                        *levels,
                         f"{r['success_mean']:.2f} +- {r['success_std']:.2f}",
                         f"{int(r['timesteps']):,}",
                     ]
                 )
+            for (label, k), levels in reached.items():  # what a sentence quotes, seed by seed
+                self.figure(figure_key(game, kinds, label, "reached", k), ", ".join(levels))
             self.lines += [
                 "Levels the curriculum reached (one model robust to both):",
                 "",
