@@ -75,6 +75,10 @@ def test_report_has_the_papers_tables_and_png_plots(smoke_results, tmp_path):
         level = (pair["mastered"] or {}).get(kind)
         key = f"simple_spread_v3/obs_action/curriculum_skipahead/reached/{kind}"
         assert figures[key] == ("none" if level is None else format_level(level))
+    # a one-game report still names the game's own counts, as a several-game one does
+    assert figures["simple_spread_v3/runs/ok"] == str(int((frame["status"] == "ok").sum()))
+    if "masteries" in figures:
+        assert figures["simple_spread_v3/masteries"] == figures["masteries"]
     images = [line.split("(")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]
     expected = {
         "simple_spread_v3_highest_mastered.png",

@@ -342,13 +342,21 @@ class Report(ReportPlots, SeedComparisons):
         return self._summaries[key]
 
     def _run_figures(self) -> None:
-        """Figures the tables do not state but sentences quote: per game, its runs and their
-        summed wall time; per run, its success at its own levels (under its own rule and each
-        recorded one) and the agent-steps it used."""
+        """Figures the tables do not state but sentences quote: per game, its runs (all, and
+        those trained), their summed wall time and its declared masteries that hold (also in
+        a one-game report, so a page's sentence on one game keeps its figure when the report
+        takes in another); per run, its success at its own levels (under its own rule and
+        each recorded one) and the agent-steps it used."""
         fig = self.figure
         for game, group in self.all.groupby("game", sort=True):
             fig(figure_key(game, "runs"), len(group))
+            trained = group[group["status"] == "ok"]
+            fig(figure_key(game, "runs", "ok"), len(trained))
             fig(figure_key(game, "wall_time"), duration(group["wall_seconds"].sum()))
+            held, total = masteries_that_hold(self.ok[self.ok["game"] == game])
+            if total:
+                fig(figure_key(game, "masteries"), f"{held} of {total}")
+                fig(figure_key(game, "masteries", "share"), f"{held / total:.0%}")
         for _, r in self.all[self.all["status"] == "ok"].iterrows():
             key = figure_key(r["game"], "run", r["run_id"])  # run ids are a game's
             fig(f"{key}/success", f"{r['success_mean']:.3f}")
