@@ -155,6 +155,9 @@ def test_the_report_gives_both_rules_and_the_effect_of_selection(selection_rows,
     assert cells[5] == f"{q:.2f} +- {math.sqrt(q * (1 - q)):.2f}"
     assert cells[6] == f"{q - p:+.3f}"
     assert cells[7] == f"{int(p > 0.02)} / {int(q > 0.02)} of 1"
+    # and summed over the table: what the selection rule does to the masteries that hold
+    total = f"{int(p > 0.02)} / {int(q > 0.02)} of 1"
+    assert f"at their mastered levels: {total} (final / last confirmed)" in section
 
 
 def _old_row(run_id, method, p, role):

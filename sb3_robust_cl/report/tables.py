@@ -718,6 +718,7 @@ class Report(ReportPlots, SeedComparisons):
         the last confirmed one (same levels, same episodes' seed)."""
         threshold = self._threshold()
         rows = []
+        totals = [0, 0, 0]  # over every row: held by the final model, by the confirmed, runs
         curricula = runs[runs["method"] == "curriculum"]
         for (kinds, label), group in curricula.groupby(["kinds", "label"], sort=True):
             returned, confirmed, holds = [], [], [0, 0]
@@ -734,6 +735,7 @@ class Report(ReportPlots, SeedComparisons):
                 holds[1] += float(other[0]["success_mean"]) > threshold
             if not returned:
                 continue
+            totals = [totals[0] + holds[0], totals[1] + holds[1], totals[2] + len(returned)]
             (p_final, _, _), (p_confirmed, _, _) = pooled(returned), pooled(confirmed)
             selection = selection_of(group.iloc[0])
             key = figure_key(runs["game"].iloc[0], kinds, label, "selection")
@@ -772,6 +774,13 @@ class Report(ReportPlots, SeedComparisons):
                 ],
                 rows,
             ),
+            "",
+            "Over all of them, the runs whose model beats the threshold at their mastered levels: "
+            + self.figure(
+                figure_key(runs["game"].iloc[0], "selection", "holds"),
+                f"{totals[0]} / {totals[1]} of {totals[2]}",
+            )
+            + " (final / last confirmed): what the selection rule does to the masteries that hold.",
             "",
         ]
 
