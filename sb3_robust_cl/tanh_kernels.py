@@ -9,7 +9,7 @@ out^2)`` with the bias gradient summed in the same loop.
 
 The forward's ``tanh`` is Eigen's rational approximation for float32 (``ptanh_float``: a
 degree-13 odd polynomial over a degree-6 even one, its input clamped to +-7.9053, where the
-ratio is 0.99999976, one float32 step below 1). It is within 3e-7 of the exact function
+ratio is 0.99999976, four float32 steps below 1). It is within 3e-7 of the exact function
 everywhere, like the sigmoid form it replaces (2e-7) and PyTorch's own ``tanh`` (3e-8): the
 same function at float32's resolution, computed in vector registers. ``error_model="numpy"`` lets LLVM vectorize the
 division (Python's error model checks each divisor for zero, and no loop with a check
