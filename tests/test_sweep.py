@@ -254,7 +254,7 @@ def test_run_ids_are_deterministic_and_paper_sweeps_are_valid(capsys):
         k: v["step"] for r in cn.runs if r.curriculum for k, v in r.curriculum["kinds"].items()
     }
     assert steps == {"obs": 0.05, "action": 0.1, "reward": 1.0}
-    assert counts == {"paper_cn": 443, "paper_ka": 593, "paper_pd": 533, "paper_cn_small": 30}
+    assert counts == {"paper_cn": 443, "paper_ka": 593, "paper_pd": 683, "paper_cn_small": 30}
     methods = {m: sum(r.method == m for r in cn.runs) for m in {r.method for r in cn.runs}}
     assert methods == {
         "pretrain": 5,
