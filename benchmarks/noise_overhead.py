@@ -11,7 +11,8 @@ numpy's. Measured with ``--rounds 40 --steps 200`` beside a sweep on both cores:
 the compiled draw (59 us of noise a step), 0.807 with numpy's (92 us); with idle cores
 numpy's gave 0.82 (413 us a step without noise). The env-only target 0.95 is not met: the
 compiled draw takes ~12 us of a step, the wrappers' own numpy calls (1-4 us each on this VM)
-~45 us. Single runs of 10 rounds vary by +-0.07 here: use ``--rounds 40``. ``--ppo``
+~45 us (``noise_layers.py`` splits a step by layer). Single runs of 10 rounds vary by +-0.07
+here: use ``--rounds 40``, and ``--clock thread`` beside other runs. ``--ppo``
 measures what it costs where it matters, in training with the shipped navigation entry.
 """
 
@@ -27,12 +28,15 @@ import sb3_robust_cl
 NOISE = {"obs": 0.5, "action": 0.5, "reward": 5.0}
 
 
-def agent_steps_per_second(venv, actions: np.ndarray, steps: int) -> float:
+CLOCKS = {"wall": time.perf_counter, "thread": time.thread_time}
+
+
+def agent_steps_per_second(venv, actions: np.ndarray, steps: int, clock=time.perf_counter) -> float:
     venv.reset()
-    start = time.perf_counter()
+    start = clock()
     for t in range(steps):
         venv.step(actions[t])
-    return steps * venv.num_envs / (time.perf_counter() - start)
+    return steps * venv.num_envs / (clock() - start)
 
 
 def ppo_speed(noise: dict, steps: int) -> float:
@@ -58,6 +62,12 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--n-envs", type=int, default=64, help="game copies (the shipped entry's)")
     parser.add_argument("--backend", default="batched", choices=["batched", "pettingzoo"])
+    parser.add_argument(
+        "--clock",
+        default="wall",
+        choices=sorted(CLOCKS),
+        help="wall time, or this thread's CPU time (steadier beside other runs on the cores)",
+    )
     parser.add_argument("--ppo", action="store_true", help="PPO learn instead of env stepping")
     parser.add_argument("--ppo-steps", type=int, default=36_864)
     args = parser.parse_args()
@@ -87,11 +97,13 @@ def main() -> None:
         for name in names:
             use_compiled(name != "numpy")
             speeds[name].append(
-                agent_steps_per_second(clean if name == "clean" else noisy, actions, args.steps)
+                agent_steps_per_second(
+                    clean if name == "clean" else noisy, actions, args.steps, CLOCKS[args.clock]
+                )
             )
     use_compiled(True)
     clean_speed = np.median(speeds["clean"])
-    print(f"{args.backend}, {args.n_envs} copies of simple_spread_v3")
+    print(f"{args.backend}, {args.n_envs} copies of simple_spread_v3, {args.clock} clock")
     print(f"no noise:        {clean_speed:9.0f} agent-steps/s (median of {args.rounds})")
     for name in draws:
         noisy_speed = np.median(speeds[name])

@@ -374,3 +374,26 @@ def test_a_dynamics_curriculum_on_the_pettingzoo_backend_is_one_line_naming_the_
     assert main([*args, "--env-kwargs", "backend:'pettingzoo'"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs the batched backend" in err, err
+
+
+def test_back_at_level_0_each_copy_gets_ones_when_its_episode_ends_and_keeps_them():
+    """A level set back to 0 leaves the running episodes' physics; each copy that ends then
+    starts at factors 1, and from then on an ending episode redraws nothing."""
+    venv = make(n_envs=6, noise={"dynamics": 0.3}, max_cycles=40, terminate_on_success=True)
+    wrapper = dynamics_of(venv)
+    venv.reset()
+    drawn = wrapper.multipliers.copy()
+    wrapper.std = 0.0
+    ended_once = np.zeros(6, dtype=bool)
+    for step in range(120):
+        _, _, dones, _ = venv.step(spread_assignment_actions(venv))
+        ended_once |= dones.reshape(-1, 3)[:, 0]
+        now = wrapper.multipliers
+        assert (now[ended_once] == 1).all(), step
+        assert np.array_equal(now[~ended_once], drawn[~ended_once]), step
+    assert ended_once.all()
+    assert wrapper._idle
+    wrapper.std = 0.2  # active again: the next episodes draw
+    for _ in range(40):
+        venv.step(spread_assignment_actions(venv))
+    assert not (wrapper.multipliers == 1).any()

@@ -136,6 +136,21 @@ def test_the_stream_hands_out_the_draws_in_order_across_refills():
     assert not np.array_equal(takes(6)[0], first[0])
 
 
+def test_scaled_takes_are_the_takes_times_the_level_across_refills_and_level_changes():
+    """``take_scaled(n, s)`` hands out the samples ``take(n) * s`` would, bit for bit, in the
+    same order, whether the level stays, changes mid-block, or a take crosses a refill."""
+    plain = TruncatedNormalStream(np.random.default_rng(3), 2.0, block=1000)
+    scaled = TruncatedNormalStream(np.random.default_rng(3), 2.0, block=1000)
+    plan = [(300, 0.5), (300, 0.5), (500, 0.5), (10, 2.0), (999, 2.0), (1, 0.25), (2500, 0.25)]
+    plan += [(7, 0.25), (0, 1.0), (40, 1.5)]
+    for step, (n, level) in enumerate(plan):
+        if step == 5:  # a plain take in between moves both streams alike
+            assert np.array_equal(plain.take(13), scaled.take(13))
+        want = plain.take(n) * np.float32(level)
+        got = scaled.take_scaled(n, np.float32(level))
+        assert got.dtype == np.float32 and got.tobytes() == want.tobytes(), step
+
+
 def test_zero_std_is_zero_and_seeded_streams_repeat():
     assert not truncated_normal(np.random.default_rng(0), (5, 3), 0.0).any()
     a = truncated_normal(np.random.default_rng(7), (4, 4), 1.0)

@@ -256,6 +256,9 @@ class TruncatedNormalStream:
     order: one draw per ``block`` samples instead of one per step (the wrappers' cost on the
     batched engine), the same stream for the same seed.
 
+    :meth:`take_scaled` hands out the same samples times a level, scaled a block at a time:
+    a wrapper at one level then adds its noise in a single pass a step.
+
     :param rng: the seeded generator that owns this stream.
     :param truncate: bound in sigmas; samples beyond it are redrawn.
     :param block: samples drawn per refill.
@@ -268,8 +271,11 @@ class TruncatedNormalStream:
         self._scratch = _Scratch(block)
         room = block + _spares(block)
         self._blocks = (np.empty(room, dtype=np.float32), np.empty(room, dtype=np.float32))
+        self._scaled_blocks = (np.empty(block, dtype=np.float32), np.empty(block, dtype=np.float32))
         self._spare = 0
         self._buffer = self._blocks[0][:0]
+        self._scaled = self._scaled_blocks[0][:0]
+        self._scale: np.float32 | None = None  # the level _scaled[_next:] holds; None: none
         self._next = 0
 
     def take(self, n: int) -> np.ndarray:
@@ -283,13 +289,33 @@ class TruncatedNormalStream:
         if n - len(left) > self.block:  # more than a block at once
             fresh = draw_unit_truncated_normal(self.rng, n - len(left), self.truncate)
             self._buffer, self._next = fresh[:0], 0
+            self._scale = None
             return np.concatenate([left, fresh])
-        self._spare = 1 - self._spare  # never the block ``left`` views
+        self._refill()
+        self._next = n - len(left)
+        return np.concatenate([left, self._buffer[: self._next]]) if len(left) else self._buffer[:n]
+
+    def take_scaled(self, n: int, scale: np.float32) -> np.ndarray:
+        """The next ``n`` samples times ``scale`` (float32, the same values as
+        ``take(n) * scale``; a view into a buffer: use it before the next call)."""
+        if self._next + n > len(self._buffer):
+            return self.take(n) * scale
+        if self._scale is None or scale != self._scale:  # a new level: from here on
+            rest = self._next
+            np.multiply(self._buffer[rest:], scale, out=self._scaled[rest:])
+            self._scale = scale
+        out = self._scaled[self._next : self._next + n]
+        self._next += n
+        return out
+
+    def _refill(self) -> None:
+        """Draw the next block into the buffer ``left`` does not view."""
+        self._spare = 1 - self._spare
         self._buffer = draw_unit_truncated_normal(
             self.rng, self.block, self.truncate, self._blocks[self._spare], self._scratch
         )
-        self._next = n - len(left)
-        return np.concatenate([left, self._buffer[: self._next]]) if len(left) else self._buffer[:n]
+        self._scaled = self._scaled_blocks[self._spare][: self.block]
+        self._scale = None
 
 
 def truncated_normal_std(truncate: float) -> float:

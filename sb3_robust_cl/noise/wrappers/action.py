@@ -53,9 +53,11 @@ class VecActionNoise(VecNoiseWrapper):
         rows = self._rows
         width = self._one_hot.shape[1] if self._one_hot is not None else None
         if self._one_hot is not None and self._range is None and len(rows) == self.num_envs:
-            # every sub-env at one level: the noise, then the executed one-hot added to it
-            vectors = self.sample((self.num_envs, width))
-            vectors += self._one_hot[np.asarray(actions).reshape(self.num_envs)]
+            # every sub-env at one level: the executed one-hot, then the noise added to it
+            vectors = self._one_hot.take(np.asarray(actions).reshape(self.num_envs), axis=0)
+            vectors += self._stream.take_scaled(
+                self.num_envs * width, np.float32(self._std)
+            ).reshape(self.num_envs, width)
         else:
             if self._one_hot is not None:
                 vectors = self._one_hot[np.asarray(actions).reshape(self.num_envs)]
