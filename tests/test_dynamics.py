@@ -392,7 +392,6 @@ def test_back_at_level_0_each_copy_gets_ones_when_its_episode_ends_and_keeps_the
         assert (now[ended_once] == 1).all(), step
         assert np.array_equal(now[~ended_once], drawn[~ended_once]), step
     assert ended_once.all()
-    assert wrapper._idle
     wrapper.std = 0.2  # active again: the next episodes draw
     for _ in range(40):
         venv.step(spread_assignment_actions(venv))

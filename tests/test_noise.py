@@ -141,10 +141,11 @@ def test_scaled_takes_are_the_takes_times_the_level_across_refills_and_level_cha
     same order, whether the level stays, changes mid-block, or a take crosses a refill."""
     plain = TruncatedNormalStream(np.random.default_rng(3), 2.0, block=1000)
     scaled = TruncatedNormalStream(np.random.default_rng(3), 2.0, block=1000)
-    plan = [(300, 0.5), (300, 0.5), (500, 0.5), (10, 2.0), (999, 2.0), (1, 0.25), (2500, 0.25)]
-    plan += [(7, 0.25), (0, 1.0), (40, 1.5)]
+    plan = [(10, 0.5), (100, 0.5), (950, 0.5), (10, 0.5)]  # the level kept after a refill
+    plan += [(300, 0.5), (300, 0.5), (500, 0.5), (10, 2.0), (999, 2.0), (1, 0.25), (2500, 0.25)]
+    plan += [(7, 0.25), (0, 1.0), (40, 1.5), (2000, 1.5), (0, 1.5), (300, 0.5), (800, 0.5)]
     for step, (n, level) in enumerate(plan):
-        if step == 5:  # a plain take in between moves both streams alike
+        if step == 8:  # a plain take in between moves both streams alike
             assert np.array_equal(plain.take(13), scaled.take(13))
         want = plain.take(n) * np.float32(level)
         got = scaled.take_scaled(n, np.float32(level))

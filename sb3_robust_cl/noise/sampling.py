@@ -289,7 +289,7 @@ class TruncatedNormalStream:
         if n - len(left) > self.block:  # more than a block at once
             fresh = draw_unit_truncated_normal(self.rng, n - len(left), self.truncate)
             self._buffer, self._next = fresh[:0], 0
-            self._scale = None
+            self._scaled, self._scale = self._scaled[:0], None
             return np.concatenate([left, fresh])
         self._refill()
         self._next = n - len(left)

@@ -74,7 +74,6 @@ class VecDynamicsNoise(VecNoiseWrapper):
         self._engine = engine
         # sub-env i is agent i % n_agents of copy i // n_agents
         self._copy_mask = self.agent_mask.reshape(engine.n_copies, engine.n_agents)
-        self._idle = False  # whether every factor is 1 and stays so (level 0)
 
     @property
     def multipliers(self) -> np.ndarray:
@@ -96,10 +95,6 @@ class VecDynamicsNoise(VecNoiseWrapper):
             x = self.sample((len(rows), 2), rows, dtype=np.float64)
             scale[where] = np.maximum(1.0 + x, self.floor)
         self._engine.set_dynamics(copies, scale[..., 0], scale[..., 1])
-        # at level 0 with every factor 1 an episode's end has nothing to redraw
-        self._idle = not self.active and bool(
-            (self._engine.mass_scale == 1).all() and (self._engine.gain_scale == 1).all()
-        )
 
     def reset(self) -> np.ndarray:
         obs = super().reset()  # fresh levels for every copy under a range
@@ -109,9 +104,7 @@ class VecDynamicsNoise(VecNoiseWrapper):
     def step_wait(self) -> VecEnvStepReturn:
         # the venv has reset the copies that ended: their next step is the new episode's first
         obs, rewards, dones, infos = self.venv.step_wait()
-        if self._idle and not self.active:
-            return obs, rewards, dones, infos
-        if np.count_nonzero(dones):
+        if np.count_nonzero(dones):  # (np.any costs ten times as much on 192 flags)
             self._redraw_ended(dones)
             self.redraw_dynamics(self.ended_copies(dones))
         return obs, rewards, dones, infos

@@ -61,14 +61,8 @@ class VecObservationNoise(VecNoiseWrapper):
             if contiguous and (self.feature_mask == self.feature_mask[0]).all()
             else None
         )
-        # every column of every sub-env: the noise is the observations' shape, added directly
-        self._whole = bool(self.feature_mask.all())
 
     def _perturb(self, obs: np.ndarray) -> np.ndarray:
-        if self._whole and self._range is None:
-            return obs + self._stream.take_scaled(self._count, np.float32(self._std)).reshape(
-                self._noise.shape
-            )
         if self._block is not None and self._range is None:
             unit = self._stream.take(self._count).reshape(self._block.shape)
             np.multiply(unit, np.float32(self._std), out=self._block)
