@@ -378,7 +378,7 @@ def test_a_dynamics_curriculum_on_the_pettingzoo_backend_is_one_line_naming_the_
 
 def test_back_at_level_0_each_copy_gets_ones_when_its_episode_ends_and_keeps_them():
     """A level set back to 0 leaves the running episodes' physics; each copy that ends then
-    starts at factors 1, and from then on an ending episode redraws nothing."""
+    starts at factors 1 and keeps them; raised again, the next episodes draw."""
     venv = make(n_envs=6, noise={"dynamics": 0.3}, max_cycles=40, terminate_on_success=True)
     wrapper = dynamics_of(venv)
     venv.reset()
