@@ -274,8 +274,7 @@ class TruncatedNormalStream:
         self._scaled_blocks = (np.empty(block, dtype=np.float32), np.empty(block, dtype=np.float32))
         self._spare = 0
         self._buffer = self._blocks[0][:0]
-        self._scaled = self._scaled_blocks[0][:0]
-        self._scale: np.float32 | None = None  # the level _scaled[_next:] holds; None: none
+        self._scale: np.float32 | None = None  # the level the scaled block holds from _next on
         self._next = 0
 
     def take(self, n: int) -> np.ndarray:
@@ -289,7 +288,6 @@ class TruncatedNormalStream:
         if n - len(left) > self.block:  # more than a block at once
             fresh = draw_unit_truncated_normal(self.rng, n - len(left), self.truncate)
             self._buffer, self._next = fresh[:0], 0
-            self._scaled, self._scale = self._scaled[:0], None
             return np.concatenate([left, fresh])
         self._refill()
         self._next = n - len(left)
@@ -298,13 +296,14 @@ class TruncatedNormalStream:
     def take_scaled(self, n: int, scale: np.float32) -> np.ndarray:
         """The next ``n`` samples times ``scale`` (float32, the same values as
         ``take(n) * scale``; a view into a buffer: use it before the next call)."""
-        if self._next + n > len(self._buffer):
+        end = len(self._buffer)
+        if self._next + n > end:
             return self.take(n) * scale
+        scaled = self._scaled_blocks[self._spare]  # the scaled copy of the block in _buffer
         if self._scale is None or scale != self._scale:  # a new level: from here on
-            rest = self._next
-            np.multiply(self._buffer[rest:], scale, out=self._scaled[rest:])
+            np.multiply(self._buffer[self._next :], scale, out=scaled[self._next : end])
             self._scale = scale
-        out = self._scaled[self._next : self._next + n]
+        out = scaled[self._next : self._next + n]
         self._next += n
         return out
 
@@ -314,7 +313,6 @@ class TruncatedNormalStream:
         self._buffer = draw_unit_truncated_normal(
             self.rng, self.block, self.truncate, self._blocks[self._spare], self._scratch
         )
-        self._scaled = self._scaled_blocks[self._spare][: self.block]
         self._scale = None
 
 

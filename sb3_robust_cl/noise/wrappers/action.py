@@ -51,17 +51,9 @@ class VecActionNoise(VecNoiseWrapper):
             self.venv.step_async(actions)
             return
         rows = self._rows
-        width = self._one_hot.shape[1] if self._one_hot is not None else None
-        if self._one_hot is not None and self._range is None and len(rows) == self.num_envs:
-            # every sub-env at one level: the executed one-hot, then the noise added to it
+        if self._one_hot is not None:  # the executed one-hot, then the noise added to it
             vectors = self._one_hot.take(np.asarray(actions).reshape(self.num_envs), axis=0)
-            vectors += self._stream.take_scaled(
-                self.num_envs * width, np.float32(self._std)
-            ).reshape(self.num_envs, width)
         else:
-            if self._one_hot is not None:
-                vectors = self._one_hot[np.asarray(actions).reshape(self.num_envs)]
-            else:
-                vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
-            vectors[self._all_rows] += self.sample((len(rows), vectors.shape[1]), rows)
+            vectors = np.array(actions, dtype=np.float32).reshape(self.num_envs, -1)
+        vectors[self._all_rows] += self.sample((len(rows), vectors.shape[1]), rows)
         self.venv.step_async(vectors)

@@ -161,10 +161,15 @@ class VecNoiseWrapper(VecEnvWrapper):
         rows: np.ndarray | None = None,
         dtype: type[np.floating] = np.float32,
     ) -> np.ndarray:
-        """Noise of ``shape`` at the current level, a new array of ``dtype`` (float32 by
-        default: what the games' observations, actions and rewards are); with a range,
-        ``rows[i]`` (the sub-env of the sample's first index ``i``) sets each sample's level."""
-        z = self._stream.take(math.prod(shape)).reshape(shape).astype(dtype, copy=False)
+        """Noise of ``shape`` at the current level, of ``dtype`` (float32 by default: what the
+        games' observations, actions and rewards are); with a range, ``rows[i]`` (the sub-env
+        of the sample's first index ``i``) sets each sample's level. At one level in float32
+        it is a view into the stream's scaled block (use it before the next draw), else a new
+        array."""
+        n = math.prod(shape)
+        if self._range is None and dtype is np.float32:
+            return self._stream.take_scaled(n, np.float32(self._std)).reshape(shape)
+        z = self._stream.take(n).reshape(shape).astype(dtype, copy=False)
         if self._range is None:
             return z * dtype(self._std)
         if rows is None:

@@ -34,12 +34,10 @@ class VecRewardNoise(VecNoiseWrapper):
         if infos and "true_reward" not in infos[0]:  # the plugin's games set it already
             for info, reward in zip(infos, rewards):
                 info.setdefault("true_reward", float(reward))
-        if isinstance(self._all_rows, slice) and self._range is None:
-            # every sub-env at one level: one add that also copies
-            noise = self._stream.take_scaled(self.num_envs, np.float32(self._std))
+        noise = self.sample((len(self._rows),), self._rows)
+        if isinstance(self._all_rows, slice):  # every sub-env: one add that also copies
             noisy = np.asarray(rewards, dtype=np.float32) + noise
         else:
-            noise = self.sample((len(self._rows),), self._rows)
             noisy = np.array(rewards, dtype=np.float32, copy=True)
             noisy[self._all_rows] += noise
         self._redraw_ended(dones)  # this reward is the ending episode's, at its own level
