@@ -100,4 +100,14 @@ def central_critic_kwargs(env: Any, **policy_kwargs: Any) -> dict[str, Any]:
     actor_dim = getattr(env, "actor_dim", None)
     if actor_dim is None:
         raise ValueError("the env has no central state: build it with central_state=True")
+    width = actor_dim + getattr(env, "state_dim", 0)
+    shape = getattr(env.observation_space, "shape", None)
+    if shape != (width,):
+        # a wrapper above the state changed the rows (e.g. VecFrameStack): the actor's first
+        # columns would no longer be the agent's own current observation
+        raise ValueError(
+            f"the central state's rows are {width} wide ({actor_dim} the actor's, the rest the "
+            f"critic's), but the env's observations have shape {shape}: a wrapper above it "
+            "changed them (e.g. a frame stack); leave it out, or use critic: local"
+        )
     return {**policy_kwargs, "actor_dim": int(actor_dim)}

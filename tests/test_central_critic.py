@@ -140,3 +140,16 @@ def test_zoo_entry_critic_central_trains_saves_and_loads_without_unpickling(tmp_
             load_config("ppo", "cn", hyperparams=bad)
     with pytest.raises(ValueError, match="central_state"):
         load_config("ppo", "cn", env_kwargs={"central_state": True})
+
+
+def test_the_state_refuses_noise_below_it_and_the_policy_a_reshaped_row():
+    """Built by hand over a noisy env, the critic's state would carry the noise; a frame stack
+    above it would hand the actor an older frame's columns: both are refused, by name."""
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    with pytest.raises(ValueError, match=r"VecObservationNoise.*central_state=True"):
+        VecCentralState(make("simple_spread_v3", {"obs": 0.5}))
+    stacked = VecFrameStack(make("simple_spread_v3", central_state=True), 2)
+    with pytest.raises(ValueError, match=r"shape \(150,\).*frame stack"):
+        central_critic_kwargs(stacked)
+    assert central_critic_kwargs(make("simple_spread_v3", central_state=True))["actor_dim"] == 18

@@ -134,3 +134,32 @@ def test_an_unperturbed_agent_draws_no_belief_and_the_legend_names_the_roles():
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels[:4] == ["good agent", "adversary", "goal landmark", "landmark"]
     plt.close(fig)
+
+
+def test_keep_away_reports_the_good_agents_return_and_compare_needs_the_same_game(
+    run, tmp_path, capsys
+):
+    """The outcome and return ``enjoy`` prints are the good agent's (as ``evaluate``'s), not
+    the adversary's in sub-env 0; a policy of another game cannot be drawn beside it."""
+    logs = tmp_path / "ka"
+    args = ["train", "--env", "simple_push_v3", "--hyperparams", "n_envs:2", "n_timesteps:128"]
+    args += ["n_steps:64", "batch_size:64", "policy_kwargs:dict(net_arch=[8])", "--env-kwargs"]
+    args += [f"max_cycles:{MAX_CYCLES}", "--eval-freq", "-1", "-f", str(logs), "--verbose", "0"]
+    assert main(args) == 0
+    keep_away = logs / "ppo" / "simple_push_v3_1"
+    policy = load_policy(keep_away)
+    episodes = play(policy, {}, 2, seed=8)
+    venv = policy.make_env({}, 8)  # the same episodes again, reading every agent's return
+    obs, returns = venv.reset(), []
+    while len(returns) < 2:
+        actions, _ = policy.model.predict(obs, deterministic=True)
+        obs, _, dones, infos = venv.step(actions)
+        if dones[0]:
+            returns.append([info["episode"]["r"] for info in infos])
+    adversary, good = np.array(returns).T  # keep-away: adversary_0, then agent_0
+    assert [e.true_return for e in episodes] == pytest.approx(good)
+    assert not np.allclose(good, adversary)
+    capsys.readouterr()
+    assert main(["enjoy", str(keep_away), "--compare", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "same game" in err[0] and "simple_spread_v3" in err[0]

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 from conftest import positions
+from pettingzoo import ParallelEnv
 from stable_baselines3.common.vec_env import VecEnv
 
 import sb3_robust_cl
@@ -225,6 +226,12 @@ def test_discrete_action_equals_its_one_hot_row(spread):
         ({"noise": {"obs": -0.5}}, "-0.5"),
         ({"noise_agents": ["agent_9"]}, "agent_9"),
         ({"continuous_actions": True, "truncate": 0}, "truncate"),
+        ({"noise_agents": 3}, "`noise_agents` must be"),
+        ({"noise_agents": "adversary"}, "no adversary_"),
+        ({"agent_ids": "no"}, "`agent_ids` must be true or false, got 'no'"),
+        ({"monitor": "no"}, "`monitor` must be true or false"),
+        ({"seed": -1}, "`seed` must be None or an integer >= 0, got -1"),
+        ({"seed": 1.5}, "`seed`"),
     ],
 )
 def test_bad_parameters(kwargs, match):
@@ -433,3 +440,90 @@ def test_navigation_needs_distinct_agents_on_the_landmarks(agents, landmarks, co
     assert spread_covered(state).tolist() == [covered]
     assert spread_occupied(state).tolist() == [occupied]
     assert sb3_robust_cl.get_game("cn").goal_met(state).tolist() == [occupied]
+
+
+def test_numpy_numbers_are_numbers():
+    """Levels, copies and seeds that come out of numpy (np.float32, np.int64) are accepted as
+    the numbers they are, with the same run as their Python twins."""
+    kwargs = {"max_cycles": 4, "noise": {"obs": 0.2, "reward": 1}}
+    plain = sb3_robust_cl.make_vec_env("simple_spread_v3", 2, seed=3, **kwargs)
+    numpy_kwargs = {
+        "max_cycles": np.int64(4),
+        "noise": {"obs": np.float32(0.2), "reward": np.int64(1)},
+    }
+    numpy = sb3_robust_cl.make_vec_env(
+        "simple_spread_v3", np.int64(2), seed=np.int64(3), **numpy_kwargs
+    )
+    assert np.array_equal(plain.reset(), numpy.reset())
+    actions = np.arange(6) % 5
+    assert np.array_equal(plain.step(actions)[1], numpy.step(actions)[1])
+
+
+class _ImageGame(ParallelEnv):
+    """A two-agent parallel game with image observations (2x2 pixels) of its own."""
+
+    possible_agents = ["a", "b"]
+    metadata = {"name": "image_game_v0", "is_parallelizable": True}
+    render_mode = None
+
+    def __init__(self):
+        from gymnasium import spaces
+
+        self.agents = list(self.possible_agents)
+        self._obs = spaces.Box(0.0, 1.0, (2, 2), np.float32)
+        self._act = spaces.Discrete(2)
+        self._t = 0
+
+    def observation_space(self, agent):
+        return self._obs
+
+    def action_space(self, agent):
+        return self._act
+
+    def _views(self):
+        return {a: np.full((2, 2), self._t / 4, np.float32) for a in self.agents}
+
+    def reset(self, seed=None, options=None):
+        self.agents, self._t = list(self.possible_agents), 0
+        return self._views(), {a: {} for a in self.agents}
+
+    def step(self, actions):
+        self._t += 1
+        done = self._t >= 3
+        views = self._views()
+        rewards = {a: float(actions[a]) for a in self.agents}
+        flags = {a: False for a in self.agents}
+        truncations = {a: done for a in self.agents}
+        if done:
+            self.agents = []
+        return views, rewards, flags, truncations, {a: {} for a in views}
+
+    def render(self):
+        return None
+
+    def close(self):
+        pass
+
+
+def test_a_game_with_image_observations_runs_without_observation_noise():
+    venv = sb3_robust_cl.make_vec_env(_ImageGame, 2, seed=0, noise={"reward": 1.0})
+    assert venv.reset().shape == (4, 2, 2)
+    assert [w.noise_kind for w in sb3_robust_cl.find_noise_wrappers(venv)] == ["reward"]
+    _, rewards, _, _ = venv.step(np.ones(4, dtype=int))
+    assert not np.array_equal(rewards, np.ones(4))  # the reward noise acts
+    with pytest.raises(ValueError, match="observation noise needs flat Box observations"):
+        sb3_robust_cl.make_vec_env(_ImageGame, 2, noise={"obs": 0.1})
+
+
+def test_a_factory_refuses_what_only_the_mpe_games_have():
+    from sb3_robust_cl.envs.games.mpe2_versions import import_game
+
+    spread = import_game("simple_spread_v4")
+    with pytest.raises(ValueError, match=r"max_cycles=5 act on the MPE games only"):
+        sb3_robust_cl.make_vec_env(lambda: spread.parallel_env(), 1, max_cycles=5)
+    with pytest.raises(ValueError, match=r"success_rule='any', hold_steps=3 act"):
+        sb3_robust_cl.make_vec_env(
+            lambda: spread.parallel_env(), 1, success_rule="any", hold_steps=3
+        )
+    with pytest.raises(ValueError, match="not a PettingZoo ParallelEnv.*aec_to_parallel"):
+        sb3_robust_cl.make_vec_env(lambda: spread.env(), 1)  # the AEC form of the game

@@ -475,6 +475,28 @@ def test_saved_config_records_cli_env_kwargs(tmp_path, tiny_conf):
     assert main(["evaluate", str(run), "--n-episodes", "2"]) == 0  # rebuilt with N=2
 
 
+def test_a_torch_class_from_hyperparams_is_saved_so_the_run_evaluates(tmp_path, tiny_conf):
+    """``--hyperparams 'policy_kwargs:dict(activation_fn=nn.ReLU)'`` parses to a class, which
+    config.yml keeps as rl-zoo's text; evaluate rebuilds the same network from it."""
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs)]
+    kwargs = "policy_kwargs:dict(activation_fn=nn.ReLU, net_arch=[8], optimizer_class=th.optim.SGD)"
+    assert main([*args, "--eval-freq", "-1", "--verbose", "0", "--hyperparams", kwargs]) == 0
+    run = run_dir_of(logs, "ppo", "simple_spread_v3")
+    import yaml
+
+    saved = yaml.safe_load((run / "simple_spread_v3" / "config.yml").read_text())
+    assert saved["policy_kwargs"] == (
+        "dict(activation_fn=nn.ReLU, net_arch=[8], optimizer_class=th.optim.SGD)"
+    )
+    import torch
+
+    policy = saved_run.open_run(run).model.policy
+    assert isinstance(policy.optimizer, torch.optim.SGD)
+    assert any(isinstance(layer, torch.nn.ReLU) for layer in policy.mlp_extractor.modules())
+    assert main(["evaluate", str(run), "--n-episodes", "2"]) == 0
+
+
 def test_keep_away_with_normalize_evaluates_its_good_agent(tmp_path):
     """VecNormalize above the noise hid `copy_index` and `agent_names` (SB3's recursive getattr
     refuses an attribute two layers hold), so the evaluation found no good agent in a copy."""

@@ -215,8 +215,7 @@ NOISE_AGENTS = {  # game -> choice -> the agents perturbed
     "simple_spread_v3": {
         "all": {"agent_0", "agent_1", "agent_2"},
         "good": {"agent_0", "agent_1", "agent_2"},
-        "adversary": set(),
-        "agent_1": {"agent_1"},
+        "agent_1": {"agent_1"},  # "adversary" is refused: the game has none (test_envs)
     },
     "simple_push_v3": {
         "all": {"adversary_0", "agent_0"},

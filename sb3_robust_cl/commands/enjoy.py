@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from sb3_robust_cl.commands.arguments import (
     PROG,
@@ -99,6 +100,12 @@ def run(args: argparse.Namespace) -> int:
     policies = [load_policy(model, trust_pickle=args.trust_pickle)]
     if args.compare:
         policies.append(load_policy(args.compare, trust_pickle=args.trust_pickle))
+        first, other = (_world(p.config) for p in policies)
+        if first != other:
+            raise CliError(
+                f"--compare {args.compare!r} plays {other[0]} with {other[1]}, but the model plays "
+                f"{first[0]} with {first[1]}: side by side needs the same game and game options"
+            )
     runs = [
         (p.name, play(p, noise, args.n_episodes, args.seed, deterministic=args.deterministic))
         for p in policies
@@ -119,3 +126,13 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"written: {write_video(frames, out, args.fps)} ({len(frames)} frames)")
     return 0
+
+
+#: env kwargs that change what a policy sees or how episodes are judged, not the world drawn
+_NOT_THE_WORLD = ("success_rule", "hold_steps", "agent_ids", "central_state", "continuous_actions")
+
+
+def _world(config: Any) -> tuple[str, dict[str, Any]]:
+    """The game and the options that shape its world (what two panels must share)."""
+    kwargs = {k: v for k, v in config.env_kwargs.items() if k not in _NOT_THE_WORLD}
+    return config.env, kwargs

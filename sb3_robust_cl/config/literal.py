@@ -3,6 +3,7 @@
 rl-baselines3-zoo writes ``policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.ReLU)"``
 and evaluates it. Here the same text is parsed into an AST and only literals, ``dict(...)``
 calls, negative numbers and torch classes under ``nn.``/``th.``/``torch.`` are accepted.
+:func:`as_literal` writes such a value back as that text (what a run's ``config.yml`` keeps).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import ast
 import importlib
 from typing import Any
 
-__all__ = ["literal"]
+__all__ = ["as_literal", "holds_class", "literal"]
 
 _TORCH_ROOTS = {"nn": "torch.nn", "th": "torch", "torch": "torch"}
 
@@ -81,3 +82,42 @@ def literal(text: str) -> Any:
     except SyntaxError as error:
         raise ValueError(f"cannot parse {text!r}: {error.msg}") from None
     return _value(tree.body, text)
+
+
+def holds_class(value: Any) -> bool:
+    """Whether ``value`` (a literal, possibly nested) holds a class, which YAML cannot keep."""
+    if isinstance(value, dict):
+        return any(holds_class(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return any(holds_class(v) for v in value)
+    return isinstance(value, type)
+
+
+def _class_text(cls: type) -> str:
+    import torch
+
+    for prefix, module in (("nn", torch.nn), ("th.optim", torch.optim), ("th", torch)):
+        if getattr(module, cls.__name__, None) is cls:
+            return f"{prefix}.{cls.__name__}"
+    module = cls.__module__
+    if module == "torch" or module.startswith("torch."):
+        return f"th{module[len('torch') :]}.{cls.__qualname__}"
+    raise ValueError(f"{cls!r} is not a torch class: it cannot be written as a literal")
+
+
+def as_literal(value: Any) -> str:
+    """The text :func:`literal` reads back as ``value``: rl-zoo's ``dict(key=value, ...)`` form,
+    torch classes as ``nn.ReLU`` / ``th.optim.Adam``."""
+    if isinstance(value, dict):
+        if all(isinstance(k, str) and k.isidentifier() for k in value):
+            return "dict(" + ", ".join(f"{k}={as_literal(v)}" for k, v in value.items()) + ")"
+        return "{" + ", ".join(f"{k!r}: {as_literal(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ", ".join(as_literal(v) for v in value) + "]"
+    if isinstance(value, tuple):
+        return "(" + "".join(f"{as_literal(v)}, " for v in value).rstrip(" ") + ")"
+    if isinstance(value, type):
+        return _class_text(value)
+    if value is None or isinstance(value, (str, int, float, bool)):
+        return repr(value)
+    raise ValueError(f"{value!r} cannot be written as a literal")

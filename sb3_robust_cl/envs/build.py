@@ -19,12 +19,14 @@ registry's stack order (:mod:`sb3_robust_cl.noise.registry`).
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import supersuit as ss
 from gymnasium import spaces
+from pettingzoo import AECEnv
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_robust_cl.config.checks import MAX_AGENTS, MAX_COPIES, MAX_CYCLES, MAX_SUB_ENVS, why
@@ -161,8 +163,21 @@ def noise_agent_mask(
         if choice == "good":
             return np.array([not is_adversary(n) for n in names])
         if choice == "adversary":
-            return np.array([is_adversary(n) for n in names])
+            adversaries = np.array([is_adversary(n) for n in names])
+            if not adversaries.any():
+                raise ValueError(
+                    f"`noise_agents` is 'adversary', but this game has no adversary_* agents "
+                    f"(its agents: {sorted(set(names))}): the noise would reach no one"
+                )
+            return adversaries
         noise_agents = [noise_agents]
+    if not isinstance(noise_agents, (list, tuple, np.ndarray)) or not all(
+        isinstance(name, str) for name in noise_agents
+    ):
+        raise ValueError(
+            f"`noise_agents` must be 'default', 'all', 'good', 'adversary' or a list of agent "
+            f"names, got {noise_agents!r}"
+        )
     unknown = sorted(set(noise_agents) - set(names))
     if unknown:
         game = spec.id if spec is not None else "this game"
@@ -213,7 +228,8 @@ def make_vec_env(
         evaluation at 0, so SB3 can sync VecNormalize along both chains); a level for a kind
         left out is an error.
     :param truncate: truncation of the noise, in sigmas.
-    :param max_cycles: episode length (the paper's 100; mpe2's default is 25). MPE games only.
+    :param max_cycles: episode length (the paper's 100; mpe2's default is 25). MPE games only
+        (with a game factory, this and the other MPE-only options must keep their defaults).
     :param continuous_actions: the policy acts with ``Box(0, 1, (5,))`` instead of
         ``Discrete(5)``. MPE games only.
     :param success_rule: what ``info["is_success"]`` reports: ``"held"`` (goal met for
@@ -227,7 +243,8 @@ def make_vec_env(
     :param central_state: append each copy's global state (every agent's true observation and
         the agent's one-hot id) for a centralized critic
         (:class:`~sb3_robust_cl.envs.central_state.VecCentralState`,
-        :class:`~sb3_robust_cl.policies.CentralCriticPolicy`); observation noise never reaches it.
+        :class:`~sb3_robust_cl.policies.CentralCriticPolicy`, the policy to train it with: a
+        plain one's actor would read the state too); observation noise never reaches it.
     :param monitor: wrap a ``VecMonitor`` under the noise (episode returns stay noise-free).
     :param game_kwargs: passed to the mpe2 game (e.g. ``N=3``, ``local_ratio=0.5``).
     :raises ValueError: for an unknown game or backend, ``n_envs`` < 1, bad levels, or game
@@ -235,20 +252,18 @@ def make_vec_env(
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}: use one of {', '.join(BACKENDS)}")
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= MAX_COPIES:
-        raise ValueError(
-            f"`n_envs` must be an integer in [1, {MAX_COPIES}], got {n_envs!r}{why('copies')}"
-        )
-    if (
-        isinstance(max_cycles, bool)
-        or not isinstance(max_cycles, int)
-        or not 1 <= max_cycles <= MAX_CYCLES
+    n_envs = _integer(n_envs, "n_envs", 1, MAX_COPIES, why("copies"))
+    max_cycles = _integer(max_cycles, "max_cycles", 1, MAX_CYCLES)
+    if seed is not None:
+        seed = _integer(seed, "seed", 0)
+    for name, flag in (
+        ("agent_ids", agent_ids),
+        ("central_state", central_state),
+        ("monitor", monitor),
+        ("continuous_actions", continuous_actions),
     ):
-        raise ValueError(
-            f"`max_cycles` must be an integer in [1, {MAX_CYCLES}], got {max_cycles!r}"
-        )
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise ValueError(f"`seed` must be None or an integer >= 0, got {seed!r}")
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"`{name}` must be true or false, got {flag!r}")
     if "N" in game_kwargs and not callable(game):
         n_agents, most = game_kwargs["N"], MAX_AGENTS.get(get_game(game).id)
         if isinstance(n_agents, bool) or not isinstance(n_agents, int) or n_agents < 1:
@@ -274,6 +289,20 @@ def make_vec_env(
             raise ValueError(
                 f"game kwargs {sorted(game_kwargs)} cannot be passed with a game factory: "
                 "give them to the factory itself"
+            )
+        # options of the MPE games only: a user's game has its own time limit, actions and
+        # success, so a changed value would be silently ignored
+        mpe_only = {
+            "max_cycles": (max_cycles, 100),
+            "continuous_actions": (continuous_actions, False),
+            "success_rule": (success_rule, "held"),
+            "hold_steps": (hold_steps, 10),
+        }
+        changed = [f"{k}={v!r}" for k, (v, default) in mpe_only.items() if v != default]
+        if changed:
+            raise ValueError(
+                f"{', '.join(changed)} act on the MPE games only, not on a game factory, which "
+                "sets its own (e.g. lambda: game.parallel_env(max_cycles=50)): remove them"
             )
         venv: VecEnv = _pettingzoo_vec_env(
             _user_game(game),
@@ -322,10 +351,17 @@ def make_vec_env(
                 f"game's actions are {venv.action_space}: remove action={levels['action']}"
             )
         noise_kinds = [k for k in noise_kinds if k != "action"]
+    obs_shape = venv.observation_space.shape
+    if obs_shape is None or len(obs_shape) != 1:
+        # a user's game with images or other non-flat observations: obs noise needs flat ones
+        if levels["obs"]:
+            raise ValueError(
+                f"observation noise needs flat Box observations; this game's are "
+                f"{venv.observation_space}: remove obs={levels['obs']}"
+            )
+        noise_kinds = [k for k in noise_kinds if k != "obs"]
     if monitor:
         venv = VecMonitor(venv)
-    if not isinstance(central_state, bool):
-        raise ValueError(f"`central_state` must be true or false, got {central_state!r}")
     if central_state:
         venv = VecCentralState(venv)
 
@@ -350,9 +386,20 @@ def make_vec_env(
     return venv
 
 
+def _integer(value: Any, name: str, low: int, high: int | None = None, reason: str = "") -> int:
+    """``value`` as an int (numpy's integers too), or a ``ValueError`` naming it and the range."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        number = int(value)
+        if number >= low and (high is None or number <= high):
+            return number
+    wanted = f"in [{low}, {high}]" if high is not None else f">= {low}"
+    none = " None or" if name == "seed" else ""
+    raise ValueError(f"`{name}` must be{none} an integer {wanted}, got {value!r}{reason}")
+
+
 def _user_game(env_fn: Callable[[], Any]) -> Any:
     par = env_fn()
-    if not hasattr(par, "possible_agents") or not hasattr(par, "step"):
+    if isinstance(par, AECEnv) or not hasattr(par, "possible_agents") or not hasattr(par, "step"):
         raise ValueError(
             f"the game factory returned {type(par).__name__}, not a PettingZoo ParallelEnv; "
             "for an AEC game, convert it with pettingzoo.utils.conversions.aec_to_parallel"

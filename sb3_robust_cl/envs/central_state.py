@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sb3_cl_callbacks.vec_chain import nearest_attr
+from sb3_cl_callbacks.vec_chain import nearest_attr, walk_vec_env
+from sb3_robust_cl.noise.wrappers.base import VecNoiseWrapper
 
 __all__ = ["VecCentralState"]
 
@@ -32,7 +33,10 @@ class VecCentralState(VecEnvWrapper):
 
     :param venv: a shared-policy VecEnv of the plugin (``n_agents`` sub-envs per game copy, in
         copy order, as :func:`~sb3_robust_cl.make_vec_env` builds them) with flat ``Box``
-        observations.
+        observations, and no noise wrapper or ``VecNormalize`` in it (they belong above).
+
+    Train it with :class:`~sb3_robust_cl.policies.CentralCriticPolicy` only: a plain policy
+    reads the whole row, so its actor would see every agent's noise-free observation.
 
     Example::
 
@@ -41,6 +45,17 @@ class VecCentralState(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv) -> None:
+        below = [
+            type(layer).__name__
+            for layer in walk_vec_env(venv)
+            if isinstance(layer, (VecNoiseWrapper, VecNormalize))
+        ]
+        if below:
+            raise ValueError(
+                f"a central state must sit below the noise and normalisation, but {below} are "
+                "under it (their noise or scaling would reach the critic's state): build the env "
+                "with make_vec_env(..., central_state=True)"
+            )
         n_agents = nearest_attr(venv, "n_agents")
         if not isinstance(n_agents, int) or n_agents < 1 or venv.num_envs % n_agents:
             raise ValueError(

@@ -10,6 +10,7 @@ episode start.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
@@ -33,7 +34,8 @@ def _number(value: Any) -> float | None:
             return float(value)
         except ValueError:
             return None
-    return float(value) if isinstance(value, (int, float)) else None
+    # numpy's scalars too (np.float32(0.2), np.int64(1)): numbers.Real covers them
+    return float(value) if isinstance(value, numbers.Real) else None
 
 
 def check_level(kind: str, value: Any, where: str) -> float:

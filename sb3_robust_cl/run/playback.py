@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_robust_cl.noise.levels import describe_levels
+from sb3_robust_cl.run.episodes import good_agent_rows
 
 if TYPE_CHECKING:
     from sb3_robust_cl.run.saved import SavedRun
@@ -35,7 +36,7 @@ class Episode:
     beliefs: list[np.ndarray | None] = field(default_factory=list)  # (agents, landmarks, 2)
     met: list[bool] = field(default_factory=list)  # goal met after each step
     success: bool = False
-    true_return: float = 0.0
+    true_return: float = 0.0  # the mean noise-free return of the good agents
 
 
 def _unnormalised(venv: Any, obs: np.ndarray) -> np.ndarray:
@@ -71,6 +72,7 @@ def play(
         raise ValueError("enjoy draws the batched engine's games: use backend 'batched'")
     goal_met = unwrapped._goal_met
     show_beliefs = float(noise.get("obs", 0.0)) > 0
+    good = np.flatnonzero(good_agent_rows(venv))  # the side whose outcome is reported
     episodes: list[Episode] = []
     obs = venv.reset()
     episode = Episode()
@@ -82,10 +84,12 @@ def play(
         )
         actions, _ = policy.model.predict(obs, deterministic=deterministic)
         obs, _, dones, infos = venv.step(actions)
-        if dones[0]:
-            episode.met.append(bool(infos[0].get("success_final", False)))
-            episode.success = bool(infos[0].get("is_success", False))
-            episode.true_return = float(infos[0]["episode"]["r"]) if "episode" in infos[0] else 0.0
+        if dones[0]:  # the copy's agents end together; its good agents report, as evaluate's
+            info = infos[good[0]]
+            episode.met.append(bool(info.get("success_final", False)))
+            episode.success = bool(info.get("is_success", False))
+            returns = [infos[i]["episode"]["r"] for i in good if "episode" in infos[i]]
+            episode.true_return = float(np.mean(returns)) if returns else 0.0
             episodes.append(episode)
             episode = Episode()
         else:

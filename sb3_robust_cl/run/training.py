@@ -63,6 +63,7 @@ from sb3_cl_callbacks.persist import (
 from sb3_cl_callbacks.registry import DEFAULT_ALGORITHM, schedule_class
 from sb3_cl_callbacks.settings import SETTINGS
 from sb3_robust_cl.config.curriculum import curriculum_settings
+from sb3_robust_cl.config.literal import as_literal, holds_class
 from sb3_robust_cl.config.zoo import (
     RunConfig,
 )
@@ -131,8 +132,16 @@ def eval_cadence(eval_freq: int | None, curriculum: Mapping[str, Any] | None) ->
 
 
 def _plain(value: Any) -> Any:
+    """``value`` as YAML keeps it; a mapping holding torch classes (``--hyperparams
+    'policy_kwargs:dict(activation_fn=nn.ReLU)'``) as rl-zoo's ``dict(...)`` text, which the
+    config reads back."""
     if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {
+            str(k): as_literal(dict(v))
+            if isinstance(v, Mapping) and holds_class(dict(v))
+            else _plain(v)
+            for k, v in value.items()
+        }
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     if isinstance(value, (str, int, float, bool)) or value is None:
