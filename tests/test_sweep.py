@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import Quiet, tiny_curriculum, tiny_sweep
+from conftest import Quiet, lock_held_elsewhere, tiny_curriculum, tiny_sweep
 
 from sb3_robust_cl.cli import main
 from sb3_robust_cl.config.sweep_file import load_sweep, parse_sweep
@@ -350,34 +350,15 @@ def finished_rows(sweep, root, changed=()):
         store.write_row(row)
 
 
-HOLD_LOCK = """
-import fcntl, sys, time
-handle = open(sys.argv[1], "w")
-fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-print("locked", flush=True)
-time.sleep(600)
-"""
-
-
 def test_one_driver_per_folder_and_the_lock_dies_with_its_process(tmp_path, capsys):
     sweep = load_sweep(SMOKE)
     finished_rows(sweep, tmp_path)
-    holder = subprocess.Popen(
-        [sys.executable, "-c", HOLD_LOCK, str(tmp_path / ".sweep.lock")],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "locked"
+    with lock_held_elsewhere(tmp_path / ".sweep.lock"):
         assert main(["sweep", str(SMOKE), "-f", str(tmp_path)]) == 2
         err = capsys.readouterr().err
         assert f"another sweep is running on {str(tmp_path)!r}" in err
         assert len(err.strip().splitlines()) == 1
         assert not (tmp_path / "sweep.yml").exists()  # refused before touching the folder
-    finally:
-        holder.kill()  # SIGKILL: no clean-up, the kernel drops the lock
-        holder.wait()
-        holder.stdout.close()
     assert main(["sweep", str(SMOKE), "-f", str(tmp_path)]) == 0  # every run finished: no Ray
     assert (tmp_path / "sweep.yml").read_text() == SMOKE.read_text()
 

@@ -413,3 +413,18 @@ def test_bad_level_ranges(level, match):
     (wrapper,) = find_noise_wrappers(venv, "obs")
     with pytest.raises(ValueError, match=match):
         wrapper.std = level
+
+
+def test_a_level_set_while_training_is_checked_as_any_level_is():
+    """The setter takes what ``noise:`` takes (numpy's 0-d arrays too) and refuses what it
+    refuses: above the kind's highest level, by name."""
+    venv = sb3_robust_cl.make_vec_env("simple_spread_v3", 1, seed=0)
+    obs, reward = (find_noise_wrappers(venv, kind)[0] for kind in ("obs", "reward"))
+    obs.std = np.array(0.3)
+    assert obs.std == 0.3 and isinstance(obs.std, float)
+    reward.std = np.float32(200.0)  # above obs's highest, within reward's
+    with pytest.raises(ValueError, match="`obs std` is 1000000000.0: the highest obs level is 100"):
+        obs.std = 1e9
+    with pytest.raises(ValueError, match="`obs high` is 500"):
+        obs.std = (0.1, 500)
+    assert obs.std == 0.3  # a refused level leaves the level as it was

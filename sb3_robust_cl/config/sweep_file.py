@@ -263,6 +263,11 @@ def ladder(value: Mapping[str, Any], where: str = "ladder") -> list[float]:
         raise ValueError(
             f"`{where}.stop` must be >= its start {format(start, 'f')}, got {value['stop']!r}"
         )
+    if (stop - start) / step + 1 > MAX_RUNGS:  # before divmod, which a huge quotient breaks
+        raise ValueError(
+            f"the ladder `{where}` has more than {MAX_RUNGS} levels ({value['stop']!r} in steps "
+            f"of {value['step']!r}): take a larger step or split the sweep"
+        )
     rungs, off = divmod(stop - start, step)
     if off:
         last = start + rungs * step
@@ -708,6 +713,15 @@ def parse_sweep(
                     runs += METHOD_TABLE[name].expand(method_settings, cell)
     if not runs:
         raise ValueError("the grid is empty: no runs to make")
+    seen: dict[str, RunSpec] = {}
+    for run in runs:
+        if run.run_id in seen:  # a repeated entry, or levels that print the same
+            raise ValueError(
+                f"two runs of the sweep would be {run.run_id!r} (levels "
+                f"{seen[run.run_id].levels} and {run.levels}): each run needs its own id; remove "
+                "the repeated entry or levels closer than 6 significant digits"
+            )
+        seen[run.run_id] = run
     if len(runs) > MAX_RUNS:
         raise ValueError(f"the grid has {len(runs)} runs, more than {MAX_RUNS}: split the sweep")
     # the long from-scratch baselines last: the side-by-side methods of each seed finish first

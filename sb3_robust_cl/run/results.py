@@ -245,6 +245,10 @@ class ResultsStore:
         self.storage.write_text(f"{ROWS_DIR}/{run_id}.json", text + "\n")
         return self.row_path(str(run_id))
 
+    def remove_row(self, run_id: str) -> None:
+        """Remove ``run_id``'s row, if there is one (a run tried again)."""
+        self.storage.remove(f"{ROWS_DIR}/{run_id}.json")
+
     def read_row(self, run_id: str) -> dict[str, Any] | None:
         """The stored row of ``run_id``, ``None`` if there is none (or it is unreadable)."""
         data = self.storage.read_bytes(f"{ROWS_DIR}/{run_id}.json")
@@ -254,7 +258,18 @@ class ResultsStore:
             row = json.loads(data.decode("utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError):
             return None
-        return check_row(row, self.root, self.row_path(run_id))
+        return self._checked(row, run_id)
+
+    def _checked(self, row: Any, run_id: str) -> dict[str, Any]:
+        """``row`` checked, and stored under its own run id (a row copied to another run's
+        file would stand in for that run)."""
+        checked = check_row(row, self.root, self.row_path(run_id))
+        if checked.get("run_id") != run_id:
+            raise ValueError(
+                f"{str(self.row_path(run_id))!r} holds the row of run "
+                f"{checked.get('run_id')!r}: a row's file is named after its run; move it"
+            )
+        return checked
 
     def rows(self) -> list[dict[str, Any]]:
         """Every stored row, sorted by run id."""
@@ -265,7 +280,7 @@ class ResultsStore:
                 row = json.loads((data or b"").decode("utf-8"))
             except (json.JSONDecodeError, UnicodeDecodeError):  # not ours: ours are atomic
                 continue
-            out.append(check_row(row, self.root, self.row_path(name[: -len(".json")])))
+            out.append(self._checked(row, name[: -len(".json")]))
         return out
 
     def rebuild_csv(self, rows: Iterable[Mapping[str, Any]] | None = None) -> Any:

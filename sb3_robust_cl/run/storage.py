@@ -166,6 +166,13 @@ class Storage:
         self.fs.makedirs(str(PurePosixPath(path).parent), exist_ok=True)
         self.fs.pipe_file(path, data)  # one PUT: the whole object or the old one
 
+    def remove(self, rel: str) -> None:
+        """Remove file ``rel`` if it is there."""
+        if self.local is not None:
+            Path(self.path(rel)).unlink(missing_ok=True)
+        elif self.fs.exists(self.path(rel)):
+            self.fs.rm_file(self.path(rel))
+
     def make_folder(self, rel: str) -> None:
         """Make folder ``rel`` if it is missing (a local folder; an object store has no empty
         folders, so nothing is written there)."""

@@ -19,7 +19,7 @@ import shutil
 import signal
 import time
 from collections import deque
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Container, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ from sb3_robust_cl.config.sweep_file import RunSpec, Sweep
 from sb3_robust_cl.run.grid_extension import extend_grid, missing_cells
 from sb3_robust_cl.run.interrupts import interrupt_on_sigterm
 from sb3_robust_cl.run.ladders import SKIPPED, Ladders
+from sb3_robust_cl.run.layout import ARGS_FILE
 from sb3_robust_cl.run.local_ray import (
     RAY_SESSION_FILE,
     cleanup_local_ray,
@@ -44,6 +45,8 @@ __all__ = ["SweepSummary", "check_configs", "plan", "run_sweep"]
 
 #: Times Ray runs a task again after its worker died (killed, out of memory) *(code)*.
 RUN_RETRIES = 2
+#: the file a driver holds locked while it runs on a folder
+LOCK_FILE = ".sweep.lock"
 
 
 #: seconds the driver waits for a finished run before it looks for shipped saves again
@@ -122,11 +125,21 @@ def check_configs(sweep: Sweep, *, build: bool = True) -> None:
 
 @contextlib.contextmanager
 def _sweep_lock(root: Path) -> Iterator[None]:
-    """One driver per sweep folder (the lock goes away with the process, even on SIGKILL)."""
+    """One driver per sweep folder (the lock goes away with the process, even on SIGKILL).
+    The lock file is opened without following a link and without truncating: it never
+    writes anywhere but in ``root``."""
     import fcntl
 
     root.mkdir(parents=True, exist_ok=True)
-    with open(root / ".sweep.lock", "w") as handle:
+    path = root / LOCK_FILE
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as error:
+        raise ValueError(
+            f"cannot open the lock {str(path)!r} ({error.strerror}): a sweep locks its folder "
+            "with a file of its own; replace a link there by nothing"
+        ) from None
+    with os.fdopen(fd, "r+") as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -192,13 +205,16 @@ def run_sweep(
     }
     check_configs(sweep)
     started = time.perf_counter()
-    for name in (ROWS_DIR, "runs", "sweep.yml", "results.csv"):
+    for name in (ROWS_DIR, "runs", "sweep.yml", "results.csv", INCOMING, LOCK_FILE):
         if where.local is not None and (where.local / name).is_symlink():  # rewritten below
             raise ValueError(
                 f"{str(where.local / name)!r} is a symbolic link: a sweep writes and deletes "
                 "only inside its own folder; replace the link by a folder"
             )
-    with _sweep_lock(root):
+    # a local storage other than -f is locked too: two drivers writing one storage's rows
+    # would also remove each other's staging folders
+    other = where.local if where.local is not None and where.local.resolve() != root else None
+    with _sweep_lock(root), _sweep_lock(other) if other is not None else contextlib.nullcontext():
         cleaned = cleanup_local_ray(root)  # what a killed driver of this folder left running
         if cleaned:
             console.print(f"stopped {cleaned} leftover Ray process(es) of a killed sweep driver")
@@ -208,6 +224,7 @@ def run_sweep(
         store = ResultsStore(where)
         if sweep.text:
             where.write_text("sweep.yml", sweep.text)
+        store.rows()  # a bad row stops the sweep now (one line), not after its first run
         states = plan(sweep, where.url)
         todo = [run for run, state in states if state != "finished"]
         summary = SweepSummary(total=len(sweep.runs), skipped=len(sweep.runs) - len(todo))
@@ -283,14 +300,25 @@ def _warn_changed(store: ResultsStore, finished: Sequence[RunSpec], console: Any
 
 
 def _next_ready(
-    queue: deque[RunSpec], store: ResultsStore, ladders: Ladders, *, can_wait: bool
+    queue: deque[RunSpec],
+    store: ResultsStore,
+    ladders: Ladders,
+    *,
+    can_wait: bool,
+    unsettled: Container[str] = (),
 ) -> tuple[RunSpec, str] | None:
     """Take the first queued run that can start, with its ladder verdict (``run`` or
     ``skip``): one whose shared model has finished (runs whose shared model failed stay
     queued; the caller records them when nothing else runs). A ladder level waits for the
-    levels below it while ``can_wait`` (runs are in flight), else runs."""
+    levels below it while ``can_wait`` (runs are in flight), else runs. The rows of
+    ``unsettled`` runs (this sweep's, not yet done: an earlier sweep's failed or skipped
+    rows) count as missing."""
     waiting = None
-    read_row = functools.cache(store.read_row)  # rows do not change during one pick
+
+    @functools.cache  # rows do not change during one pick
+    def read_row(run_id: str) -> dict[str, Any] | None:
+        return None if run_id in unsettled else store.read_row(run_id)
+
     for run in list(queue):
         row = None if run.init_run is None else read_row(run.init_run)
         if run.init_run is None or (row is not None and row.get("status") == "ok"):
@@ -322,7 +350,6 @@ def _run_on_ray(
     from sb3_robust_cl.run.remote import (
         RunInbox,
         failed_row,
-        saved_bundle,
         shared_model_bundle,
         store_run_files,
     )
@@ -345,17 +372,25 @@ def _run_on_ray(
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = max_concurrent or max(cpus, 1)
         queue = deque(todo)
+        unsettled = {run.run_id for run in todo}  # until this sweep writes their rows
+
+        def write_row(row: Mapping[str, Any]) -> None:
+            store.write_row(row)
+            unsettled.discard(row["run_id"])  # its row is this sweep's from now on
+
         pending: dict[Any, tuple[RunSpec, float]] = {}
         done = 0
         while queue or pending:
             while len(pending) < limit:
-                ready_run = _next_ready(queue, store, ladders, can_wait=bool(pending))
+                ready_run = _next_ready(
+                    queue, store, ladders, can_wait=bool(pending), unsettled=unsettled
+                )
                 if ready_run is None:
                     break
                 run, verdict = ready_run
                 if verdict == "skip":
                     reason = ladders.reason(run)
-                    store.write_row({**base_row(run), "status": SKIPPED, "error": reason})
+                    write_row({**base_row(run), "status": SKIPPED, "error": reason})
                     summary.skipped_levels += 1
                     done += 1
                     console.print(
@@ -364,10 +399,9 @@ def _run_on_ray(
                     )
                     continue
                 trusted = sorted(trusted_packages())
-                if store.read_row(run.run_id) is None:  # a killed driver's run: its last save
-                    saved = saved_bundle(store, run.run_id)
-                    if saved is not None:
-                        ray.get(inbox.put.remote(run.run_id, *saved))
+                saved = _resumable_save(store, run, console)
+                if saved is not None:  # a killed driver's run: it continues from its last save
+                    ray.get(inbox.put.remote(run.run_id, *saved))
                 model = None
                 if run.init_run is not None:
                     try:
@@ -375,7 +409,7 @@ def _run_on_ray(
                             bundle = shared_model_bundle(store, run.init_run)
                             shared[run.init_run] = ray.put(bundle)
                     except ValueError as error:  # its files are gone from the storage
-                        store.write_row({**base_row(run), "error": str(error)})
+                        write_row({**base_row(run), "error": str(error)})
                         summary.failed += 1
                         summary.failed_ids.append(run.run_id)
                         done += 1
@@ -388,7 +422,7 @@ def _run_on_ray(
             if not pending:  # only runs whose shared model failed are left
                 for run in queue:
                     row = {**base_row(run), "error": f"its shared model {run.init_run} failed"}
-                    store.write_row(row)
+                    write_row(row)
                     summary.failed += 1
                     summary.failed_ids.append(run.run_id)
                 break
@@ -396,7 +430,13 @@ def _run_on_ray(
             in_flight = {run.run_id for ref, (run, _) in pending.items() if ref not in ready}
             for run_id, origin, files in ray.get(inbox.take.remote()):
                 if run_id in in_flight:  # a periodic save: at most one interval is lost
-                    store_run_files(store, run_id, origin, files)
+                    try:
+                        store_run_files(store, run_id, origin, files)
+                    except Exception as error:  # the next save, or the run's end, stores it
+                        console.print(
+                            f"warning: a periodic save of {run_id} was not stored "
+                            f"({one_line(error)}); the run goes on"
+                        )
             for ref in ready:
                 run, t0 = pending.pop(ref)
                 try:
@@ -406,7 +446,7 @@ def _run_on_ray(
                 except Exception as error:  # the worker died (out of memory, killed, ...)
                     row = failed_row(run, error, time.perf_counter() - t0)
                 inbox.forget.remote(run.run_id)
-                store.write_row(row)  # last: the row says the folder is whole
+                write_row(row)  # last: the row says the folder is whole
                 done += 1
                 if row["status"] == "ok":
                     summary.ok += 1
@@ -427,6 +467,56 @@ def _run_on_ray(
             ray.shutdown()
         if local:
             (root / RAY_SESSION_FILE).unlink(missing_ok=True)
+
+
+def _resumable_save(
+    store: ResultsStore, run: RunSpec, console: Any
+) -> tuple[str, dict[str, bytes]] | None:
+    """The last save of ``run`` to continue from: a run folder a killed driver left without a
+    row, made with ``run``'s own settings. Anything else in the folder (another spec's run, a
+    failed or skipped attempt's files) is cleared, and an earlier failed or skipped row
+    removed, so that a driver killed during this attempt resumes this attempt."""
+    from sb3_robust_cl.run.remote import saved_bundle
+
+    row = store.read_row(run.run_id)
+    saved = saved_bundle(store, run.run_id)
+    if row is None and saved is not None:
+        spec = saved_spec(saved[1])
+        if spec == _as_saved(run.to_dict()):
+            return saved
+        console.print(
+            f"{run.run_id}: its folder holds a run of other settings (or none readable); "
+            "started again from the beginning"
+        )
+    if row is not None:
+        store.remove_row(run.run_id)
+    if saved is not None:
+        store.storage.replace_folder(f"runs/{run.run_id}", {})
+    return None
+
+
+def saved_spec(files: Mapping[str, bytes]) -> Any:
+    """The sweep spec a saved run folder was made with (its ``args.yml``'s ``sweep_run``), or
+    None when it has none that reads."""
+    import yaml
+
+    for name in sorted(files):
+        if name.endswith("/" + ARGS_FILE) and name.count("/") == 3:  # ppo/<env>_1/<env>/args.yml
+            try:
+                args = yaml.safe_load(files[name].decode("utf-8"))
+            except (yaml.YAMLError, UnicodeDecodeError):
+                return None
+            return args.get("sweep_run") if isinstance(args, dict) else None
+    return None
+
+
+def _as_saved(spec: Any) -> Any:
+    """``spec`` as YAML gives it back (tuples as lists)."""
+    if isinstance(spec, Mapping):
+        return {str(k): _as_saved(v) for k, v in spec.items()}
+    if isinstance(spec, (list, tuple)):
+        return [_as_saved(v) for v in spec]
+    return spec
 
 
 def _start_inbox(ray: Any, inbox_class: type) -> Any:

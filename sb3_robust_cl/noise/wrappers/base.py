@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from sb3_cl_callbacks.vec_chain import nearest_attr, walk_vec_env
+from sb3_robust_cl.noise.levels import check_level
 from sb3_robust_cl.noise.sampling import TruncatedNormalStream, check_std, check_truncate
 
 __all__ = ["VecNoiseWrapper", "find_noise_wrappers"]
@@ -68,12 +69,12 @@ class VecNoiseWrapper(VecEnvWrapper):
 
     @std.setter
     def std(self, value: float | Sequence[float]) -> None:
-        if isinstance(value, (list, tuple, np.ndarray)):
+        if isinstance(value, (list, tuple, np.ndarray)) and np.ndim(value) > 0:
             if len(value) != 2:
                 raise ValueError(
                     f"a level range must be (low, high), got {value!r}; or give one number"
                 )
-            low, high = check_std(value[0], "low"), check_std(value[1], "high")
+            low, high = self._checked(value[0], "low"), self._checked(value[1], "high")
             if low > high:
                 raise ValueError(f"a level range needs low <= high, got ({low:g}, {high:g})")
             self._range: tuple[float, float] | None = (low, high)
@@ -82,7 +83,14 @@ class VecNoiseWrapper(VecEnvWrapper):
             self.redraw_levels(np.arange(self.n_copies))
         else:
             self._range = None
-            self._std = check_std(value)
+            self._std = self._checked(value, "std")
+
+    def _checked(self, value: Any, name: str) -> float:
+        """A level of this wrapper's kind: a finite number >= 0, at most the kind's highest."""
+        if not self.noise_kind:
+            return check_std(value, name)
+        number = check_std(value, name)  # numpy's 0-d arrays and scalars too
+        return check_level(self.noise_kind, number, f"{self.noise_kind} {name}")
 
     @property
     def active(self) -> bool:
