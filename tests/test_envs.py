@@ -527,3 +527,22 @@ def test_a_factory_refuses_what_only_the_mpe_games_have():
         )
     with pytest.raises(ValueError, match="not a PettingZoo ParallelEnv.*aec_to_parallel"):
         sb3_robust_cl.make_vec_env(lambda: spread.env(), 1)  # the AEC form of the game
+
+
+def test_evaluating_a_game_that_reports_no_success_says_so():
+    from stable_baselines3 import PPO
+
+    from sb3_robust_cl.run.episodes import evaluate_games
+
+    venv = sb3_robust_cl.make_vec_env(_ImageGame, 1, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [4]})
+    with pytest.warns(UserWarning, match=r"no episode's last info had `is_success`"):
+        stats = evaluate_games(model, venv, 2)
+    assert len(stats.success) == 2 and not stats.success.any()
+    spread = sb3_robust_cl.make_vec_env("simple_spread_v3", 1, seed=0, max_cycles=3)
+    model = PPO("MlpPolicy", spread, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [4]})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the MPE games report it: no warning
+        evaluate_games(model, spread, 2)

@@ -12,6 +12,7 @@ Reward noise never acts here: evaluation envs are built without it.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -107,8 +108,11 @@ def evaluate_games(
     success, returns, lengths = [], [], []
     by_rule: dict[str, list[bool]] = {rule: [] for rule in RECORDED_RULES}
 
+    reported = []  # whether each episode's info said is_success at all
+
     def record(copy: int, reporter: int, infos: Any) -> None:
         info = infos[reporter]
+        reported.append("is_success" in info)
         success.append(bool(info.get("is_success", False)))
         for rule, verdicts in by_rule.items():
             verdicts.append(info.get(f"success_{rule}"))
@@ -118,6 +122,12 @@ def evaluate_games(
 
     reporters = np.array([rows[0] for rows in players])
     run_episodes(model, venv, n_episodes, record, deterministic=deterministic, reporters=reporters)
+    if not any(reported):
+        warnings.warn(
+            "no episode's last info had `is_success`, so every success counts as 0: a game of "
+            "your own must set info['is_success'] when its episode ends (SB3's convention)",
+            stacklevel=2,
+        )
     recorded = {  # a rule counts only when every episode's info carried it
         rule: np.array(verdicts, dtype=bool)
         for rule, verdicts in by_rule.items()
