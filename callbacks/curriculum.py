@@ -18,6 +18,7 @@ import inspect
 import json
 import os
 import re
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,9 @@ __all__ = ["LATEST_MODEL_FILE", "STATE_FILE", "CurriculumCallback", "LookaheadCu
 
 #: Name of the curriculum state file written in ``save_path``.
 STATE_FILE = "curriculum_state.json"
+#: SkipAhead probes after one mastery before the callback stops with an error: a policy
+#: that passes this many levels in a row without training is not being perturbed.
+MAX_PROBES_IN_A_ROW = 1000
 #: Name of the model saved at every evaluation in ``save_path``.
 LATEST_MODEL_FILE = "latest_model.zip"
 _STATE_VERSION = 1
@@ -264,7 +268,8 @@ class CurriculumCallback(BaseCallback):
         self.video_steps = video_steps
         self.deterministic = deterministic
         self.evaluate_fn: EvaluateFn = evaluate_fn or evaluate_success_rate
-        self.save_path = None if save_path is None else Path(save_path)
+        # absolute: the paths the state records must not depend on the working directory
+        self.save_path = None if save_path is None else Path(save_path).absolute()
         self.trust_pickle = bool(trust_pickle)
 
         if (kinds is None) == (schedule is None):
@@ -307,6 +312,8 @@ class CurriculumCallback(BaseCallback):
         self._mastered_norm: tuple[Any, Any] | None = None  # VecNormalize obs_rms, ret_rms
         self._train_levels: dict[str, float] | None = None  # last levels set for training
         self._timed = False  # whether the schedule's levels move with the timesteps
+        self._evaluated_blocks = 0  # blocks of eval_freq calls evaluated (set at training start)
+        self._updated_blocks = 0
         self.resumed = False
         if resume:
             self._load_state()
@@ -321,6 +328,12 @@ class CurriculumCallback(BaseCallback):
         confirm_z: float | None = None,
     ) -> CurriculumSchedule:
         """The lookahead curriculum of ``kinds`` (their setters taken out and kept)."""
+        if confirm_z is not None and confirm_episodes is None:
+            raise ValueError(
+                f"`confirm_z={confirm_z!r}` tests confirmation evaluations, but no "
+                "`confirm_episodes` asks for any: give their number of episodes (>= 500 "
+                "recommended), or leave confirm_z out"
+            )
         if not isinstance(kinds, Mapping):
             raise ValueError(f"`kinds` must be a mapping of kind name to spec, got {kinds!r}")
         specs: dict[str, Mapping[str, Any] | KindSchedule] = {}
@@ -481,21 +494,50 @@ class CurriculumCallback(BaseCallback):
                 f"and the kind has no 'setter'; wrap the env in a noise wrapper for that kind "
                 "or give the kind a setter"
             )
+        if self.evaluate_fn is evaluate_success_rate and self.eval_env is not None:
+            unheld = [
+                name
+                for name in self.schedule.levels
+                if name not in self.setters and not find_level_holders(self.eval_env, name)
+            ]
+            if unheld:
+                warnings.warn(
+                    f"the evaluation env has no level holder for kind(s) {unheld} (no wrapper "
+                    "with that noise_kind and a `std`): evaluations run without that noise",
+                    stacklevel=2,
+                )
+            train_norm = unwrap_vec_normalize(self.training_env)
+            if train_norm is not None and unwrap_vec_normalize(self.eval_env) is None:
+                raise ValueError(
+                    "the training env is a VecNormalize but the evaluation env is not: the "
+                    "policy would be evaluated on raw observations; wrap the eval env in "
+                    "VecNormalize too (as SB3's EvalCallback asks)"
+                )
         # checked once here, not at every step (a runtime Protocol check costs microseconds)
         self._timed = isinstance(self.schedule, SupportsTimesteps)
         if self._timed:
             self.schedule.set_timesteps(self.num_timesteps)  # type: ignore[attr-defined]
         self._set_levels(self.schedule.levels)
+        self._evaluated_blocks = self._blocks(self.eval_freq)  # the blocks already behind
+        self._updated_blocks = self._blocks(self.update_freq)
         self.save_state()
+
+    def _blocks(self, every: int) -> int:
+        """How many blocks of ``every`` calls of all the sub-envs the run has stepped: the
+        grid is counted from ``num_timesteps``, so a resumed run keeps the uninterrupted
+        run's, and a callback called only now and then (under ``EveryNTimesteps`` or
+        ``EvalCallback(callback_after_eval=...)``) fires once per block it crossed."""
+        return self.model.num_timesteps // (every * max(self.training_env.num_envs, 1))
 
     def _on_step(self) -> bool:
         if self.schedule.done and not self.train_on:
             return False
-        # calls counted from num_timesteps: a resumed run keeps the uninterrupted run's grid
-        calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
-        evaluate = calls % self.eval_freq == 0
-        if self._timed and (evaluate or calls % self.update_freq == 0):
+        evaluations, updates = self._blocks(self.eval_freq), self._blocks(self.update_freq)
+        evaluate = evaluations > self._evaluated_blocks
+        self._evaluated_blocks = evaluations
+        if self._timed and (evaluate or updates > self._updated_blocks):
             self._follow_timesteps()
+        self._updated_blocks = updates
         if not evaluate:
             return True
         if self.schedule.done:
@@ -563,7 +605,15 @@ class CurriculumCallback(BaseCallback):
         """SkipAhead: evaluate without training at each level set the schedule names (only
         the evaluation env moves); keep the model again if the probes raised the mastery."""
         mastered_before = self.schedule.mastered
+        probes = 0
         while (probe := schedule.next_probe()) is not None:
+            probes += 1
+            if probes > MAX_PROBES_IN_A_ROW:
+                raise RuntimeError(
+                    f"SkipAhead passed {MAX_PROBES_IN_A_ROW} probes in a row, up to {probe}: "
+                    "does the level reach the evaluation env (a noise wrapper of the kind, or a "
+                    "setter)? Give the kind a `limit`, or skip_ahead: false"
+                )
             self._set_levels(probe, eval_only=True)
             start = len(self.schedule.history)
             schedule.report_probe(self._evaluate(self.probe_episodes), timesteps)
@@ -608,6 +658,8 @@ class CurriculumCallback(BaseCallback):
             held = self._confirms(confirmation)
         if held:
             self._keep_mastered()
+        # back to the training levels: a setter's knob is shared with the training env
+        self._set_levels(self._train_levels if self._train_levels is not None else schedule.levels)
         self.n_held += int(held)
         self.logger.record("curriculum/held", int(held))
         self.logger.record("curriculum/held_count", self.n_held)
@@ -704,22 +756,41 @@ class CurriculumCallback(BaseCallback):
         buffers).
 
         :return: whether anything was restored (``False`` if nothing was mastered yet).
+        :raises FileNotFoundError: when the state names a checkpoint that is gone.
         """
         norm = unwrap_vec_normalize(self.training_env)
         if self._mastered_params is not None:
             self.model.policy.load_state_dict(self._mastered_params)
-        elif self.last_model_path is not None and Path(self.last_model_path).exists():
-            weights = load_weights(self.last_model_path)  # weights_only: no code runs
+        elif self.last_model_path is not None:
+            path = self._recorded_file(self.last_model_path)
+            weights = load_weights(path)  # weights_only: no code runs
             self.model.set_parameters({"policy": weights["policy"]}, exact_match=False)
             self._mastered_params = copy.deepcopy(self.model.policy.state_dict())
             if norm is not None:
-                self._mastered_norm = self._read_statistics(Path(self.last_model_path))
+                self._mastered_norm = self._read_statistics(path)
         else:
             return False
         if norm is not None and self._mastered_norm is not None:
             norm.obs_rms = copy.deepcopy(self._mastered_norm[0])
             norm.ret_rms = copy.deepcopy(self._mastered_norm[1])
         return True
+
+    def _recorded_file(self, recorded: str) -> Path:
+        """A checkpoint the state names: where it was written, or, for a run folder moved
+        since, the file of that name in ``save_path``.
+
+        :raises FileNotFoundError: when it is in neither place (keeping the model trained at
+            a failed level while :attr:`mastered` names another would be silently wrong).
+        """
+        path = Path(recorded)
+        if path.is_file():
+            return path
+        if self.save_path is not None and (self.save_path / path.name).is_file():
+            return self.save_path / path.name
+        raise FileNotFoundError(
+            f"the mastered model {recorded!r} recorded in the curriculum state is gone (and "
+            f"{path.name!r} is not in {str(self.save_path)!r}): restore it there to resume"
+        )
 
     def _read_statistics(self, model_path: Path) -> tuple[Any, Any] | None:
         """The VecNormalize statistics saved beside ``model_path``: the ``.npz``, or under

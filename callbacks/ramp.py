@@ -311,18 +311,33 @@ class LinearRampSchedule:
                 warmup_steps=config["warmup_steps"],
                 threshold=config["threshold"],
             )
-            schedule.set_timesteps(int(state["timesteps"]))
+            if not isinstance(state, Mapping):
+                raise TypeError(f"state is {type(state).__name__}, not a mapping")
+            timesteps = state["timesteps"]
+            if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 0:
+                raise TypeError(f"state['timesteps'] must be an integer >= 0, got {timesteps!r}")
+            schedule.set_timesteps(timesteps)
             mastered = state["mastered"]
             if mastered is not None:
-                if list(mastered) != schedule.names:
-                    raise ValueError(
-                        f"state['mastered'] names {list(mastered)}, not {schedule.names}"
-                    )
+                if not isinstance(mastered, Mapping) or list(mastered) != schedule.names:
+                    raise ValueError(f"state['mastered'] is {mastered!r}, not {schedule.names}")
+                if not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                    for v in mastered.values()
+                ):
+                    raise TypeError(f"state['mastered'] must hold levels, got {mastered!r}")
                 schedule._mastered = {k: float(v) for k, v in mastered.items()}
-            schedule._done = bool(state["done"])
-            schedule.history = copy.deepcopy(list(state["history"]))
-        except (KeyError, TypeError) as error:
-            raise ValueError(f"not a saved {cls.__name__} (see to_dict()): {error!r}") from error
+            if not isinstance(state["done"], bool):
+                raise TypeError(f"state['done'] must be true or false, got {state['done']!r}")
+            schedule._done = state["done"]
+            history = state["history"]
+            if not isinstance(history, list) or not all(isinstance(e, Mapping) for e in history):
+                raise TypeError("state['history'] must be a list of evaluations")
+            schedule.history = copy.deepcopy(history)
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(
+                f"not a saved {cls.__name__} (see to_dict()): {type(error).__name__}: {error}"
+            ) from None
         return schedule
 
     def __repr__(self) -> str:

@@ -1050,3 +1050,121 @@ def test_the_callback_keeps_its_earlier_name_as_an_alias():
 
     assert LookaheadCurriculumCallback is CurriculumCallback
     assert sb3_cl_callbacks.LookaheadCurriculumCallback is sb3_cl_callbacks.CurriculumCallback
+
+
+KNOB = []
+
+
+def test_training_on_after_a_ramp_with_a_setter_goes_back_to_the_target():
+    """A setter's knob is shared by the training and evaluation envs: after each evaluation
+    at the mastered level the training goes on at the ramp's target, not at that level."""
+    KNOB.clear()
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    callback = CurriculumCallback(
+        eval_env,
+        schedule=LinearRampSchedule(STAIRS, ramp_steps=4 * E),
+        setters={"obs": KNOB.append},
+        eval_freq=E,
+        n_eval_episodes=3,
+        train_on=True,
+        evaluate_fn=lambda *args: 1.0 if KNOB[-1] <= 0.2 else 0.0,
+    )
+    model = make_model(PPO, env)
+    model.learn(8 * E, callback=callback)
+    assert callback.done and callback.n_held >= 1
+    assert KNOB[-1] == 0.4  # the knob ends at the target, where training goes on
+    after = KNOB[KNOB.index(0.4) :]  # from the ramp's end on: evaluations at 0.2, training at 0.4
+    assert after.count(0.2) == callback.n_held >= 1
+    assert all(after[i + 1] == 0.4 for i, level in enumerate(after) if level == 0.2)
+
+
+class CountsEvaluations:
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, model, eval_env, n_episodes, deterministic):
+        self.calls += 1
+        return 0.0
+
+
+def test_a_callback_called_now_and_then_evaluates_once_per_block_it_crossed():
+    """Under EveryNTimesteps(14) on 2 sub-envs the callback is called every 14 agent-steps:
+    with eval_freq 5 calls (10 agent-steps) each call crosses a block and evaluates; with 20
+    (40 agent-steps) once per 40 agent-steps, as when it is called at every step."""
+    from stable_baselines3.common.callbacks import EveryNTimesteps
+
+    counts = {}
+    for eval_freq, nested in ((5, True), (20, True), (20, False)):
+        env, eval_env = make_venv("obs", n_envs=2), make_venv("obs")
+        evaluate = CountsEvaluations()
+        callback = CurriculumCallback(
+            eval_env,
+            {"obs": {"step": 0.1}},
+            eval_freq=eval_freq,
+            patience=10**6,
+            evaluate_fn=evaluate,
+        )
+        outer = EveryNTimesteps(14, callback) if nested else callback
+        make_model(PPO, env).learn(320, callback=outer)
+        counts[eval_freq, nested] = (evaluate.calls, callback.n_calls)
+    assert counts[5, True][0] == counts[5, True][1] == 22  # every call: 14 > 10 agent-steps
+    # once per 40 agent-steps crossed: by the last call (22 x 14 = 308) 7, by 320 steps 8
+    assert (counts[20, True][0], counts[20, False][0]) == (308 // 40, 320 // 40)
+
+
+def test_settings_that_would_be_silently_wrong_are_refused():
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    with pytest.raises(ValueError, match=r"`confirm_z=1.96` tests confirmation evaluations"):
+        CurriculumCallback(eval_env, {"obs": {"step": 0.1}}, confirm_z=1.96)
+    callback = CurriculumCallback(eval_env, {"obs": {"step": 0.1}})
+    with pytest.raises(ValueError, match="training env is a VecNormalize but the evaluation"):
+        make_model(PPO, VecNormalize(env)).learn(BUDGET, callback=callback)
+    plain = DummyVecEnv([lambda: CountingEnv(1)])  # no level holder: evaluations unperturbed
+    callback = CurriculumCallback(plain, {"obs": {"step": 0.1}}, eval_freq=10 * E)
+    with pytest.warns(UserWarning, match=r"no level holder for kind\(s\) \['obs'\]"):
+        make_model(PPO, make_venv("obs")).learn(E, callback=callback)
+
+
+def test_skip_ahead_that_never_fails_stops_with_an_error_not_a_hang():
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    callback = CurriculumCallback(
+        eval_env, {"obs": {"step": 0.1}}, eval_freq=E, skip_ahead=True, evaluate_fn=lambda *a: 1.0
+    )
+    with pytest.raises(RuntimeError, match="SkipAhead passed 1000 probes in a row"):
+        make_model(PPO, env).learn(BUDGET, callback=callback)
+
+
+def test_a_moved_run_folder_still_restores_its_mastered_model(tmp_path):
+    """The state names checkpoints by absolute path; after the folder moved, saturation finds
+    them by name in save_path, and one gone from both places is an error, not a silent keep."""
+    env, eval_env = make_venv("obs"), make_venv("obs")
+    evaluate = ScriptedEval(eval_env, obs=0.1)
+    first = tmp_path / "first"
+    kinds = {"obs": {"step": 0.1, "limit": 0.3}}
+    settings = dict(eval_freq=E, patience=2, skip_ahead=False)
+    callback = CurriculumCallback(
+        eval_env, kinds, save_path=first, evaluate_fn=evaluate, **settings
+    )
+    model = make_model(PPO, env)
+    model.learn(3 * E, callback=callback)  # masters 0 and 0.1, then one failure at 0.2
+    assert callback.mastered == {"obs": 0.1} and not callback.done
+    moved = tmp_path / "moved"
+    first.rename(moved)
+    mastered = [p for p in moved.glob("mastered_*.zip") if "0.1" in p.name]
+    assert len(mastered) == 1
+    resumed = CurriculumCallback(
+        eval_env, kinds, save_path=moved, resume=True, evaluate_fn=evaluate, **settings
+    )
+    model.learn(2 * E, callback=resumed, reset_num_timesteps=False)
+    assert resumed.done  # saturated at 0.2: the mastered model restored from moved/
+    from sb3_cl_callbacks import load_weights
+
+    saved = load_weights(mastered[0])["policy"]
+    assert same_params(model.policy.state_dict(), saved)
+    mastered[0].unlink()
+    again = CurriculumCallback(
+        eval_env, kinds, save_path=moved, resume=True, evaluate_fn=evaluate, **settings
+    )
+    again.init_callback(model)  # the state alone is what counts: no training
+    with pytest.raises(FileNotFoundError, match="recorded in the curriculum state is gone"):
+        again.restore_mastered()

@@ -4,6 +4,7 @@ saving and resuming mid-ramp, building from a config block, and bad input."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -240,3 +241,21 @@ def test_bad_reports_raise():
         ramp.report(1.5, 5)
     with pytest.raises(ValueError, match=r"`timesteps`.*got -1"):
         ramp.set_timesteps(-1)
+
+
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("done", "false", "state['done'] must be true or false, got 'false'"),
+        ("history", {"a": 1}, "state['history'] must be a list of evaluations"),
+        ("timesteps", -5, "state['timesteps'] must be an integer >= 0"),
+        ("mastered", {"obs": "x"}, "state['mastered'] must hold levels"),
+    ],
+)
+def test_a_crafted_ramp_state_is_refused_by_name(key, value, message):
+    """A hand-edited state must not resume as something else (``"false"`` read as true)."""
+    ramp = LinearRampSchedule({"obs": {"target": 0.5}}, ramp_steps=100)
+    saved = json.loads(json.dumps(ramp.to_dict()))
+    saved["state"][key] = value
+    with pytest.raises(ValueError, match=re.escape(message)):
+        LinearRampSchedule.from_dict(saved)
