@@ -108,6 +108,11 @@ def test_report_check_page_passes_on_the_reports_numbers_and_fails_with_one_line
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"smoke:runs is '{runs}' in the report" in err
+    # a report written elsewhere: the page quotes none of its figures, so nothing is checked
+    other = ["report", str(smoke_results), "-o", str(tmp_path / "other"), "--check-page", str(page)]
+    assert main(other) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "quotes no figures of this report" in err
 
 
 @pytest.mark.parametrize("page", ["results.md", "results_first.md"])

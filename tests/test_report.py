@@ -649,3 +649,70 @@ def test_a_randomisation_ladder_still_running_marks_each_seed_at_its_own_top(tmp
     text = write_report(tmp_path, tmp_path / "out").read_text()
     cells = _column(text, "observation mu", 2)
     assert cells["highest mastered per seed"] == ">= 0.4, >= 0.2"
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"kinds": "obs+bogus"}, "`kinds` 'obs+bogus' names no noise kind"),
+        ({"levels": {"obs": "0.05"}}, "`levels.obs` '0.05' is not a noise level"),
+        ({"method": "foo"}, "`method` 'foo' must be one of pretrain, baseline"),
+        ({"evaluations": [{"success_mean": 0.5}]}, "`evaluations[0].episodes` None must be"),
+        (
+            {"evaluations": [{"success_mean": 0.5, "episodes": 5, "noise_obs": None}]},
+            "`evaluations[0].noise_obs` None is not a noise level",
+        ),
+    ],
+)
+def test_a_crafted_row_is_one_line_naming_its_file(tmp_path, capsys, change, message):
+    store = ResultsStore(tmp_path / "sweep")
+    row = {**_row("a", "baseline", 0, levels={"obs": 0.0}, evals=[("fixed", 0.0, 0.95)])}
+    store.write_row({**row, **change})
+    assert main(["report", str(tmp_path / "sweep"), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rows/a.json" in err[0] and message in err[0], err
+
+
+def test_a_report_is_never_written_into_a_sweeps_rows_and_drops_an_earlier_reports_plots(
+    smoke_results, tmp_path, capsys
+):
+    root = tmp_path / "sweep"
+    shutil.copytree(smoke_results, root)
+    assert main(["report", str(root), "-o", str(root / "rows")]) == 2
+    assert "inside the sweep folder's rows/" in capsys.readouterr().err
+    assert not (root / "rows" / "figures.json").exists()
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = out / "simple_spread_v3_gone_plot.png"  # a plot an earlier report drew
+    mine = out / "my_notes.png"  # not a report's: kept
+    stale.write_bytes(b"png")
+    mine.write_bytes(b"png")
+    (root / "runs" / "empty_tb" / "tb" / "PPO_1").mkdir(parents=True)  # no scalars in it
+    row = ResultsStore(root).read_row("simple_spread_v3-baseline-obs0-seed0")
+    ResultsStore(root).write_row({**row, "tensorboard_dir": "runs/empty_tb/tb"})
+    assert main(["report", str(root), "-o", str(out)]) == 0  # an empty TensorBoard folder: no curve
+    assert not stale.exists() and mine.exists()
+    assert (out / "simple_spread_v3_obs_success.png").is_file()
+
+
+def test_the_noise_free_run_is_shared_per_method():
+    """A from-scratch baseline at 0 keeps its own level-0 cell under every kind, beside the
+    shared model's copy (both keyed by method)."""
+    import pandas as pd
+
+    from sb3_robust_cl.report.statistics import share_noise_free
+
+    rows = [
+        {"seed": s, "kinds": kinds, "method": method, "levels": {kinds: 0.0}}
+        for s in (0, 1)
+        for kinds, method in (("obs", "baseline"), ("obs", "baseline_scratch"))
+    ] + [{"seed": 0, "kinds": "action", "method": "baseline", "levels": {"action": 0.1}}]
+    shared = share_noise_free(pd.DataFrame(rows))
+    at_zero = shared[shared["kinds"] == "action"]
+    at_zero = at_zero[[not any(levels.values()) for levels in at_zero["levels"]]]
+    assert sorted(zip(at_zero["method"], at_zero["seed"])) == [
+        ("baseline", 0),
+        ("baseline", 1),
+        ("baseline_scratch", 0),
+        ("baseline_scratch", 1),
+    ]

@@ -61,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the folders and OUT, then write the report (atomically: ``write_report``)."""
-    from sb3_robust_cl.report.figures import check_page
+    from sb3_robust_cl.report.figures import FIGURES_FILE, check_page, page_sources
     from sb3_robust_cl.report.writer import write_report
     from sb3_robust_cl.run.storage import Storage, is_uri
 
@@ -76,7 +76,13 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(f"report: --check-page {page!r} not found")
     write_report(args.folders, out)
     print(f"written: {out / 'report.md'}")
+    written = (out / FIGURES_FILE).resolve()
     for page in args.check_page:
+        if written not in page_sources(page).values():
+            raise CliError(
+                f"report: --check-page {page} quotes no figures of this report ({written} is "
+                "not among the figures files it names): it would check other reports"
+            )
         problems = check_page(page)
         if problems:
             raise CliError(

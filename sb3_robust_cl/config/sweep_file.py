@@ -263,7 +263,7 @@ def ladder(value: Mapping[str, Any], where: str = "ladder") -> list[float]:
         raise ValueError(
             f"`{where}.stop` must be >= its start {format(start, 'f')}, got {value['stop']!r}"
         )
-    if (stop - start) / step + 1 > MAX_RUNGS:  # before divmod, which a huge quotient breaks
+    if (stop - start) / step > 10**6:  # before divmod, which a huge quotient breaks
         raise ValueError(
             f"the ladder `{where}` has more than {MAX_RUNGS} levels ({value['stop']!r} in steps "
             f"of {value['step']!r}): take a larger step or split the sweep"

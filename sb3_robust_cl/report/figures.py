@@ -23,7 +23,7 @@ import json
 import re
 from pathlib import Path
 
-__all__ = ["FIGURES_FILE", "Figures", "check_page", "figure_key", "load_figures"]
+__all__ = ["FIGURES_FILE", "Figures", "check_page", "figure_key", "load_figures", "page_sources"]
 
 #: The file a report writes its figures to, beside ``report.md``.
 FIGURES_FILE = "figures.json"
@@ -92,16 +92,7 @@ def check_page(page: str | Path) -> list[str]:
     """
     page = Path(page)
     text = page.read_text()
-    sources: dict[str, Path] = {}
-    problems: list[str] = []
-    for match in _SOURCE.finditer(text):
-        target = (page.parent / match["path"]).resolve()
-        if not target.is_relative_to(page.parent.resolve()):
-            problems.append(
-                f"{_where(page, text, match.start())}: figures file outside the page's folder: {match['path']}"
-            )
-            continue
-        sources[match["name"]] = target
+    sources, problems = _sources(page, text)
     loaded: dict[str, dict[str, str] | None] = {}
     marks = list(_MARK.finditer(text))
     if not marks:
@@ -128,6 +119,27 @@ def check_page(page: str | Path) -> list[str]:
                 f"{where}: {name}:{key} is {figures[key]!r} in the report, the page says {quoted!r}"
             )
     return problems
+
+
+def page_sources(page: str | Path) -> dict[str, Path]:
+    """The figures files ``page`` names (source name -> resolved path), those inside its
+    folder only."""
+    page = Path(page)
+    return _sources(page, page.read_text())[0]
+
+
+def _sources(page: Path, text: str) -> tuple[dict[str, Path], list[str]]:
+    sources: dict[str, Path] = {}
+    problems: list[str] = []
+    for match in _SOURCE.finditer(text):
+        target = (page.parent / match["path"]).resolve()
+        if not target.is_relative_to(page.parent.resolve()):
+            problems.append(
+                f"{_where(page, text, match.start())}: figures file outside the page's folder: {match['path']}"
+            )
+            continue
+        sources[match["name"]] = target
+    return sources, problems
 
 
 def _where(page: Path, text: str, offset: int) -> str:

@@ -294,6 +294,8 @@ class ReportPlots:
                 if tb is None or not tb.is_dir():
                     continue
                 scalars = SummaryReader(str(tb)).scalars
+                if scalars.empty or "tag" not in scalars:  # no scalars logged (yet): no curve
+                    continue
                 curve = scalars[scalars["tag"] == "rollout/success_rate"]
                 if curve.empty:
                     continue

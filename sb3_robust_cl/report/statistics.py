@@ -330,16 +330,17 @@ def share_noise_free(runs: Any) -> Any:
     shared = [r for _, r in runs.iterrows() if noise_free(r)]
     if not shared:
         return runs
-    have = {(r["seed"], r["kinds"]) for r in shared}
+    # per method too: a from-scratch baseline at 0 is a run of its own, not the shared one
+    have = {(r["seed"], r["kinds"], r["method"]) for r in shared}
     copies = []
     for kinds in runs["kinds"].unique():
         for row in shared:
-            if (row["seed"], kinds) not in have:
+            if (row["seed"], kinds, row["method"]) not in have:
                 copy = row.copy()
                 copy["kinds"] = kinds
                 copy["levels"] = {k: 0.0 for k in kinds.split("+")}
                 copies.append(copy)
-                have.add((row["seed"], kinds))
+                have.add((row["seed"], kinds, row["method"]))
     if not copies:
         return runs
     return pd.concat([runs, pd.DataFrame(copies)], ignore_index=True)
@@ -353,5 +354,13 @@ def curriculum_history(run_dir: Path) -> list[dict[str, Any]]:
     path = run_dir / CURRICULUM_DIR / STATE_FILE
     if not path.is_file():
         return []
-    state = json.loads(path.read_text())
-    return list(state.get("schedule", {}).get("state", {}).get("history", []))
+    try:
+        state = json.loads(path.read_text())
+        history = state.get("schedule", {}).get("state", {}).get("history", [])
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as error:
+        raise ValueError(f"{str(path)!r} is not a curriculum state: {error}") from None
+    if not isinstance(history, list) or not all(
+        isinstance(event, dict) and isinstance(event.get("levels"), dict) for event in history
+    ):
+        raise ValueError(f"{str(path)!r}: its history must be a list of evaluations with levels")
+    return list(history)

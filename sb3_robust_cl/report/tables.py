@@ -82,7 +82,11 @@ class Report(ReportPlots, SeedComparisons):
     """The report of one sweep, or of several side by side (the paper's three games are three
     sweeps): ``write()`` assembles ``report.md`` in ``out``."""
 
-    def __init__(self, roots: Sequence[Path], out: Path) -> None:
+    def __init__(
+        self, roots: Sequence[Path], out: Path, names: Sequence[str] | None = None
+    ) -> None:
+        """:param names: how the report names each of ``roots`` (a storage URI for the local
+        copy made of it); default: the folders themselves."""
         import matplotlib
         import pandas as pd
 
@@ -91,6 +95,7 @@ class Report(ReportPlots, SeedComparisons):
 
         self.plt = plt
         self.roots, self.out = list(roots), out
+        self.names = [str(root) for root in self.roots] if names is None else list(names)
         frames = []
         for root in self.roots:
             frame = load_results(root)
@@ -100,7 +105,8 @@ class Report(ReportPlots, SeedComparisons):
         twice = frame[frame.duplicated(["game", "run_id"], keep=False)]
         if len(twice):
             run_id = twice["run_id"].iloc[0]
-            where = sorted(set(twice[twice["run_id"] == run_id]["sweep_root"]))
+            named = dict(zip(map(str, self.roots), self.names))
+            where = sorted({named[r] for r in twice[twice["run_id"] == run_id]["sweep_root"]})
             raise ValueError(
                 f"run {run_id!r} is in more than one sweep folder ({', '.join(where)}): "
                 "report them separately"
@@ -136,7 +142,7 @@ class Report(ReportPlots, SeedComparisons):
         fig = self.figure
         n_ok = int((frame["status"] == "ok").sum())  # the shared noise-free models included
         n_skipped = int((frame["status"] == "skipped").sum())
-        folders = ", ".join(f"`{root}`" for root in self.roots)
+        folders = ", ".join(f"`{name}`" for name in self.names)
         games = list(  # in the order of the folders given (the paper's: CN, KA, PD)
             dict.fromkeys(
                 game
@@ -164,9 +170,11 @@ class Report(ReportPlots, SeedComparisons):
             "curriculum and domain-randomisation cells are that method's final model evaluated "
             "at that level. Final evaluations are seeded apart from every training and "
             "curriculum-evaluation seed. Reward noise never acts at evaluation: a reward level "
-            "is *converged* when the noise-free evaluation succeeds. *Mastered* means one "
-            "thing in every table: the final evaluation beats the threshold (bold: the highest "
-            "such level per method; *highest mastered per seed* and the bar plot likewise). "
+            "is *converged* when the noise-free evaluation succeeds. *Mastered*: at an obs "
+            "or action level, the pooled final-evaluation success beats the threshold; at a "
+            "reward level, at least half the seeds' runs converged (*yes k/n*; per seed, its "
+            "own run's evaluation beats the threshold). Bold: the highest mastered level per "
+            "method; *highest mastered per seed* and the bar plot count each seed's own. "
             "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
             "is the separate *declared* row. *>= L*: mastered at the highest level the method "
             "was trained or evaluated at (a ladder's seed: that seed's highest), so it may "

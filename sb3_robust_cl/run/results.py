@@ -36,6 +36,8 @@ from pathlib import Path
 from typing import Any
 
 from sb3_cl_callbacks.persist import atomic_write_text as _atomic_write_text
+from sb3_robust_cl.config.sweep_file import METHODS
+from sb3_robust_cl.noise.registry import NOISE_KINDS
 from sb3_robust_cl.run.storage import Storage, is_uri
 
 __all__ = [
@@ -126,6 +128,8 @@ _FRACTIONS = ("success_mean", "threshold")
 ROW_STATUSES = ("ok", "failed", "skipped")
 #: the values ``selection`` may have (``final``: every method returns its final model)
 ROW_SELECTIONS = ("final", "confirmed")
+#: the values ``method`` may have: a sweep method, or a seed's shared noise-free model
+ROW_METHODS = ("pretrain", *METHODS)
 #: evaluation fields that are success rates when present (both rules, from the same episodes)
 _EVALUATION_FRACTIONS = ("success_any_mean", "success_held_mean")
 
@@ -158,6 +162,15 @@ def check_row(row: Any, root: Path | str, source: Path | str) -> dict[str, Any]:
             raise _bad(source, field, value, "must be finite")
         if field in _FRACTIONS and value is not None and not 0 <= value <= 1:
             raise _bad(source, field, value, "must be in [0, 1]")
+    if row["method"] not in ROW_METHODS:
+        raise _bad(source, "method", row["method"], f"must be one of {', '.join(ROW_METHODS)}")
+    kinds = row.get("kinds") or ""
+    unknown = [kind for kind in kinds.split("+") if kind and kind not in NOISE_KINDS]
+    if unknown:
+        raise _bad(source, "kinds", kinds, f"names no noise kind of {', '.join(NOISE_KINDS)}")
+    for kind, level in (row.get("levels") or {}).items():
+        if kind not in NOISE_KINDS or not _level(level):
+            raise _bad(source, f"levels.{kind}", level, "is not a noise level of a kind")
     if row["status"] not in ROW_STATUSES:
         raise _bad(source, "status", row["status"], f"must be one of {', '.join(ROW_STATUSES)}")
     if "selection" in row and row["selection"] not in ROW_SELECTIONS:
@@ -169,11 +182,29 @@ def check_row(row: Any, root: Path | str, source: Path | str) -> dict[str, Any]:
         for key in _EVALUATION_FRACTIONS:
             if key in evaluation and not _fraction(evaluation[key]):
                 raise _bad(source, f"evaluations[{k}].{key}", evaluation[key], "must be in [0, 1]")
+        episodes = evaluation.get("episodes")
+        if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+            raise _bad(source, f"evaluations[{k}].episodes", episodes, "must be an integer >= 1")
+        for key, level in evaluation.items():
+            if key.startswith("noise_") and not _level(level):
+                raise _bad(source, f"evaluations[{k}].{key}", level, "is not a noise level")
     return check_row_paths(row, root, source)
 
 
 def _fraction(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, _NUMBER) and 0 <= value <= 1
+
+
+def _level(value: Any) -> bool:
+    """A level as rows hold one: a finite number >= 0, or a range ``[low, high]`` of them."""
+    if isinstance(value, list):
+        return len(value) == 2 and all(_level(v) for v in value)
+    return (
+        not isinstance(value, bool)
+        and isinstance(value, _NUMBER)
+        and math.isfinite(value)
+        and value >= 0
+    )
 
 
 def check_row_paths(row: Any, root: Path | str, source: Path | str) -> dict[str, Any]:
