@@ -123,7 +123,13 @@ def test_a_link_out_of_the_sweep_folder_is_refused_and_csv_rows_too(tmp_path):
     (root / "runs").mkdir(parents=True)
     os.symlink(tmp_path, root / "runs" / "escape")
     store.write_row(
-        {"run_id": "r", "game": "g", "method": "baseline", "status": "failed", "run_dir": "runs/escape"}
+        {
+            "run_id": "r",
+            "game": "g",
+            "method": "baseline",
+            "status": "failed",
+            "run_dir": "runs/escape",
+        }
     )
     with pytest.raises(ValueError, match="not a path inside"):
         load_results(root)
