@@ -303,3 +303,20 @@ def test_a_dry_run_reads_the_plan_from_the_storage(tmp_path, capsys, monkeypatch
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith(f"finished {first.run_id}")
     assert all(line.startswith("todo") for line in lines[1:]) and len(lines) == 6
+
+
+@pytest.mark.parametrize(
+    "storage, message",
+    [("file://", "names no folder"), ("file://{tmp}/afile.txt", "afile.txt")],
+)
+def test_a_file_uri_storage_is_checked_as_the_folder_it_names(
+    storage, message, tmp_path, capsys, monkeypatch
+):
+    from sb3_robust_cl.cli import main
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    (tmp_path / "afile.txt").write_text("not a folder")
+    argv = ["sweep", str(SMOKE), "-f", str(tmp_path / "d"), "--storage"]
+    assert main([*argv, storage.replace("{tmp}", str(tmp_path)), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err

@@ -24,6 +24,7 @@ import argparse
 
 from sb3_robust_cl.commands.arguments import (
     PROG,
+    CliError,
     add_trust_flags,
     add_verbose,
     check_folder,
@@ -72,7 +73,11 @@ def run(args: argparse.Namespace) -> int:
     check_folder(args.folder, "-f/--folder")
     storage = getattr(args, "storage", None)
     if storage is not None:
-        if not is_uri(storage):
+        if storage.startswith("file://"):  # a local folder by another name: checked as one
+            if not storage[len("file://") :]:
+                raise CliError("--storage 'file://' names no folder: give file:///path/to/dir")
+            check_folder(storage[len("file://") :], "--storage")
+        elif not is_uri(storage):
             check_folder(storage, "--storage")
         Storage(storage)  # an unknown scheme: one line, exit 2
     sweep = load_sweep(args.sweep_file)
