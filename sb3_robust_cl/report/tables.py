@@ -435,7 +435,7 @@ class Report(ReportPlots, SeedComparisons):
             if isinstance(data, dict) and data.get("name"):
                 names.append(str(data["name"]))
             else:
-                names.append(root.name)
+                names.append(Path(root).resolve().name)  # `report .` names the folder too
         return " + ".join(names)
 
     def _threshold(self) -> float:
