@@ -658,8 +658,11 @@ class CurriculumCallback(BaseCallback):
             held = self._confirms(confirmation)
         if held:
             self._keep_mastered()
-        # back to the training levels: a setter's knob is shared with the training env
-        self._set_levels(self._train_levels if self._train_levels is not None else schedule.levels)
+        # a setter's knob is shared with the training env: back to the training levels
+        training = self._train_levels if self._train_levels is not None else schedule.levels
+        for kind, level in training.items():
+            if kind in self.setters:
+                self.setters[kind](level)
         self.n_held += int(held)
         self.logger.record("curriculum/held", int(held))
         self.logger.record("curriculum/held_count", self.n_held)
