@@ -564,6 +564,28 @@ def test_resume_logs_to_its_own_tensorboard_folder_not_the_newest(tmp_path, tiny
     assert after["PPO_1"] == before["PPO_1"] + 1  # the resumed run's events, in its own
 
 
+def test_resume_says_when_the_entry_changed_and_survives_a_moved_conf_file(
+    tmp_path, tiny_conf, capsys
+):
+    """An edited -conf entry trains on (as rl-zoo's -i), said out loud with the keys that
+    changed; a conf file gone since is no reason to fail: the run's own config.yml is used."""
+    logs, conf = tmp_path / "logs", tiny_conf()
+    base = ["train", "--env", "cn", "-conf", str(conf), "-f", str(logs), "--eval-freq", "-1"]
+    assert main([*base, "--verbose", "0"]) == 0
+    run = logs / "ppo" / "simple_spread_v3_1"
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run), "-n", "384", "--verbose", "0"]) == 0
+    assert "changed since the run started" not in capsys.readouterr().out  # the same entry
+    conf.write_text(conf.read_text().replace("learning_rate: lin_3e-4", "learning_rate: 0.01"))
+    assert main(["train", "--resume", str(run), "-n", "512", "--verbose", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "the entry for simple_spread_v3 changed since the run started (learning_rate;" in out
+    conf.rename(tmp_path / "elsewhere.yml")
+    assert main(["train", "--resume", str(run), "-n", "640", "--verbose", "0"]) == 0
+    assert "is gone; resuming with the settings it trained with" in capsys.readouterr().out
+    assert saved_run.open_run(run).model.num_timesteps >= 640
+
+
 def test_evaluating_another_zip_of_a_run_keeps_the_runs_evaluation(tmp_path, tiny_conf, capsys):
     logs = tmp_path / "logs"
     args = ["train", "--env", "cn", "-conf", str(tiny_conf()), "-f", str(logs), "--eval-freq"]

@@ -234,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         check_folder(args.log_folder, "-f/--log-folder")
     if args.tensorboard_log:
         check_folder(args.tensorboard_log, "-tb/--tensorboard-log")
-    config = config_from_args(args)
+    config = _resumed_config(args) if args.resume else config_from_args(args)
     eval_config = None
     if args.eval_env_kwargs:
         try:
@@ -297,6 +297,50 @@ def _optimize(args: argparse.Namespace) -> int:
     from sb3_robust_cl.commands import optimize
 
     return optimize.run(args)
+
+
+def _resumed_config(args: argparse.Namespace) -> Any:
+    """The resumed run's config from its ``-conf`` entry as the file is now (a changed entry
+    trains on, as rl-zoo's ``-i`` does), said out loud when it differs from the run's own
+    ``<env>/config.yml``; from that saved config when the file is gone (moved, or resumed
+    from another folder)."""
+    from sb3_robust_cl.config.yaml_files import load_yaml_file
+    from sb3_robust_cl.config.zoo import build_config
+    from sb3_robust_cl.run.layout import CONFIG_FILE
+
+    files = list(Path(args.resume).glob(f"*/{CONFIG_FILE}"))
+    saved = load_yaml_file(files[0], "run config") if len(files) == 1 else None
+    if not isinstance(saved, dict) or "algo" not in saved or "env" not in saved:
+        return config_from_args(args)  # an older run folder: its entry as the file is now
+    algo, env = saved.pop("algo"), saved.pop("env")
+    if args.conf_file is not None and not Path(args.conf_file).is_file():
+        print(
+            f"train --resume: the run's -conf file {args.conf_file!r} is gone; resuming with "
+            f"the settings it trained with ({files[0]})"
+        )
+        budget = {} if args.n_timesteps is None else {"n_timesteps": args.n_timesteps}
+        return build_config(algo, env, saved, hyperparams=budget)
+    config = config_from_args(args)
+    changed = sorted(
+        key
+        for key in set(saved) | set(config.raw)
+        if key != "n_timesteps" and saved.get(key) != _plain_value(config.raw.get(key))
+    )
+    if changed:
+        print(
+            f"warning: the entry for {env} changed since the run started ({', '.join(changed)}; "
+            f"it trained with {files[0]}): the resumed run trains with the entry as it is now"
+        )
+    return config
+
+
+def _plain_value(value: Any) -> Any:
+    """``value`` as the run's config.yml keeps it (what a comparison with it needs)."""
+    import yaml
+
+    from sb3_robust_cl.run.training import plain_yaml
+
+    return yaml.safe_load(yaml.safe_dump(plain_yaml({"v": value})))["v"]
 
 
 def _resume_args(args: argparse.Namespace) -> argparse.Namespace:

@@ -98,6 +98,7 @@ __all__ = [
     "DEFAULT_SAVE_MINUTES",
     "TrainResult",
     "check_run",
+    "plain_yaml",
     "train",
 ]
 
@@ -131,7 +132,7 @@ def eval_cadence(eval_freq: int | None, curriculum: Mapping[str, Any] | None) ->
     return plain, int(block.get("eval_freq") or DEFAULT_EVAL_FREQ)
 
 
-def _plain(value: Any) -> Any:
+def plain_yaml(value: Any) -> Any:
     """``value`` as YAML keeps it; a mapping holding torch classes (``--hyperparams
     'policy_kwargs:dict(activation_fn=nn.ReLU)'``) as rl-zoo's ``dict(...)`` text, which the
     config reads back."""
@@ -139,18 +140,20 @@ def _plain(value: Any) -> Any:
         return {
             str(k): as_literal(dict(v))
             if isinstance(v, Mapping) and holds_class(dict(v))
-            else _plain(v)
+            else plain_yaml(v)
             for k, v in value.items()
         }
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain_yaml(v) for v in value]
     if isinstance(value, (str, int, float, bool)) or value is None:
         return value
     return repr(value)
 
 
 def _dump_yaml(path: Path, data: Any) -> None:
-    atomic_write_text(path, yaml.safe_dump(_plain(data), sort_keys=False, default_flow_style=None))
+    atomic_write_text(
+        path, yaml.safe_dump(plain_yaml(data), sort_keys=False, default_flow_style=None)
+    )
 
 
 #: settings this run sets from its own flags (the cadence, --eval-episodes), not the block's alone
@@ -444,7 +447,7 @@ def train(
             )
         if tb_dir is not None:
             callbacks.append(
-                RunInfoCallback(_plain({"algo": config.algo, "env": config.env, **config.raw}))
+                RunInfoCallback(plain_yaml({"algo": config.algo, "env": config.env, **config.raw}))
             )
         if plain_freq > 0:
             callbacks.append(
