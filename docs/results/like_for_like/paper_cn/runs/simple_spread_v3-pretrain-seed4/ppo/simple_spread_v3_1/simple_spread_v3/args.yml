@@ -1,0 +1,21 @@
+sweep_run:
+  run_id: simple_spread_v3-pretrain-seed4
+  game: simple_spread_v3
+  method: pretrain
+  kinds: []
+  seed: 4
+  budget: 10000000
+  levels: {}
+  skip_ahead: null
+  algo: ppo
+  conf_file: null
+  hyperparams: {}
+  env_kwargs: {}
+  curriculum: null
+  eval_levels: {}
+  eval_episodes: 1000
+  grid_episodes: 200
+  threshold: 0.9
+  init_run: null
+  selection: final
+seed: 4
