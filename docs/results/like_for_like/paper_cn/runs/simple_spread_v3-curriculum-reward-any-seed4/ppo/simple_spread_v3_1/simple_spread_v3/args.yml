@@ -1,0 +1,31 @@
+sweep_run:
+  run_id: simple_spread_v3-curriculum-reward-any-seed4
+  game: simple_spread_v3
+  method: curriculum
+  kinds: [reward]
+  seed: 4
+  budget: 3000000
+  levels: {}
+  skip_ahead: null
+  algo: ppo
+  conf_file: null
+  hyperparams: {}
+  env_kwargs: {success_rule: any}
+  curriculum:
+    eval_freq: 100000
+    n_eval_episodes: 100
+    probe_episodes: 100
+    confirm_episodes: 500
+    confirm_z: 1.96
+    train_on: true
+    level_budget: 600000
+    stage0_budget: 3000000
+    kinds:
+      reward: {step: 1.0, limit: 60.0}
+  eval_levels: {}
+  eval_episodes: 1000
+  grid_episodes: 200
+  threshold: 0.9
+  init_run: simple_spread_v3-pretrain-seed4
+  selection: final
+seed: 4
