@@ -172,6 +172,25 @@ def test_terminal_observation_is_perturbed_too(spread):
     assert np.abs(diff).max() <= 2 * 0.5 + 1e-5  # truncated at 2 sigma of 0.5
 
 
+def test_last_views_in_one_block_equal_the_per_column_draw():
+    # the common mask (every sub-env, one run of columns) perturbs the last views as one block;
+    # the same stream state must give what the general per-column path gives, bit for bit
+    fast = sb3_robust_cl.make_vec_env("simple_spread_v3", 2, seed=4, noise={"obs": 0.5})
+    general = sb3_robust_cl.make_vec_env("simple_spread_v3", 2, seed=4, noise={"obs": 0.5})
+    (fast_noise,) = find_noise_wrappers(fast, "obs")
+    (general_noise,) = find_noise_wrappers(general, "obs")
+    assert fast_noise._columns is not None
+    general_noise._columns = None  # force the per-column path
+    rows = np.array([0, 2, 5])
+    last = np.random.default_rng(0).normal(size=(3, 18)).astype(np.float32)
+    for _ in range(3):  # across a level change too
+        expected = general_noise._perturb_rows(rows, last)
+        got = fast_noise._perturb_rows(rows, last)
+        assert got.dtype == expected.dtype and np.array_equal(got, expected)
+        assert not np.array_equal(got, last)
+        fast_noise.std = general_noise.std = 0.25
+
+
 def test_mask_leaves_unperturbed_agents_bitwise_untouched():
     def build(noise):
         return sb3_robust_cl.make_vec_env("simple_push_v3", 2, seed=1, noise=noise)

@@ -56,11 +56,9 @@ class VecObservationNoise(VecNoiseWrapper):
         # the common mask, every sub-env and one run of columns: the noise is one block
         columns = np.flatnonzero(self.feature_mask[0])
         contiguous = len(columns) > 0 and columns[-1] - columns[0] + 1 == len(columns)
-        self._block = (
-            self._noise[:, columns[0] : columns[-1] + 1]
-            if contiguous and (self.feature_mask == self.feature_mask[0]).all()
-            else None
-        )
+        common = contiguous and bool((self.feature_mask == self.feature_mask[0]).all())
+        self._columns = slice(columns[0], columns[-1] + 1) if common else None
+        self._block = self._noise[:, self._columns] if common else None
 
     def _perturb(self, obs: np.ndarray) -> np.ndarray:
         if self._block is not None and self._range is None:
@@ -72,6 +70,11 @@ class VecObservationNoise(VecNoiseWrapper):
 
     def _perturb_rows(self, rows: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """``obs[j]`` (an observation of sub-env ``rows[j]``) plus noise, in one draw."""
+        if self._columns is not None and self._range is None:  # the common mask: one block
+            noisy = np.array(obs, copy=True)
+            block = noisy[:, self._columns]
+            block += self.sample(block.shape)
+            return noisy
         columns = self.feature_mask[rows]
         sample_rows = rows[np.nonzero(columns)[0]]
         noisy = np.array(obs, copy=True)
@@ -89,12 +92,14 @@ class VecObservationNoise(VecNoiseWrapper):
         if np.count_nonzero(dones):  # the ending episodes' last views, at their own levels
             ended = [
                 i
-                for i in np.flatnonzero(dones)
-                if self.agent_mask[i] and "terminal_observation" in infos[i]
+                for i in np.flatnonzero(np.asarray(dones, dtype=bool) & self.agent_mask).tolist()
+                if "terminal_observation" in infos[i]
             ]
             if ended:
-                last = np.stack([infos[i]["terminal_observation"] for i in ended])
-                for i, noisy in zip(ended, self._perturb_rows(np.array(ended), last)):
-                    infos[i]["terminal_observation"] = noisy
+                # (np.concatenate of the flat views costs a third of np.stack here)
+                last = np.concatenate([infos[i]["terminal_observation"] for i in ended])
+                noisy = self._perturb_rows(np.array(ended), last.reshape(len(ended), -1))
+                for i, row in zip(ended, list(noisy)):
+                    infos[i]["terminal_observation"] = row
             self._redraw_ended(dones)  # the new episodes' first views, at their new levels
         return self._perturb(obs), rewards, dones, infos
