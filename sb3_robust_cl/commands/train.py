@@ -307,6 +307,7 @@ def _resumed_config(args: argparse.Namespace) -> Any:
     from sb3_robust_cl.config.yaml_files import load_yaml_file
     from sb3_robust_cl.config.zoo import build_config
     from sb3_robust_cl.run.layout import CONFIG_FILE
+    from sb3_robust_cl.run.training import as_saved_yaml
 
     files = list(Path(args.resume).glob(f"*/{CONFIG_FILE}"))
     saved = load_yaml_file(files[0], "run config") if len(files) == 1 else None
@@ -324,7 +325,7 @@ def _resumed_config(args: argparse.Namespace) -> Any:
     changed = sorted(
         key
         for key in set(saved) | set(config.raw)
-        if key != "n_timesteps" and saved.get(key) != _plain_value(config.raw.get(key))
+        if key != "n_timesteps" and saved.get(key) != as_saved_yaml(config.raw.get(key))
     )
     if changed:
         print(
@@ -332,15 +333,6 @@ def _resumed_config(args: argparse.Namespace) -> Any:
             f"it trained with {files[0]}): the resumed run trains with the entry as it is now"
         )
     return config
-
-
-def _plain_value(value: Any) -> Any:
-    """``value`` as the run's config.yml keeps it (what a comparison with it needs)."""
-    import yaml
-
-    from sb3_robust_cl.run.training import plain_yaml
-
-    return yaml.safe_load(yaml.safe_dump(plain_yaml({"v": value})))["v"]
 
 
 def _resume_args(args: argparse.Namespace) -> argparse.Namespace:

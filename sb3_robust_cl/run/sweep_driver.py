@@ -477,12 +477,13 @@ def _resumable_save(
     failed or skipped attempt's files) is cleared, and an earlier failed or skipped row
     removed, so that a driver killed during this attempt resumes this attempt."""
     from sb3_robust_cl.run.remote import saved_bundle
+    from sb3_robust_cl.run.training import as_saved_yaml
 
     row = store.read_row(run.run_id)
     saved = saved_bundle(store, run.run_id)
     if row is None and saved is not None:
         spec = saved_spec(saved[1])
-        if spec == _as_saved(run.to_dict()):
+        if spec == as_saved_yaml(run.to_dict()):
             return saved
         console.print(
             f"{run.run_id}: its folder holds a run of other settings (or none readable); "
@@ -508,15 +509,6 @@ def saved_spec(files: Mapping[str, bytes]) -> Any:
                 return None
             return args.get("sweep_run") if isinstance(args, dict) else None
     return None
-
-
-def _as_saved(spec: Any) -> Any:
-    """``spec`` as YAML gives it back (tuples as lists)."""
-    if isinstance(spec, Mapping):
-        return {str(k): _as_saved(v) for k, v in spec.items()}
-    if isinstance(spec, (list, tuple)):
-        return [_as_saved(v) for v in spec]
-    return spec
 
 
 def _start_inbox(ray: Any, inbox_class: type) -> Any:

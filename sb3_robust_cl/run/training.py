@@ -150,6 +150,12 @@ def plain_yaml(value: Any) -> Any:
     return repr(value)
 
 
+def as_saved_yaml(value: Any) -> Any:
+    """``value`` as a run's YAML files give it back (:func:`plain_yaml`, dumped and read):
+    what a comparison with a saved ``config.yml`` or ``args.yml`` needs (tuples are lists)."""
+    return yaml.safe_load(yaml.safe_dump({"v": plain_yaml(value)}))["v"]
+
+
 def _dump_yaml(path: Path, data: Any) -> None:
     atomic_write_text(
         path, yaml.safe_dump(plain_yaml(data), sort_keys=False, default_flow_style=None)
