@@ -15,6 +15,8 @@ fills its rollout buffer with one real rollout, and measures on the same minibat
 - **a bare PyTorch loop of the same loss** (the policy's layers, PPO's clipped loss, value
   loss, entropy, Adam, gradient clipping, 10 epochs of shuffled minibatches; ``--compile``
   also times it under ``torch.compile``);
+- with ``--by-product``, each product shape's mean inside one update (``torch.profiler``)
+  against the same product replayed alone: which products lose the rate;
 - **SB3's update** (``model.train()``) as the project builds the model, and, with
   ``--compare``, the same model without :func:`sb3_robust_cl.fast_update.speed_up`, and with
   ``--no-kernels``, sped up but without the compiled kernels of
@@ -184,6 +186,11 @@ def main() -> None:
     parser.add_argument(
         "--no-kernels", action="store_true", help="also the sped-up update without numba's kernels"
     )
+    parser.add_argument(
+        "--by-product",
+        action="store_true",
+        help="also each product's mean inside one update (torch.profiler) against it alone",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -235,6 +242,33 @@ def main() -> None:
             f"{rate / 1e9:5.1f} GFLOP/s  {rate / peak_rate:6.1%} of (a)  "
             f"{replay_s / seconds:6.1%} of (b)"
         )
+
+    if args.by_product:
+        _print_by_product(model, calls)
+
+
+def _print_by_product(model: Any, calls: list) -> None:
+    """Each product shape's mean time inside one update (``torch.profiler``) and replayed alone
+    (warm operands): where the update loses the multiplier's rate."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+        model.train()
+    inside: dict[tuple, tuple[int, float]] = {}
+    for event in prof.key_averages(group_by_input_shape=True):
+        if event.key in ("aten::mm", "aten::addmm"):
+            shapes = tuple(tuple(s) for s in event.input_shapes if len(s) == 2)
+            inside[shapes] = (event.count, event.self_cpu_time_total / event.count)
+    alone: dict[tuple, list[float]] = {}
+    for func, operands in calls:
+        shapes = tuple(shape for shape, _ in operands if len(shape) == 2)
+        alone.setdefault(shapes, []).append(_replay([(func, operands)], 20) * 1e6)
+    print("product                          calls   inside the update   alone")
+    for shapes, (count, mean_us) in sorted(inside.items(), key=lambda kv: -kv[1][0] * kv[1][1]):
+        name = " @ ".join("x".join(map(str, shape)) for shape in shapes)
+        replayed = alone.get(shapes, [])
+        spread = f"{min(replayed) / 1000:.2f}-{max(replayed) / 1000:.2f} ms" if replayed else "-"
+        print(f"{name:32s} {count:5d}   {mean_us / 1000:8.2f} ms         {spread}")
 
 
 if __name__ == "__main__":
