@@ -65,13 +65,26 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def _create_new(tmp: Path) -> int:
+    """A new file at ``tmp``, never through what is there: a link planted at the (predictable)
+    temporary name would have the write land in its target, outside the folder. Whatever holds
+    the name (a dead writer's leftover, such a link) is removed, not followed."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+    for _ in range(3):
+        try:
+            return os.open(tmp, flags, 0o666)
+        except FileExistsError:
+            tmp.unlink(missing_ok=True)  # removes a link itself, never its target
+    return os.open(tmp, flags, 0o666)
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path``: temporary file, fsync, rename, fsync of the folder."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with open(tmp, "wb") as handle:
+        with os.fdopen(_create_new(tmp), "wb") as handle:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())

@@ -142,6 +142,44 @@ def test_a_run_folders_config_cannot_run_a_command_on_evaluate_or_enjoy(
     assert not marker.exists()
 
 
+@pytest.mark.parametrize(
+    "name",
+    [
+        "th.utils.collect_env.subprocess.Popen",
+        "th.serialization.pickle.Unpickler",
+        "th.builtins.type",
+        "th.ctypes.CDLL",
+        "th.Tensor",
+    ],
+)
+def test_policy_kwargs_text_reaches_only_torchs_module_and_optimizer_classes(name):
+    from sb3_robust_cl.config.literal import literal
+
+    with pytest.raises(ValueError, match="leaves torch|not a torch module or optimizer class"):
+        literal(f"dict(features_extractor_class={name})")
+    parsed = literal("dict(activation_fn=nn.ReLU, optimizer_class=th.optim.SGD)")
+    assert parsed["activation_fn"].__name__ == "ReLU"
+    assert parsed["optimizer_class"].__name__ == "SGD"
+
+
+def test_a_run_folders_policy_kwargs_cannot_reach_popen(run_folder, tmp_path, capsys, monkeypatch):
+    import subprocess
+
+    calls = []
+    monkeypatch.setattr(subprocess.Popen, "__init__", lambda self, *a, **k: calls.append(a))
+    config_path = run_folder / "simple_spread_v3" / "config.yml"
+    config = yaml.safe_load(config_path.read_text())
+    config["policy_kwargs"] = (
+        "dict(net_arch=[8], features_extractor_class=th.utils.collect_env.subprocess.Popen, "
+        "features_extractor_kwargs=dict(shell=True))"
+    )
+    config_path.write_text(yaml.safe_dump(config))
+    capsys.readouterr()
+    assert main(["evaluate", str(run_folder), "--n-episodes", "2", "-o", str(tmp_path / "e")]) == 2
+    assert "leaves torch" in one_error_line(capsys)
+    assert calls == []
+
+
 def test_a_run_folders_args_cannot_run_a_command_on_resume(run_folder, tmp_path, capsys):
     marker = tmp_path / "RAN"
     args_path = run_folder / "simple_spread_v3" / "args.yml"

@@ -185,3 +185,41 @@ def test_a_model_zip_that_unpacks_to_more_than_a_model_is_refused(run_folder, mo
         persist.read_zip_data(model)
     with pytest.raises(ValueError, match="refused"):
         persist.load_weights(model)
+
+
+@pytest.mark.parametrize("flag", ["-f", "-tb"])
+def test_a_link_below_the_given_folder_is_refused_before_anything_is_written(
+    tmp_path, tiny_zoo, capsys, flag
+):
+    # -f logs with logs/ppo a link (or -tb tb with tb/simple_spread_v3 one) would have put the
+    # run in the link's target, outside the folder given
+    given, outside = tmp_path / "given", tmp_path / "OUTSIDE"
+    given.mkdir(), outside.mkdir()
+    os.symlink(outside, given / ("ppo" if flag == "-f" else "simple_spread_v3"))
+    args = ["train", "--env", "cn", "-conf", str(tiny_zoo()), "--eval-freq", "0"]
+    args += (
+        ["-f", str(given)] if flag == "-f" else ["-f", str(tmp_path / "logs"), "-tb", str(given)]
+    )
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "symbolic link" in err[0] and "OUTSIDE" in err[0], err
+    assert list(outside.iterdir()) == []
+
+
+def test_a_resume_follows_a_saved_tensorboard_folder_only_to_its_own_run(tmp_path, tiny_zoo):
+    logs, tb = tmp_path / "logs", tmp_path / "tb"
+    base = ["train", "--env", "cn", "-conf", str(tiny_zoo()), "-f", str(logs), "-tb", str(tb)]
+    base += ["--eval-freq", "0", "--verbose", "0"]
+    assert main(base) == 0 and main(base) == 0
+    own, other = logs / "ppo" / "simple_spread_v3_1", logs / "ppo" / "simple_spread_v3_2"
+    assert main(["train", "--resume", str(own), "-n", "512", "--verbose", "0"]) == 0
+    # a folder crafted to name run 1's TensorBoard folder as its own is refused ...
+    crafted = tmp_path / "crafted"
+    subprocess.run(["cp", "-r", str(other), str(crafted)], check=True)
+    (crafted / "simple_spread_v3" / "tensorboard_run.txt").write_text(
+        str(tb / "simple_spread_v3" / "PPO_1") + "\n"
+    )
+    before = sorted(p.name for p in (tb / "simple_spread_v3" / "PPO_1").iterdir())
+    assert main(["train", "--resume", str(crafted), "-n", "512", "--verbose", "0"]) == 2
+    assert sorted(p.name for p in (tb / "simple_spread_v3" / "PPO_1").iterdir()) == before

@@ -59,6 +59,20 @@ def test_atomic_write_replaces_whole_and_leaves_no_temporary_file(tmp_path):
     assert sorted(p.name for p in path.parent.iterdir()) == ["file.bin"]
 
 
+def test_a_link_planted_at_the_temporary_name_is_not_written_through(tmp_path):
+    # the temporary name is predictable (.<name>.<pid>.tmp): a link there must not send the
+    # write to its target outside the folder
+    folder, victim = tmp_path / "run", tmp_path / "VICTIM.txt"
+    folder.mkdir()
+    victim.write_text("keep me")
+    (folder / f".evaluation.csv.{os.getpid()}.tmp").symlink_to(victim)
+    atomic_write_bytes(folder / "evaluation.csv", b"rows")
+    assert victim.read_text() == "keep me"
+    assert not (folder / "evaluation.csv").is_symlink()
+    assert (folder / "evaluation.csv").read_bytes() == b"rows"
+    assert sorted(p.name for p in folder.iterdir()) == ["evaluation.csv"]
+
+
 def test_stale_temporary_files_of_dead_writers_are_removed_not_live_ones(tmp_path):
     import subprocess
     import sys

@@ -2,7 +2,8 @@
 
 rl-baselines3-zoo writes ``policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.ReLU)"``
 and evaluates it. Here the same text is parsed into an AST and only literals, ``dict(...)``
-calls, negative numbers and torch classes under ``nn.``/``th.``/``torch.`` are accepted.
+calls, negative numbers and torch's module and optimizer classes under ``nn.``/``th.``/``torch.``
+(reached through torch's own modules only) are accepted.
 :func:`as_literal` writes such a value back as that text (what a run's ``config.yml`` keeps).
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import types
 from typing import Any
 
 __all__ = ["as_literal", "holds_class", "literal"]
@@ -36,12 +38,40 @@ def _torch_object(name: str, text: str) -> Any:
         )
     obj: Any = importlib.import_module(_TORCH_ROOTS[root])
     for attr in rest.split("."):
+        # only through torch's own modules: th.utils.collect_env.subprocess.Popen is a class
+        # reachable from torch, and no torch class
+        if not _is_torch(obj):
+            raise ValueError(
+                f"{name!r} in {text!r} leaves torch ({getattr(obj, '__name__', obj)!r} is not "
+                "one of its modules); only torch's module and optimizer classes, such as "
+                "nn.ReLU, are allowed"
+            )
         if attr.startswith("_") or not hasattr(obj, attr):
             raise ValueError(f"unknown name {name!r} in {text!r}")
         obj = getattr(obj, attr)
-    if not isinstance(obj, type):
-        raise ValueError(f"{name!r} in {text!r} is not a class; only torch classes are allowed")
+    import torch
+
+    if not (
+        isinstance(obj, type)
+        and _is_torch(obj)
+        and issubclass(obj, (torch.nn.Module, torch.optim.Optimizer))
+    ):
+        raise ValueError(
+            f"{name!r} in {text!r} is not a torch module or optimizer class; only those (such "
+            "as nn.ReLU or th.optim.Adam) are allowed"
+        )
     return obj
+
+
+def _is_torch(obj: Any) -> bool:
+    """Whether ``obj`` is one of torch's modules, or a class defined in one."""
+    if isinstance(obj, types.ModuleType):
+        module = obj.__name__
+    elif isinstance(obj, type):
+        module = getattr(obj, "__module__", "") or ""
+    else:
+        return False
+    return module == "torch" or module.startswith("torch.")
 
 
 def _value(node: ast.AST, text: str) -> Any:

@@ -21,6 +21,7 @@ trials, ``param_importances.png`` (Optuna's matplotlib plots), and each finished
 
 from __future__ import annotations
 
+import io
 import math
 import warnings
 from collections.abc import Mapping
@@ -32,6 +33,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_cl_callbacks.persist import atomic_write_bytes
 from sb3_robust_cl.config.zoo import build_config
 from sb3_robust_cl.run.envs import build_env
 from sb3_robust_cl.run.episodes import evaluate_games
@@ -259,7 +261,7 @@ def _write_trials_report(study: Any, out: Path) -> None:
         figure = axes.figure
         figure.set_size_inches(8, 5)
         figure.tight_layout()
-        tmp = out / f".{filename}.tmp"
-        figure.savefig(tmp, dpi=100, format="png")
+        image = io.BytesIO()
+        figure.savefig(image, dpi=100, format="png")
         plt.close(figure)
-        tmp.replace(out / filename)
+        atomic_write_bytes(out / filename, image.getvalue())

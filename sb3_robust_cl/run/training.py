@@ -304,7 +304,33 @@ def check_no_links(run_dir: Path) -> None:
                 )
 
 
+def check_no_links_below(root: Path, path: Path) -> None:
+    """Refuse ``path`` when a folder between ``root`` (the folder the user gave, e.g. ``-f``)
+    and it is a symbolic link: the writes meant for ``root`` would land in the link's target."""
+    current = Path(root)
+    for part in Path(path).relative_to(root).parts:
+        current = current / part
+        if current.is_symlink():
+            raise ValueError(
+                f"{str(current)!r} is a symbolic link (-> {os.readlink(current)!r}) inside "
+                f"{str(root)!r}: the run writes only inside the folder it was given; replace "
+                "the link by a folder, or give its target as the folder"
+            )
+
+
 TENSORBOARD_FILE = "tensorboard_run.txt"
+#: in a TensorBoard run folder: the run folder that logs there (what lets ``--resume`` follow a
+#: run's saved ``tensorboard_log`` without ``-tb``: only to where that very run logged)
+TENSORBOARD_OWNER_FILE = "sb3_robust_cl_run.txt"
+
+
+def tensorboard_owner(tb_run: Path) -> Path | None:
+    """The run folder that logs to the TensorBoard folder ``tb_run``, or None if none said so."""
+    try:
+        text = (Path(tb_run) / TENSORBOARD_OWNER_FILE).read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return Path(text) if text else None
 
 
 def _tensorboard_run(run_dir: Path, config: RunConfig, tb_dir: Path, *, resume: bool) -> Path:
@@ -439,6 +465,7 @@ def train(
             eval_env.seed(seed + 10_000 + model.num_timesteps)
         else:
             run_dir = next_run_dir(log_folder, config.algo, config.env)
+            check_no_links_below(Path(log_folder), run_dir)
             model = build_model(
                 config, env, seed=seed, tensorboard_log=str(tb_dir) if tb_dir else None
             )
@@ -499,7 +526,10 @@ def train(
         tb_run = None
         if tb_dir is not None:
             tb_run = _tensorboard_run(run_dir, config, tb_dir, resume=bool(resume))
+            check_no_links_below(Path(tensorboard_log), tb_dir / tb_run.name)
             model.set_logger(configure_logger(str(tb_run), ["tensorboard"]))
+            if tensorboard_owner(tb_run) is None:
+                atomic_write_text(tb_run / TENSORBOARD_OWNER_FILE, f"{run_dir.resolve()}\n")
         if resume:
             remove_stale_temp_files(run_dir)  # a killed writer's leftovers
             warn_on_drift(run_dir, config.env, "the resumed run")
