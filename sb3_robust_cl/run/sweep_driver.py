@@ -499,13 +499,13 @@ def _resumable_save(
 def saved_spec(files: Mapping[str, bytes]) -> Any:
     """The sweep spec a saved run folder was made with (its ``args.yml``'s ``sweep_run``), or
     None when it has none that reads."""
-    import yaml
+    from sb3_robust_cl.config.yaml_files import load_yaml_text
 
     for name in sorted(files):
         if name.endswith("/" + ARGS_FILE) and name.count("/") == 3:  # ppo/<env>_1/<env>/args.yml
-            try:
-                args = yaml.safe_load(files[name].decode("utf-8"))
-            except (yaml.YAMLError, UnicodeDecodeError):
+            try:  # bounded, as every YAML file read here
+                args = load_yaml_text(files[name].decode("utf-8"), name)
+            except (ValueError, UnicodeDecodeError):
                 return None
             return args.get("sweep_run") if isinstance(args, dict) else None
     return None
