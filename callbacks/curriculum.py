@@ -314,6 +314,9 @@ class CurriculumCallback(BaseCallback):
         self._timed = False  # whether the schedule's levels move with the timesteps
         self._evaluated_blocks = 0  # blocks of eval_freq calls evaluated (set at training start)
         self._updated_blocks = 0
+        self._evaluated_timesteps = 0  # the agent-steps of the last evaluation made whole
+        # while an evaluation runs: the state as it was before it (what a stop inside it saves)
+        self._state_before: dict[str, Any] | None = None
         self.resumed = False
         if resume:
             self._load_state()
@@ -519,6 +522,12 @@ class CurriculumCallback(BaseCallback):
             self.schedule.set_timesteps(self.num_timesteps)  # type: ignore[attr-defined]
         self._set_levels(self.schedule.levels)
         self._evaluated_blocks = self._blocks(self.eval_freq)  # the blocks already behind
+        if self.resumed:  # an evaluation a stop cut short is made at the first step (the
+            # same model: no update comes before it)
+            done = self._evaluated_timesteps // (
+                self.eval_freq * max(self.training_env.num_envs, 1)
+            )
+            self._evaluated_blocks = min(self._evaluated_blocks, done)
         self._updated_blocks = self._blocks(self.update_freq)
         self.save_state()
 
@@ -540,11 +549,18 @@ class CurriculumCallback(BaseCallback):
         self._updated_blocks = updates
         if not evaluate:
             return True
+        self._state_before = self.state_dict()
         if self.schedule.done:
             self._evaluate_held()
+            self._evaluation_made()
             return True
         self._evaluate_and_update()
         return self.train_on or not self.schedule.done
+
+    def _evaluation_made(self) -> None:
+        """The evaluation is whole: a save from now on is of the state after it."""
+        self._evaluated_timesteps = int(self.num_timesteps)
+        self._state_before = None
 
     def _follow_timesteps(self) -> None:
         """Tell a time-driven schedule the timesteps; set its levels if they moved."""
@@ -630,6 +646,7 @@ class CurriculumCallback(BaseCallback):
             latest = self.save_path / LATEST_MODEL_FILE
             self._save_model(latest)
             self.latest_model_path = str(latest)
+        self._evaluation_made()
         self.save_state()
 
     def _confirms(self, success: float) -> bool:
@@ -877,6 +894,7 @@ class CurriculumCallback(BaseCallback):
             "skip_ahead_jumps": self.skip_ahead_jumps,
             "last_model_path": self.last_model_path,
             "latest_model_path": self.latest_model_path,
+            "evaluated_timesteps": self._evaluated_timesteps,
         }
 
     def save_state(self) -> None:
@@ -884,7 +902,10 @@ class CurriculumCallback(BaseCallback):
         path = self.state_path
         if path is None:
             return
-        atomic_write_text(path, json.dumps(self.state_dict(), indent=2))
+        # a stop (Ctrl-C) inside an evaluation saves the state before it, never a half-made
+        # update; the resumed run makes that evaluation again
+        state = self._state_before if self._state_before is not None else self.state_dict()
+        atomic_write_text(path, json.dumps(state, indent=2))
 
     def _load_state(self) -> None:
         path = self.state_path
@@ -920,6 +941,8 @@ class CurriculumCallback(BaseCallback):
         self.n_held = int(state.get("n_held", 0))
         self.last_model_path = state["last_model_path"]
         self.latest_model_path = state["latest_model_path"]
+        # states written before this field: every evaluation up to their save was made
+        self._evaluated_timesteps = int(state.get("evaluated_timesteps", state["num_timesteps"]))
         self.resumed = True
 
     @staticmethod

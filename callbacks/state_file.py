@@ -13,6 +13,7 @@ __all__ = ["read_state_file"]
 #: the fields of ``curriculum_state.json`` beside the schedule, and the types they must have
 _STATE_FIELDS: dict[str, tuple[type, ...]] = {
     "num_timesteps": (int,),
+    "evaluated_timesteps": (int,),
     "n_evaluations": (int,),
     "n_held": (int,),
     "skip_ahead_jumps": (int,),
@@ -38,7 +39,7 @@ def read_state_file(path: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: a curriculum state is a JSON object, got {type(state).__name__}")
     for field, types in _STATE_FIELDS.items():
         if field not in state:
-            if field in ("n_held", "skip_ahead_jumps"):
+            if field in ("n_held", "skip_ahead_jumps", "evaluated_timesteps"):  # newer fields
                 continue
             raise ValueError(f"{path}: no `{field}` in the curriculum state")
         value = state[field]

@@ -317,3 +317,71 @@ def test_a_ramp_is_continuous_unless_it_says_staircase():
     assert curriculum_settings(config, ["obs"], None)["kinds"] == {
         "obs": {"target": 0.3, "step": 0.05}
     }
+
+
+def _stop_on_call(monkeypatch, owner, name, call):
+    """Make ``owner.name`` raise KeyboardInterrupt (a Ctrl-C) on its ``call``-th call."""
+    inner, calls = getattr(owner, name), []
+
+    def stopping(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == call:
+            raise KeyboardInterrupt
+        return inner(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, stopping)
+
+
+def _train(tmp_path, *extra):
+    logs = tmp_path / "logs"
+    args = ["train", "--env", "simple_spread_v3", "-conf", str(write_conf(tmp_path)), "-f"]
+    return main([*args, str(logs), "--seed", "1", "--verbose", "0", *extra])
+
+
+def test_a_stop_inside_a_curriculum_evaluation_saves_the_state_before_it_and_makes_it_again(
+    tmp_path, monkeypatch
+):
+    from sb3_cl_callbacks import CurriculumCallback
+
+    curriculum = ["--curriculum", "obs", "action", "--eval-freq", "-1"]
+    # the third evaluation (600 agent-steps) stops after the schedule took its result, before
+    # the state was saved: a half-made update
+    _stop_on_call(monkeypatch, CurriculumCallback, "_record", 3)
+    assert _train(tmp_path, *curriculum) == 130
+    monkeypatch.undo()
+    run = tmp_path / "logs" / "ppo" / "simple_spread_v3_1"
+    stopped = state_of(run)
+    assert stopped["n_evaluations"] == 2 and stopped["evaluated_timesteps"] == 400
+    assert max(e["timesteps"] for e in stopped["schedule"]["state"]["history"]) == 400
+    assert main(["train", "--resume", str(run), "--verbose", "0"]) == 0
+    history = state_of(run)["schedule"]["state"]["history"]
+    assert (
+        history[: len(stopped["schedule"]["state"]["history"])]
+        == (stopped["schedule"]["state"]["history"])
+    )
+    # the cut evaluation is made at the resumed run's first step (4 sub-envs), not skipped
+    assert sorted({e["timesteps"] for e in history})[2] == 604
+
+
+def test_a_stop_inside_an_evaluation_leaves_no_hole_in_the_evaluation_history(
+    tmp_path, monkeypatch
+):
+    import csv
+
+    import numpy as np
+
+    from sb3_robust_cl.run import callbacks
+
+    plain = ["--eval-freq", "200", "--eval-episodes", "4"]
+    grid = list(range(200, 1601, 200))
+    # a Ctrl-C inside the second evaluation, and one between its two files' writes
+    for owner, name in ((callbacks, "evaluate_games"), (callbacks.GameEvalCallback, "_write_csv")):
+        _stop_on_call(monkeypatch, owner, name, 2)
+        assert _train(tmp_path, *plain) == 130
+        monkeypatch.undo()
+        run = sorted((tmp_path / "logs" / "ppo").iterdir())[-1]
+        assert main(["train", "--resume", str(run), "--verbose", "0"]) == 0
+        with (run / "evaluations.csv").open() as handle:
+            rows = [int(r["timesteps"]) for r in csv.DictReader(handle)]
+        assert rows == grid, name
+        assert np.load(run / "evaluations.npz")["timesteps"].tolist() == grid, name

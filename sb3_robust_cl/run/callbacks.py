@@ -168,37 +168,52 @@ class GameEvalCallback(BaseCallback):
         self.deterministic = deterministic
         self.best_success = -np.inf
         self.records: list[dict[str, Any]] = []
+        self._catch_up: int | None = None  # a grid step whose evaluation a stop cut short
 
     def _on_training_start(self) -> None:
-        """Keep the history up to the model's ``num_timesteps`` (a resumed run's save) and its
-        best success so far."""
+        """Keep the history up to the model's ``num_timesteps`` (a resumed run's save), the
+        two files agreeing, and its best success so far; an evaluation at the save's own step
+        that is not in them (a Ctrl-C inside it) is made at the first step."""
         if self.log_path is None:
             return
         saved = self.model.num_timesteps
         npz = self.log_path / "evaluations.npz"
-        if npz.exists():
-            arrays = read_evaluations(npz)
-            keep = arrays["timesteps"] <= saved
-            if not keep.all():
-                self._write_npz({k: v[keep] for k, v in arrays.items()})
         path = self.log_path / "evaluations.csv"
-        if not path.exists():
-            return
-        with path.open(newline="") as handle:
-            reader = csv.DictReader(handle)
-            fields, rows = reader.fieldnames or [], list(reader)
+        arrays = read_evaluations(npz) if npz.exists() else None
+        fields: list[str] = []
+        rows: list[dict[str, Any]] = []
+        if path.exists():
+            with path.open(newline="") as handle:
+                reader = csv.DictReader(handle)
+                fields, rows = list(reader.fieldnames or []), list(reader)
         try:
-            kept = [row for row in rows if int(float(row["timesteps"])) <= saved]
+            row_steps = [int(float(row["timesteps"])) for row in rows]
         except (KeyError, TypeError, ValueError):
             raise ValueError(
                 f"{str(path)!r} is not an evaluation history (a row without a number in "
                 "`timesteps`): move it away to resume"
             ) from None
+        steps = {t for t in row_steps if t <= saved}
+        if arrays is not None:
+            npz_steps = {int(t) for t in arrays["timesteps"] if t <= saved}
+            # a stop between the two writes leaves one file a row ahead: keep what both hold
+            steps = steps & npz_steps if path.exists() else npz_steps
+            keep = np.isin(arrays["timesteps"], sorted(steps))
+            if not keep.all():
+                self._write_npz({k: v[keep] for k, v in arrays.items()})
+        kept = [row for row, t in zip(rows, row_steps) if t in steps]
         if len(kept) != len(rows):
             self._write_csv(fields, kept)
         self.best_success = max((float(r["success_mean"]) for r in kept), default=-np.inf)
+        calls = saved // max(self.training_env.num_envs, 1)
+        if saved > 0 and self.eval_freq > 0 and calls % self.eval_freq == 0:
+            if saved not in steps:
+                self._catch_up = saved
 
     def _on_step(self) -> bool:
+        if self._catch_up is not None:  # the same model as at that step: no update came yet
+            at, self._catch_up = self._catch_up, None
+            self.evaluate(timesteps=at)
         calls = self.model.num_timesteps // max(self.training_env.num_envs, 1)
         if self.eval_freq > 0 and calls % self.eval_freq == 0:
             self.evaluate()
@@ -216,7 +231,10 @@ class GameEvalCallback(BaseCallback):
         np.savez(buffer, **arrays)
         atomic_write_bytes(self.log_path / "evaluations.npz", buffer.getvalue())
 
-    def evaluate(self) -> dict[str, Any]:
+    def evaluate(self, timesteps: int | None = None) -> dict[str, Any]:
+        """Evaluate now and record it at ``timesteps`` (default: the model's
+        ``num_timesteps``)."""
+        at = self.num_timesteps if timesteps is None else int(timesteps)
         stats = evaluate_games(
             self.model,
             self.eval_env,
@@ -229,13 +247,13 @@ class GameEvalCallback(BaseCallback):
         self.logger.record("eval/success_std", summary["success_std"])
         self.logger.record("eval/mean_reward", summary["return_mean"])
         self.logger.record("eval/mean_ep_length", float(np.mean(stats.length)))
-        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
-        self.logger.dump(self.num_timesteps)
-        record = {"timesteps": self.num_timesteps, **summary}
+        self.logger.record("time/total_timesteps", at, exclude="tensorboard")
+        self.logger.dump(at)
+        record = {"timesteps": at, **summary}
         self.records.append(record)
         if self.verbose:
             print(
-                f"eval at {self.num_timesteps}: success {summary['success_mean']:.3f} "
+                f"eval at {at}: success {summary['success_mean']:.3f} "
                 f"+- {summary['success_std']:.3f}, true return {summary['return_mean']:.2f}"
             )
         if self.log_path is not None:
@@ -255,7 +273,7 @@ class GameEvalCallback(BaseCallback):
         self._write_npz(
             {
                 "timesteps": np.append(
-                    previous.get("timesteps", np.array([], int)), self.num_timesteps
+                    previous.get("timesteps", np.array([], int)), record["timesteps"]
                 ),
                 "results": stack("results", stats.true_return),
                 "ep_lengths": stack("ep_lengths", stats.length),
