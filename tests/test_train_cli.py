@@ -248,7 +248,10 @@ def test_evaluate_table_csv_json_and_whole_episodes(tmp_path, tiny_conf, capsys)
         )
         == 0
     )
-    assert (tmp_path / "e" / "evaluation.json").is_file()
+    meta = json.loads((tmp_path / "e" / "evaluation.json").read_text())
+    # what says which episodes were evaluated: the seed and the copies stepped at once
+    assert meta["seed"] == 0 and meta["n_envs"] == 2 and meta["n_episodes"] == 2
+    assert meta["versions"]["mpe2"] and meta["versions"]["stable-baselines3"]
 
 
 class ScriptedModel:

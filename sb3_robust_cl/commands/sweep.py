@@ -59,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dry-run",
         action="store_true",
-        help="check every run (config, envs, model: built once, not trained) and list their state",
+        help="check every run's configuration (nothing is built or trained) and list their state",
     )
     add_trust_flags(parser, pickle=False)
     add_verbose(parser)

@@ -25,6 +25,7 @@ from sb3_robust_cl.noise.levels import parse_noise
 from sb3_robust_cl.noise.registry import NOISE_KINDS, evaluable
 from sb3_robust_cl.run.episodes import RECORDED_RULES, evaluate_games
 from sb3_robust_cl.run.saved import open_run
+from sb3_robust_cl.run.versions import current_versions
 
 __all__ = ["evaluate_run"]
 
@@ -115,8 +116,10 @@ def evaluate_run(
         "algo": config.algo,
         "n_episodes": n_episodes,
         "seed": seed,
+        "n_envs": copies,  # the episodes are the seed's and the copies' (each its own stream)
         "deterministic": deterministic,
         "success_rule": config.env_kwargs.get("success_rule", "held"),
+        "versions": current_versions(),
     }
     atomic_write_text(out_dir / f"{stem}.json", json.dumps({**meta, "rows": written}, indent=2))
     if print_table:
