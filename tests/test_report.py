@@ -389,11 +389,14 @@ def test_at_the_declared_level_reads_the_grid_and_the_randomisation_run_topping_
 
 def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path):
     """Several randomisation runs per seed (a ladder of ranges [0, L]): a reward level's
-    cell says on how many *seeds* some run that covered it converged, so the table's bold
-    level is the per-seed row's (it counted runs: 'yes (6/8)' at 1 beside 2, 2, 2)."""
+    cell says on how many *seeds* their run over [0, L] converged, as a baseline's cell is its
+    run at the level (it counted runs: 'yes (6/8)'; then any run that covered the level)."""
     store = ResultsStore(tmp_path)
     for seed in (0, 1, 2):
-        for top, p in ((1, 0.95), (2, 0.93), (3, 0.7)):
+        # seed 2's run over [0, 1] fails, its run over [0, 2] converges: level 1 is not
+        # credited to it (no run of it converged there)
+        ladder = ((1, 0.7 if seed == 2 else 0.95), (2, 0.93), (3, 0.7))
+        for top, p in ladder:
             row = _row(
                 f"r{top}-s{seed}",
                 "randomisation",
@@ -406,8 +409,9 @@ def test_a_reward_ladder_of_domain_randomisation_counts_seeds_not_runs(tmp_path)
     store.rebuild_csv()
     text = write_report(tmp_path, tmp_path / "out").read_text()
     cells = _column(text, "reward epsilon", 1)
-    assert cells["1"] == "yes (3/3)"  # the levels are the ranges' tops
+    assert cells["1"] == "yes (2/3)"  # the levels are the ranges' tops
     assert cells["2"] == "**yes (3/3)**" and cells["3"] == "no (0/3)"
+    assert "0" not in cells  # no run over [0, 0]: an empty cell, as a baseline without a run
     assert cells["highest mastered per seed"] == "2, 2, 2"
 
 

@@ -75,8 +75,10 @@ class SeedComparisons:
             "Each seed's highest mastered level of the curriculum minus that of the baseline (or "
             "domain randomisation) on the same seed, whose runs all start from the same shared "
             "model, over the seeds both ran; a seed that mastered nothing counts as 0. *mean "
-            "[95% CI]*: the mean difference and its bootstrap interval over those seeds (few "
-            "seeds: a wide interval). *>=* (*<=*): the curriculum's (the other method's) level "
+            "[95% CI]*: the mean difference and its percentile bootstrap interval over those "
+            "seeds (on 3 seeds it is the range of the three differences, which holds the median "
+            "seed's value only ~75% of the time: narrower than a 95% interval, not wider; equal "
+            "differences give a zero-width one). *>=* (*<=*): the curriculum's (the other method's) level "
             "on that seed is a lower bound, so the difference may be larger (smaller); *?*: "
             "both are.",
             "",

@@ -173,7 +173,9 @@ class Report(ReportPlots, SeedComparisons):
             "is *converged* when the noise-free evaluation succeeds. *Mastered*: at an obs "
             "or action level, the pooled final-evaluation success beats the threshold; at a "
             "reward level, at least half the seeds' runs converged (*yes k/n*; per seed, its "
-            "own run's evaluation beats the threshold). Bold: the highest mastered level per "
+            "own run's evaluation beats the threshold: a baseline's run at the level, domain "
+            "randomisation's over [0, level], a curriculum's final model if it reached the "
+            "level in training). Bold: the highest mastered level per "
             "method; *highest mastered per seed* and the bar plot count each seed's own. "
             "The curriculum's own verdict (its smaller, confirmed evaluations during training) "
             "is the separate *declared* row. *>= L*: mastered at the highest level the method "
@@ -293,7 +295,8 @@ class Report(ReportPlots, SeedComparisons):
             "The paper's highest mastered levels (its MADDPG-family learner and its any-step "
             "rule) beside each method's here: the IQM over seeds of each seed's highest "
             "mastered level (the mean below 4 seeds; a seed that mastered nothing counts as 0) "
-            "and its 95% bootstrap interval over seeds, under the paper's any-step rule first "
+            "and its 95% percentile bootstrap interval over seeds (on 3 seeds: their range), "
+            "under the paper's any-step rule first "
             "when the rows record it. *>= on k of n seeds*: k seeds master the highest level "
             "they were trained or evaluated at, so the number is a lower bound there.",
             "",
@@ -678,15 +681,20 @@ class Report(ReportPlots, SeedComparisons):
             self._cell_mean(group, kind, level, rule, p)
             return text, bool(p > threshold)
         if not acts(kind):  # reached that level in training, and the final evaluation succeeds
-            flags: dict[int, bool] = {}  # per seed: a ladder has several runs of one seed
+            flags: dict[int, bool] = {}
             for _, r in group.iterrows():
-                if method == "randomisation":
-                    reached = r["levels"][kind][1]
+                if method == "randomisation":  # a ladder: each seed's own run over [0, level],
+                    # as a baseline's cell is its run at the level (not the best of the ladder)
+                    if not math.isclose(r["levels"][kind][1], level, abs_tol=1e-9):
+                        continue
+                    passed = converged_by(r, rule, threshold)
                 else:
                     reached = (r["mastered"] or {}).get(kind)
-                passed = reached is not None and reached >= level  # 0 is a level
-                passed = passed and converged_by(r, rule, threshold)
+                    passed = reached is not None and reached >= level  # 0 is a level
+                    passed = passed and converged_by(r, rule, threshold)
                 flags[int(r["seed"])] = flags.get(int(r["seed"]), False) or passed
+            if not flags:
+                return "", False
             return yes_no(list(flags.values()))
         text, p = cell(self._level_evals(group, kind, level), rule)
         self._cell_mean(group, kind, level, rule, p)
