@@ -271,7 +271,7 @@ def test_cells_count_the_seeds_they_hold_and_bold_what_the_final_evaluation_mast
     against = against.split("## ")[0]
     assert (
         "| Cooperative Navigation | observation mu | own | curriculum + SkipAhead | baseline | "
-        ">= +0.2, <= 0 | +0.1 [+0, +0.2] | 1 / 1 / 0 of 2 |"
+        ">= +0.2, <= 0 | ? +0.1 [+0, +0.2] | 1 / 1 / 0 of 2 |"  # bounds both ways: a "?" mean
     ) in against
     assert "domain randomisation |" not in against  # none ran
 
@@ -312,7 +312,7 @@ def test_at_the_declared_level_one_model_meets_one_where_the_best_of_a_ladder_wo
     store.rebuild_csv()
     text = write_report(tmp_path, tmp_path / "out").read_text()
     against = text.split("## The curriculum against the baseline, seed by seed")[1]
-    assert "| curriculum | baseline | -3, <= -2, ? +4 |" in against.split("## ")[0]
+    assert "| curriculum | baseline | -3, <= -2, ? +4 | ? -0.333 [" in against.split("## ")[0]
     section = text.split("## At the level the curriculum declared, seed by seed")[1]
     section = section.split("## ")[0]
     assert (

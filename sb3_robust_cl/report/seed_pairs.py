@@ -78,9 +78,10 @@ class SeedComparisons:
             "[95% CI]*: the mean difference and its percentile bootstrap interval over those "
             "seeds (on 3 seeds it is the range of the three differences, which holds the median "
             "seed's value only ~75% of the time: narrower than a 95% interval, not wider; equal "
-            "differences give a zero-width one). *>=* (*<=*): the curriculum's (the other method's) level "
-            "on that seed is a lower bound, so the difference may be larger (smaller); *?*: "
-            "both are.",
+            "differences give a zero-width one). *>=* (*<=*): the curriculum's (the other "
+            "method's) level on that seed is a lower bound, so the difference may be larger "
+            "(smaller); *?*: both are; a mean over such seeds carries the mark of their side "
+            "(*?* when they lean both ways).",
             "",
             table([*FIRST_COLUMNS, "difference per seed", *LAST_COLUMNS], rows),
             "",
@@ -99,7 +100,7 @@ class SeedComparisons:
         differences, mean, low, high = paired_difference(levels, other_levels)
         if not differences:
             return None
-        shown = []
+        shown, marks = [], set()
         for seed, difference in differences.items():
             censored = (
                 self._at_top(game, kind, label, seed, levels[seed]),
@@ -109,11 +110,15 @@ class SeedComparisons:
                 censored, ""
             )
             shown.append(f"{mark}{difference:+.3g}" if difference else f"{mark}0")
+            marks.add(mark)
+        # a mean over bounds is itself a bound: of that side when they all lean one way
+        sides = marks - {""}
+        mean_mark = "" if not sides else sides.pop() if len(sides) == 1 else "? "
         key = figure_key(game, kind, label, "against", other, rule)
         return [
             *_row_start(game, kind, rule, label, other),
             self.figure(f"{key}/per_seed", ", ".join(shown)),
-            self._mean_and_interval(key, mean, low, high, "{:+.3g}"),
+            self._mean_and_interval(key, mean, low, high, "{:+.3g}", mean_mark),
             self._signs(key, list(differences.values())),
         ]
 
@@ -208,11 +213,14 @@ class SeedComparisons:
             ", ".join(left_out),
         ]
 
-    def _mean_and_interval(self, key: str, mean: float, low: float, high: float, form: str) -> str:
-        """The mean difference and its bootstrap interval, each recorded as a figure."""
+    def _mean_and_interval(
+        self, key: str, mean: float, low: float, high: float, form: str, mark: str = ""
+    ) -> str:
+        """The mean difference (``mark``: ``>= ``, ``<= `` or ``? `` when it is a bound) and its
+        bootstrap interval, each recorded as a figure."""
         interval = f"[{form.format(low)}, {form.format(high)}]"
         return (
-            self.figure(f"{key}/difference", form.format(mean))
+            self.figure(f"{key}/difference", mark + form.format(mean))
             + " "
             + self.figure(f"{key}/ci", interval)
         )
