@@ -12,7 +12,8 @@ compiled pass, and backward tanh's derivative with the bias gradient in another
 (:mod:`sb3_robust_cl.tanh_kernels`, numba; without numba ``tanh(x W^T + b) = 2 sigmoid(2 (x
 W^T + b)) - 1`` in place on the product). Both are the same function within 3e-7 in float32.
 It builds the action distribution with ``validate_args=False`` (SB3 only hands it logits and
-actions it made itself; the categorical entropy reuses the normalised logits) and sets Adam's
+actions it made itself; the categorical entropy reuses the normalised logits), keeping one
+check, that its parameters hold no NaN, so a diverged policy stops as in plain SB3, and sets Adam's
 ``fused`` flag (the same update to float rounding; a saved zip's optimizer state carries the
 flag, which plain SB3 on torch >= 2.4 runs as it is). Parameters, their names, the optimizer's
 parameters, ``model.save``/``load`` and SB3's PPO loss are untouched: a saved model loads into
@@ -129,10 +130,23 @@ class FusedSequential(nn.Sequential):
         return x
 
 
+def _check_not_nan(values: th.Tensor, name: str, distribution: str) -> None:
+    """The one argument check kept: a policy whose weights diverged to NaN stops here, as
+    ``torch.distributions``' check (its ``real`` constraint: no NaN; -inf logits are
+    allowed) stops it in plain SB3, instead of acting on NaN."""
+    if bool(th.isnan(values).any()):
+        raise ValueError(
+            f"Expected parameter {name} of distribution {distribution} to hold no NaN: the "
+            "policy's weights have diverged (try a lower learning rate)"
+        )
+
+
 class UncheckedCategoricalDistribution(CategoricalDistribution):
-    """SB3's categorical distribution without ``torch.distributions``' argument checks."""
+    """SB3's categorical distribution without ``torch.distributions``' argument checks (but
+    the check that its logits hold no NaN)."""
 
     def proba_distribution(self, action_logits: th.Tensor) -> UncheckedCategoricalDistribution:
+        _check_not_nan(action_logits, "logits", "Categorical")
         self.distribution = Categorical(logits=action_logits, validate_args=False)
         return self
 
@@ -143,11 +157,14 @@ class UncheckedCategoricalDistribution(CategoricalDistribution):
 
 
 class UncheckedDiagGaussianDistribution(DiagGaussianDistribution):
-    """SB3's diagonal Gaussian without ``torch.distributions``' argument checks."""
+    """SB3's diagonal Gaussian without ``torch.distributions``' argument checks (but the check
+    that its mean and scale hold no NaN)."""
 
     def proba_distribution(
         self, mean_actions: th.Tensor, log_std: th.Tensor
     ) -> UncheckedDiagGaussianDistribution:
+        _check_not_nan(mean_actions, "loc", "Normal")
+        _check_not_nan(log_std, "log_std", "Normal")
         action_std = th.ones_like(mean_actions) * log_std.exp()
         self.distribution = Normal(mean_actions, action_std, validate_args=False)
         return self

@@ -197,3 +197,28 @@ def test_speed_up_leaves_what_is_not_a_torch_policy_alone():
             return obs, None
 
     assert speed_up(Scripted()) == 0
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_a_diverged_policy_stops_as_in_plain_sb3(continuous):
+    # the argument checks are skipped for speed, but not the one that stops a NaN policy
+    env_id = "Pendulum-v1" if continuous else "CartPole-v1"
+    for fast in (False, True):
+        model = PPO("MlpPolicy", env_id, n_steps=32, batch_size=32, seed=0, device="cpu")
+        if fast:
+            speed_up(model)
+        with torch.no_grad():
+            model.policy.action_net.weight[0, 0] = float("nan")
+        with pytest.raises(ValueError, match="Expected parameter"):
+            model.predict(model.observation_space.sample()[None])
+
+
+def test_starting_from_a_plain_sb3_zip_keeps_the_fused_adam(tmp_path):
+    from sb3_robust_cl.run.training import _start_from
+
+    plain, fast, env = _pair(central=False)
+    plain.save(tmp_path / "plain.zip")  # its optimizer groups hold no `fused`
+    assert fast.policy.optimizer.param_groups[0]["fused"] is True
+    _start_from(fast, env, tmp_path / "plain.zip", "simple_spread_v3")
+    assert fast.policy.optimizer.param_groups[0]["fused"] is True
+    assert isinstance(fast.policy.mlp_extractor.policy_net, FusedSequential)

@@ -53,8 +53,9 @@ class VecCentralState(VecEnvWrapper):
         if below:
             raise ValueError(
                 f"a central state must sit below the noise and normalisation, but {below} are "
-                "under it (their noise or scaling would reach the critic's state): build the env "
-                "with make_vec_env(..., central_state=True)"
+                "under it (noise there would reach the critic's state, and the state would be "
+                "built from observations already scaled with the actor's statistics): build "
+                "the env with make_vec_env(..., central_state=True)"
             )
         n_agents = nearest_attr(venv, "n_agents")
         if not isinstance(n_agents, int) or n_agents < 1 or venv.num_envs % n_agents:

@@ -67,6 +67,7 @@ from sb3_robust_cl.config.literal import as_literal, holds_class
 from sb3_robust_cl.config.zoo import (
     RunConfig,
 )
+from sb3_robust_cl.fast_update import speed_up
 from sb3_robust_cl.noise.levels import describe_levels
 from sb3_robust_cl.run.cadence import DEFAULT_EVAL_FREQ, DEFAULT_SAVE_FREQ, DEFAULT_SAVE_MINUTES
 from sb3_robust_cl.run.callbacks import (
@@ -632,6 +633,7 @@ def _start_from(
         raise ValueError(f"no model to start from at {str(init_model)!r}")
     try:
         model.set_parameters(load_weights(init_model), exact_match=True, device="cpu")
+        speed_up(model)  # the zip's optimizer groups replaced the fused Adam's: fused again
     except (RuntimeError, KeyError) as error:  # torch's size mismatch, a missing state dict
         first = (str(error).strip().splitlines() or [type(error).__name__])[0]
         raise ValueError(
