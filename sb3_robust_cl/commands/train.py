@@ -335,25 +335,15 @@ def _resumed_config(args: argparse.Namespace) -> Any:
     return config
 
 
-def _logged_there(run_dir: Path, tb_dir: Path) -> bool:
-    """Whether the run in ``run_dir`` logged to a TensorBoard folder of ``tb_dir``: its
-    ``tensorboard_run.txt`` names one there, and that folder names this run as its own (so a
-    crafted ``args.yml`` cannot send a resume's writes into another run's folder)."""
-    from sb3_robust_cl.run.training import TENSORBOARD_FILE, tensorboard_owner
+def _logged_there(run_dir: Path, env: str, algo: str, tb_dir: Path) -> bool:
+    """Whether the run in ``run_dir`` logged to a TensorBoard folder of ``tb_dir``: the one it
+    recorded is there, and names this run as its own (so a crafted ``args.yml`` cannot send a
+    resume's writes into another run's folder)."""
+    from sb3_robust_cl.run.training import recorded_tensorboard_run, tensorboard_owner
 
-    recorded = list(run_dir.glob(f"*/{TENSORBOARD_FILE}"))
-    if len(recorded) != 1 or not tb_dir.is_dir():
-        return False
-    try:
-        folder = Path(recorded[0].read_text(encoding="utf-8").strip())
-    except (OSError, UnicodeDecodeError):
-        return False
-    owner = tensorboard_owner(folder)
-    return (
-        folder.parent.resolve() == tb_dir.resolve()
-        and owner is not None
-        and owner.resolve() == run_dir.resolve()
-    )
+    folder = recorded_tensorboard_run(run_dir, env, algo, tb_dir)
+    owner = tensorboard_owner(folder) if folder is not None else None
+    return owner is not None and owner.resolve() == run_dir.resolve()
 
 
 def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
@@ -403,7 +393,9 @@ def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
             env_id = get_game(str(saved.get("env"))).id
         except ValueError:
             env_id = None
-        if env_id is None or not _logged_there(run_dir, Path(str(saved_tb)) / env_id):
+        algo = str(saved.get("algo") or "ppo")
+        tb_dir = Path(str(saved_tb)) / str(env_id)
+        if env_id is None or not _logged_there(run_dir, env_id, algo, tb_dir):
             raise CliError(
                 f"--resume {str(run_dir)!r}: its args.yml names the TensorBoard folder "
                 f"{str(saved_tb)!r}, which holds no logs of this run; pass -tb to say where "

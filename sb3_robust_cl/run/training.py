@@ -334,6 +334,22 @@ def tensorboard_owner(tb_run: Path) -> Path | None:
     return Path(text) if text else None
 
 
+def recorded_tensorboard_run(run_dir: Path, env: str, algo: str, tb_dir: Path) -> Path | None:
+    """The TensorBoard folder the run in ``run_dir`` recorded (``<env>/tensorboard_run.txt``)
+    when it is an ``<ALGO>_<N>`` folder of ``tb_dir``, else None: a run folder's file is
+    followed only to a run folder of that TensorBoard root."""
+    try:
+        text = (run_dir / env / TENSORBOARD_FILE).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return None
+    folder = Path(text.strip())
+    if re.fullmatch(rf"{algo.upper()}_\d+", folder.name) and (
+        folder.parent.resolve() == tb_dir.resolve()
+    ):
+        return folder
+    return None
+
+
 def _tensorboard_run(run_dir: Path, config: RunConfig, tb_dir: Path, *, resume: bool) -> Path:
     """The TensorBoard folder this run logs to: a new ``<ALGO>_<N>`` under ``tb_dir`` (SB3's
     numbering), or, on resume, the one the run recorded (``<env>/tensorboard_run.txt``), so a
@@ -341,12 +357,8 @@ def _tensorboard_run(run_dir: Path, config: RunConfig, tb_dir: Path, *, resume: 
     name = config.algo.upper()
     recorded = run_dir / config.env / TENSORBOARD_FILE
     if resume and recorded.is_file():
-        folder = Path(recorded.read_text(encoding="utf-8", errors="replace").strip())
-        # a run folder's file: followed only to a run folder of this TensorBoard root
-        if (
-            re.fullmatch(rf"{name}_\d+", folder.name)
-            and folder.parent.resolve() == tb_dir.resolve()
-        ):
+        folder = recorded_tensorboard_run(run_dir, config.env, config.algo, tb_dir)
+        if folder is not None:
             return folder
         print(
             f"note: {str(recorded)!r} does not name a {name}_<N> folder of {str(tb_dir)!r}: "
